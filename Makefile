@@ -1,0 +1,38 @@
+# Two targets a newcomer needs: `make sim` (the main job) and `make test` (everything CI runs).
+# Each creates .venv on first use with only Python 3.11 and make on the machine.
+PYTHON ?= python3.11
+VENV := .venv
+BIN := $(VENV)/bin
+STAMP_RUN := $(VENV)/.installed-run
+STAMP_DEV := $(VENV)/.installed-dev
+SLOPE ?= 20.6
+
+.PHONY: sim test lint clean
+
+$(BIN)/python:
+	@command -v $(PYTHON) >/dev/null 2>&1 || { echo "error: $(PYTHON) not found; install Python 3.11 or run 'make PYTHON=python3 ...'" >&2; exit 2; }
+	$(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install --quiet --upgrade pip
+
+$(STAMP_RUN): pyproject.toml | $(BIN)/python
+	$(BIN)/python -m pip install --quiet -e ".[sim,plot]"
+	@touch $@
+
+$(STAMP_DEV): pyproject.toml | $(BIN)/python
+	$(BIN)/python -m pip install --quiet -e ".[dev]"
+	@touch $@ $(STAMP_RUN)
+
+sim: $(STAMP_RUN)
+	$(BIN)/uamflight sim --slope $(SLOPE)
+
+lint: $(STAMP_DEV)
+	$(BIN)/ruff check uamflight sim tests
+	$(BIN)/ruff format --check uamflight sim tests
+	$(BIN)/mypy uamflight sim
+	$(BIN)/lint-imports
+
+test: lint
+	$(BIN)/python -m pytest -q -n 2 --dist loadgroup
+
+clean:
+	rm -rf $(VENV) .pytest_cache .mypy_cache .ruff_cache

@@ -1,0 +1,86 @@
+# Mission and pipeline parameters. Defaults are the seed system's flight values (shared
+# notes/seed-system.md) unless a comment says why we differ. SI units; frames: world NED, body FRD.
+takeoff_altitude_m: 1.1            # seed mission
+
+approach:
+  # Probing start above the roof, world NED [m] (SITL scenarios override it with the roof's place).
+  probe_start_ned_m: [1.0, 0.0, -1.5]
+  yaw_deg: 0.0
+
+probing:
+  direction_body: [0.0, -0.2, 1.0]   # down, slightly inward; mirrored in y for the left arm
+  speed_m_s: 0.05                     # seed: 0.05 (0.01 in another version)
+  start_body_m:
+    right: [0.0, 0.35, 0.1]
+    left: [0.0, -0.35, 0.1]
+  pose_q_rad:
+    right: [1.0472, 0.0, 1.6]         # (pi/3, 0, 1.6)
+    left: [-1.0472, 0.0, -1.6]
+  workspace_margin_m: 0.02
+  first_arm: auto
+
+search:
+  step_down_m: 0.1                    # seed: hover 0.1 m lower and probe again
+  max_depth_m: 0.6
+
+after_contact:
+  climb_m: 0.4                        # seed: climb 0.4 m
+  raise_arm_m: 0.2                    # seed: raise the contacted arm 0.2 m
+
+mode_3d:
+  enabled: auto                       # a third contact when the roof is not heading-aligned
+  shift_m: 0.25
+
+observer:
+  gain_rad_s: 10.0                    # notes A4: LAAS uses 10 s^-1; latency 51 ms for 0.4 of 1 N m
+  motor_lag: {enabled: true, time_constant_s: 0.04}
+  arm_compensation: true
+  bias_calibration: {enabled: true, window_s: 1.0}
+
+detector:
+  axes: [x]                           # seed: roll axis only
+  mode: per_axis
+  threshold_nm: 0.4                   # seed flight value; 6-8 sigma of the real hover residual
+  hysteresis_nm: 0.1
+  min_duration_s: 0.01
+  refractory_s: 1.2                   # seed debounce
+
+localization:
+  angle_gate_deg: 45.0                # seed
+  still_speed_m_s: 0.005
+  min_point_separation_m: 0.01        # seed: reject points closer than 1 cm
+
+surface:
+  max_residual_m: 0.02
+
+landing:
+  approach_height_m: 1.0              # seed: start point 1.0 m above the centroid
+  heading: downhill                   # seed: yaw = atan2(n_y, n_x), face downhill
+  ee_forward_m: 0.18                  # seed: end-effectors at body (0.18, +-0.45, z)
+  ee_lateral_m: 0.45
+  ee_forward_reach_m: 0.18
+  max_incline_deg: 35.0
+  min_contacts: 2
+  descend_speed_m_s: 0.1              # seed
+
+geofence:                             # seed: setpoints clipped to a +-3 m box
+  min_ned_m: [-3.0, -3.0, -3.0]
+  max_ned_m: [3.0, 3.0, 0.5]
+
+timeouts:
+  preflight_s: 30.0
+  takeoff_s: 20.0
+  approach_s: 30.0
+  probe_s: 120.0
+  plan_s: 5.0
+  align_s: 30.0
+  set_arms_s: 30.0
+  land_s: 60.0
+  confirmation_s: 120.0
+  setpoint_tolerance_m: 0.05
+
+failsafe:
+  action: land_in_place
+  hold_s: 2.0
+
+require_confirmation: false           # the seed needed an operator; off by default in SITL

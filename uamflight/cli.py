@@ -1,0 +1,76 @@
+"""`uamflight` command line: one subcommand per module, imported lazily so `--help` stays fast.
+
+Each command module defines `add_parser(subparsers)`, which registers its parser and sets
+`func=run` with `run(args) -> int`. Top-level imports in those modules stay cheap (no pybullet,
+matplotlib or mavsdk): heavy packages are imported inside `run`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+from collections.abc import Sequence
+
+from uamflight import __version__
+from uamflight.errors import ConfigError, UamError
+
+# (module defining add_parser) in the order `--help` lists them.
+COMMAND_MODULES = (
+    "uamflight.commands.sim",
+    "uamflight.commands.config",
+    "uamflight.commands.workspace",
+    "uamflight.commands.bench",
+    "uamflight.commands.servo",
+)
+
+EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> None:  # type: ignore[override]
+        self.print_usage(sys.stderr)
+        self.exit(EXIT_USAGE, f"{self.prog}: error: {message}\n")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(
+        prog="uamflight",
+        description="Flight software of a dual-arm aerial manipulator that lands on slanted roofs by touch.",
+    )
+    parser.add_argument("--version", action="version", version=f"uamflight {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+    for name in COMMAND_MODULES:
+        try:
+            module = importlib.import_module(name)
+        except ModuleNotFoundError as exc:
+            if exc.name != name:
+                raise
+            continue  # a command whose module is not built yet is simply not offered
+        module.add_parser(sub)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    func = getattr(args, "func", None)
+    if func is None:
+        parser.print_help()
+        return EXIT_USAGE
+    try:
+        return int(func(args))
+    except ConfigError as exc:
+        for line in exc.problems:
+            print(line, file=sys.stderr)
+        return EXIT_USAGE
+    except UamError as exc:
+        print(f"uamflight: error: {exc}", file=sys.stderr)
+        return EXIT_FAILED
+    except KeyboardInterrupt:
+        print("uamflight: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

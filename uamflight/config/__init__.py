@@ -1,0 +1,89 @@
+"""Pydantic models of every YAML file, and their loaders.
+
+`load_vehicle(path)` gives the `VehicleConfig` whose `arms["right"]` / `arms["left"]` feed the arm model;
+`load_mission(path)` the `MissionConfig`; `load_app(path)` the backends. All raise `ConfigError` with one
+`FILE: path.to.field: message (line N)` entry per problem.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from uamflight.config.app import (
+    AppConfig,
+    FeetechArmsBackend,
+    MavsdkFlightBackend,
+    SimArmsBackend,
+    SimFlightBackend,
+    TelemetryConfig,
+)
+from uamflight.config.base import Strict
+from uamflight.config.loader import load_model, read_yaml
+from uamflight.config.mission import (
+    DetectorConfig,
+    LandingConfig,
+    LocalizationConfig,
+    MissionConfig,
+    ObserverConfig,
+    ProbingConfig,
+    SurfaceConfig,
+)
+from uamflight.config.vehicle import (
+    ARM_SIDES,
+    ArmConfig,
+    ArmSide,
+    JointLimit,
+    LandingGearConfig,
+    RotorConfig,
+    ServoConfig,
+    ThrustModel,
+    VehicleConfig,
+)
+
+#: The directory of the default configs shipped with the repository.
+CONFIG_DIR = Path(__file__).resolve().parents[2] / "config"
+
+
+def load_vehicle(path: str | Path = CONFIG_DIR / "vehicle.yaml") -> VehicleConfig:
+    return load_model(path, VehicleConfig)
+
+
+def load_mission(path: str | Path = CONFIG_DIR / "mission.yaml") -> MissionConfig:
+    return load_model(path, MissionConfig)
+
+
+def load_app(path: str | Path = CONFIG_DIR / "sitl.yaml") -> AppConfig:
+    return load_model(path, AppConfig)
+
+
+__all__ = [
+    "ARM_SIDES",
+    "CONFIG_DIR",
+    "AppConfig",
+    "ArmConfig",
+    "ArmSide",
+    "DetectorConfig",
+    "FeetechArmsBackend",
+    "JointLimit",
+    "LandingConfig",
+    "LandingGearConfig",
+    "LocalizationConfig",
+    "MavsdkFlightBackend",
+    "MissionConfig",
+    "ObserverConfig",
+    "ProbingConfig",
+    "RotorConfig",
+    "ServoConfig",
+    "SimArmsBackend",
+    "SimFlightBackend",
+    "Strict",
+    "SurfaceConfig",
+    "TelemetryConfig",
+    "ThrustModel",
+    "VehicleConfig",
+    "load_app",
+    "load_mission",
+    "load_model",
+    "load_vehicle",
+    "read_yaml",
+]

@@ -1,0 +1,164 @@
+"""Mission and pipeline parameters (config/mission.yaml): seed-system values as defaults."""
+
+from __future__ import annotations
+
+import math
+from typing import Literal, Self
+
+from pydantic import Field, model_validator
+
+from uamflight.config.base import Dir3, Strict, Vec3
+
+Axis = Literal["x", "y", "z"]
+
+
+class MotorLagConfig(Strict):
+    enabled: bool = Field(default=True, description="filter commanded thrusts through a first-order lag")
+    time_constant_s: float = Field(default=0.04, gt=0.0, le=0.5, description="motor time constant [s]")
+
+
+class BiasCalibrationConfig(Strict):
+    enabled: bool = Field(default=True, description="subtract the residual averaged in a held pose")
+    window_s: float = Field(default=1.0, gt=0.0, le=30.0, description="averaging window [s]")
+
+
+class ObserverConfig(Strict):
+    """Momentum-based external torque observer (notes A2)."""
+
+    gain_rad_s: float = Field(default=10.0, gt=0.0, le=200.0, description="observer bandwidth K [rad/s]")
+    motor_lag: MotorLagConfig = MotorLagConfig()
+    arm_compensation: bool = Field(default=True, description="CoM shift and arm momentum from joints")
+    bias_calibration: BiasCalibrationConfig = BiasCalibrationConfig()
+
+
+class DetectorConfig(Strict):
+    """Contact detector on the observer residual."""
+
+    axes: tuple[Axis, ...] = Field(default=("x",), min_length=1, max_length=3, description="watched axes")
+    mode: Literal["per_axis", "norm"] = Field(default="per_axis", description="threshold each axis or the norm")
+    threshold_nm: float = Field(default=0.4, gt=0.0, le=20.0, description="torque threshold [N m]")
+    hysteresis_nm: float = Field(default=0.1, ge=0.0, le=10.0, description="release below threshold - this [N m]")
+    min_duration_s: float = Field(default=0.01, ge=0.0, le=1.0, description="time above threshold [s]")
+    refractory_s: float = Field(default=1.2, ge=0.0, le=10.0, description="dead time after a contact [s]")
+
+    @model_validator(mode="after")
+    def _check(self) -> Self:
+        if self.hysteresis_nm >= self.threshold_nm:
+            raise ValueError("hysteresis_nm must be below threshold_nm")
+        if len(set(self.axes)) != len(self.axes):
+            raise ValueError("axes must not repeat")
+        return self
+
+
+class LocalizationConfig(Strict):
+    angle_gate_deg: float = Field(default=45.0, gt=0.0, le=180.0, description="max angle torque vs arm [deg]")
+    still_speed_m_s: float = Field(default=0.005, ge=0.0, le=1.0, description="below: use probing direction")
+    min_point_separation_m: float = Field(default=0.01, ge=0.0, le=1.0, description="reject closer points [m]")
+
+
+class SurfaceConfig(Strict):
+    max_residual_m: float = Field(default=0.02, gt=0.0, le=1.0, description="max RMS fit residual [m]")
+
+
+class LandingConfig(Strict):
+    approach_height_m: float = Field(default=1.0, gt=0.0, le=10.0, description="approach point above centroid")
+    heading: Literal["downhill", "uphill"] = Field(default="downhill", description="which way the nose faces")
+    ee_forward_m: float = Field(default=0.18, ge=-1.0, le=1.0, description="end-effector body x [m]")
+    ee_lateral_m: float = Field(default=0.45, gt=0.0, le=1.5, description="end-effector |body y| [m]")
+    ee_forward_reach_m: float = Field(default=0.18, ge=0.0, le=1.0, description="pivot -> end-effector x [m]")
+    max_incline_deg: float = Field(default=35.0, gt=0.0, le=60.0, description="refuse steeper roofs [deg]")
+    min_contacts: int = Field(default=2, ge=2, le=10, description="refuse with fewer contacts")
+    descend_speed_m_s: float = Field(default=0.1, gt=0.0, le=1.0, description="final descent speed [m/s]")
+
+
+class ProbingConfig(Strict):
+    """Probing: arms to the probing pose, end-effectors advance along a body direction."""
+
+    direction_body: Dir3 = Field(default=(0.0, -0.2, 1.0), description="advance direction, body FRD [-]")
+    speed_m_s: float = Field(default=0.05, gt=0.0, le=1.0, description="end-effector speed [m/s]")
+    start_body_m: dict[Literal["right", "left"], Vec3] = Field(
+        default={"right": (0.0, 0.35, 0.1), "left": (0.0, -0.35, 0.1)},
+        description="end-effector start points, body FRD [m]",
+    )
+    pose_q_rad: dict[Literal["right", "left"], tuple[float, float, float]] = Field(
+        default={"right": (math.pi / 3, 0.0, 1.6), "left": (-math.pi / 3, 0.0, -1.6)},
+        description="arm pose before probing [rad]",
+    )
+    workspace_margin_m: float = Field(default=0.02, ge=0.0, le=0.5, description="stop this short of reach [m]")
+    first_arm: Literal["right", "left", "auto"] = Field(default="auto", description="which arm probes first")
+
+    @model_validator(mode="after")
+    def _dir(self) -> Self:
+        if math.hypot(*self.direction_body) < 1e-6:
+            raise ValueError("direction_body must not be zero")
+        return self
+
+
+class SearchConfig(Strict):
+    step_down_m: float = Field(default=0.1, gt=0.0, le=1.0, description="descend after an empty probe [m]")
+    max_depth_m: float = Field(default=0.6, ge=0.0, le=10.0, description="give up below start - this [m]")
+
+
+class AfterContactConfig(Strict):
+    climb_m: float = Field(default=0.4, ge=0.0, le=2.0, description="climb after a contact [m]")
+    raise_arm_m: float = Field(default=0.2, ge=0.0, le=1.0, description="lift the contacted arm [m]")
+
+
+class ApproachConfig(Strict):
+    probe_start_ned_m: Vec3 = Field(default=(1.0, 0.0, -1.5), description="probing start, world NED [m]")
+    yaw_deg: float = Field(default=0.0, ge=-360.0, le=360.0, description="heading while probing [deg]")
+
+
+class Mode3DConfig(Strict):
+    enabled: Literal["auto", "on", "off"] = Field(default="auto", description="gather a third contact")
+    shift_m: float = Field(default=0.25, gt=0.0, le=2.0, description="body-x shift for the third probe [m]")
+
+
+class GeofenceConfig(Strict):
+    min_ned_m: Vec3 = Field(default=(-3.0, -3.0, -3.0), description="lower corner, world NED [m]")
+    max_ned_m: Vec3 = Field(default=(3.0, 3.0, 0.5), description="upper corner, world NED [m]")
+
+    @model_validator(mode="after")
+    def _box(self) -> Self:
+        for i in range(3):
+            if self.min_ned_m[i] >= self.max_ned_m[i]:
+                raise ValueError(f"min_ned_m[{i}] must be below max_ned_m[{i}]")
+        return self
+
+
+class TimeoutsConfig(Strict):
+    """Upper bound of every phase [s]; a phase that runs out aborts into the failsafe."""
+
+    preflight_s: float = Field(default=30.0, gt=0.0, le=600.0)
+    takeoff_s: float = Field(default=20.0, gt=0.0, le=600.0)
+    approach_s: float = Field(default=30.0, gt=0.0, le=600.0)
+    probe_s: float = Field(default=120.0, gt=0.0, le=1800.0)
+    plan_s: float = Field(default=5.0, gt=0.0, le=600.0)
+    align_s: float = Field(default=30.0, gt=0.0, le=600.0)
+    set_arms_s: float = Field(default=30.0, gt=0.0, le=600.0)
+    land_s: float = Field(default=60.0, gt=0.0, le=600.0)
+    confirmation_s: float = Field(default=120.0, gt=0.0, le=3600.0)
+    setpoint_tolerance_m: float = Field(default=0.05, gt=0.0, le=1.0, description="'reached' radius [m]")
+
+
+class FailsafeConfig(Strict):
+    action: Literal["land_in_place", "return_and_land"] = Field(default="land_in_place")
+    hold_s: float = Field(default=2.0, ge=0.0, le=60.0, description="hold before the failsafe landing [s]")
+
+
+class MissionConfig(Strict):
+    takeoff_altitude_m: float = Field(default=1.1, gt=0.2, le=20.0, description="take-off altitude [m]")
+    approach: ApproachConfig = ApproachConfig()
+    probing: ProbingConfig = ProbingConfig()
+    search: SearchConfig = SearchConfig()
+    after_contact: AfterContactConfig = AfterContactConfig()
+    mode_3d: Mode3DConfig = Mode3DConfig()
+    observer: ObserverConfig = ObserverConfig()
+    detector: DetectorConfig = DetectorConfig()
+    localization: LocalizationConfig = LocalizationConfig()
+    surface: SurfaceConfig = SurfaceConfig()
+    landing: LandingConfig = LandingConfig()
+    geofence: GeofenceConfig = GeofenceConfig()
+    timeouts: TimeoutsConfig = TimeoutsConfig()
+    failsafe: FailsafeConfig = FailsafeConfig()
+    require_confirmation: bool = Field(default=False, description="operator gate before landing")
