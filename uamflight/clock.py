@@ -10,7 +10,7 @@ import asyncio
 import heapq
 import itertools
 from collections.abc import AsyncIterator, Callable
-from contextlib import asynccontextmanager
+from contextlib import AbstractAsyncContextManager, asynccontextmanager
 
 from uamflight.ports import Clock, TimerHandle
 
@@ -57,8 +57,8 @@ class RealClock:
     def call_at(self, t_s: float, callback: Callable[[], None]) -> TimerHandle:
         return self._loop.call_at(t_s, callback)
 
-    def timeout(self, dt_s: float) -> AsyncIterator[None]:  # type: ignore[override]
-        return clock_timeout(self, dt_s)  # type: ignore[return-value]
+    def timeout(self, dt_s: float) -> AbstractAsyncContextManager[None]:
+        return clock_timeout(self, dt_s)
 
 
 class _SimTimer:
@@ -133,8 +133,8 @@ class SimClock:
     async def sleep(self, dt_s: float) -> None:
         await self.sleep_until(self._t + max(0.0, dt_s))
 
-    def timeout(self, dt_s: float) -> AsyncIterator[None]:  # type: ignore[override]
-        return clock_timeout(self, dt_s)  # type: ignore[return-value]
+    def timeout(self, dt_s: float) -> AbstractAsyncContextManager[None]:
+        return clock_timeout(self, dt_s)
 
     def advance_to(self, t_s: float) -> None:
         """Move time to `t_s` and fire every timer due by then (in deadline order)."""

@@ -35,9 +35,13 @@ class DetectorConfig(Strict):
     """Contact detector on the observer residual."""
 
     axes: tuple[Axis, ...] = Field(default=("x",), min_length=1, max_length=3, description="watched axes")
-    mode: Literal["per_axis", "norm"] = Field(default="per_axis", description="threshold each axis or the norm")
+    mode: Literal["per_axis", "norm"] = Field(
+        default="per_axis", description="threshold each axis or the norm"
+    )
     threshold_nm: float = Field(default=0.4, gt=0.0, le=20.0, description="torque threshold [N m]")
-    hysteresis_nm: float = Field(default=0.1, ge=0.0, le=10.0, description="release below threshold - this [N m]")
+    hysteresis_nm: float = Field(
+        default=0.1, ge=0.0, le=10.0, description="release below threshold - this [N m]"
+    )
     min_duration_s: float = Field(default=0.01, ge=0.0, le=1.0, description="time above threshold [s]")
     refractory_s: float = Field(default=1.2, ge=0.0, le=10.0, description="dead time after a contact [s]")
 
@@ -53,7 +57,9 @@ class DetectorConfig(Strict):
 class LocalizationConfig(Strict):
     angle_gate_deg: float = Field(default=45.0, gt=0.0, le=180.0, description="max angle torque vs arm [deg]")
     still_speed_m_s: float = Field(default=0.005, ge=0.0, le=1.0, description="below: use probing direction")
-    min_point_separation_m: float = Field(default=0.01, ge=0.0, le=1.0, description="reject closer points [m]")
+    min_point_separation_m: float = Field(
+        default=0.01, ge=0.0, le=1.0, description="reject closer points [m]"
+    )
 
 
 class SurfaceConfig(Strict):
@@ -61,7 +67,9 @@ class SurfaceConfig(Strict):
 
 
 class LandingConfig(Strict):
-    approach_height_m: float = Field(default=1.0, gt=0.0, le=10.0, description="approach point above centroid")
+    approach_height_m: float = Field(
+        default=1.0, gt=0.0, le=10.0, description="approach point above centroid"
+    )
     heading: Literal["downhill", "uphill"] = Field(default="downhill", description="which way the nose faces")
     ee_forward_m: float = Field(default=0.18, ge=-1.0, le=1.0, description="end-effector body x [m]")
     ee_lateral_m: float = Field(default=0.45, gt=0.0, le=1.5, description="end-effector |body y| [m]")
@@ -84,7 +92,9 @@ class ProbingConfig(Strict):
         default={"right": (math.pi / 3, 0.0, 1.6), "left": (-math.pi / 3, 0.0, -1.6)},
         description="arm pose before probing [rad]",
     )
-    workspace_margin_m: float = Field(default=0.02, ge=0.0, le=0.5, description="stop this short of reach [m]")
+    workspace_margin_m: float = Field(
+        default=0.02, ge=0.0, le=0.5, description="stop this short of reach [m]"
+    )
     first_arm: Literal["right", "left", "auto"] = Field(default="auto", description="which arm probes first")
 
     @model_validator(mode="after")

@@ -53,7 +53,9 @@ class ArmConfig(Strict):
     q2: JointLimit
     q3: JointLimit
     servos: tuple[ServoConfig, ServoConfig, ServoConfig] = Field(description="servos of q1, q2, q3")
-    max_joint_speed_rad_s: float = Field(default=0.5, gt=0.0, le=10.0, description="joint speed limit [rad/s]")
+    max_joint_speed_rad_s: float = Field(
+        default=0.5, gt=0.0, le=10.0, description="joint speed limit [rad/s]"
+    )
     end_effector_radius_m: float = Field(default=0.02, gt=0.0, le=0.2, description="contact sphere [m]")
     stowed_q_rad: tuple[float, float, float] = Field(description="pose on the ground and in transit [rad]")
 
@@ -121,7 +123,9 @@ class VehicleConfig(Strict):
     thrust: ThrustModel
     landing_gear: LandingGearConfig
     arms: dict[ArmSide, ArmConfig]
-    pivot_separation_min_rad: float = Field(default=1.3, ge=0.0, le=math.pi, description="|q1_r - q1_l| [rad]")
+    pivot_separation_min_rad: float = Field(
+        default=1.3, ge=0.0, le=math.pi, description="|q1_r - q1_l| [rad]"
+    )
 
     @property
     def arm_mass_kg(self) -> float:

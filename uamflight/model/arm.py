@@ -55,8 +55,9 @@ def forward_kinematics_batch(Q: FloatArray, arm: ArmConfig) -> FloatArray:
     B = L2 + L3 * c3
     rho = L1 + B * c2
     h = L3 * s3
-    out = np.stack([-B * s2, rho * s1 + h * c1, -rho * c1 + h * s1], axis=1)
-    return out + np.asarray(arm.pivot_body_m, dtype=float)
+    out: FloatArray = np.stack([-B * s2, rho * s1 + h * c1, -rho * c1 + h * s1], axis=1)
+    out += np.asarray(arm.pivot_body_m, dtype=float)
+    return out
 
 
 def jacobian(q: FloatArray | tuple[float, float, float], arm: ArmConfig) -> FloatArray:
@@ -78,8 +79,12 @@ def jacobian(q: FloatArray | tuple[float, float, float], arm: ArmConfig) -> Floa
     )
 
 
-def within_limits(q: FloatArray | tuple[float, float, float], arm: ArmConfig, tol: float = _LIMIT_TOL_RAD) -> bool:
-    return all(lim.min_rad - tol <= float(v) <= lim.max_rad + tol for v, lim in zip(q, arm.limits, strict=True))
+def within_limits(
+    q: FloatArray | tuple[float, float, float], arm: ArmConfig, tol: float = _LIMIT_TOL_RAD
+) -> bool:
+    return all(
+        lim.min_rad - tol <= float(v) <= lim.max_rad + tol for v, lim in zip(q, arm.limits, strict=True)
+    )
 
 
 def _cos_q3_roots(p: tuple[float, float, float], L1: float, L2: float, L3: float) -> list[float]:
@@ -100,7 +105,9 @@ def _cos_q3_roots(p: tuple[float, float, float], L1: float, L2: float, L3: float
     return [(-b + r) / (2.0 * a), (-b - r) / (2.0 * a)]
 
 
-def _candidates(p: tuple[float, float, float], L1: float, L2: float, L3: float, q1_hint: float) -> list[FloatArray]:
+def _candidates(
+    p: tuple[float, float, float], L1: float, L2: float, L3: float, q1_hint: float
+) -> list[FloatArray]:
     x, y, z = p
     sols: list[FloatArray] = []
     for c in _cos_q3_roots(p, L1, L2, L3):
@@ -170,7 +177,9 @@ def inverse_kinematics(
             qk[2] = (qk[2] + math.pi) % (2.0 * math.pi) - math.pi
             if within_limits(qk, arm):
                 lims = arm.limits
-                found.append(np.array([min(max(v, lim.min_rad), lim.max_rad) for v, lim in zip(qk, lims, strict=True)]))
+                found.append(
+                    np.array([min(max(v, lim.min_rad), lim.max_rad) for v, lim in zip(qk, lims, strict=True)])
+                )
     if not found:
         dist = float(np.linalg.norm(rel))
         raise UnreachableError(
@@ -185,7 +194,8 @@ def sample_joints(arm: ArmConfig, n: int, seed: int = 0) -> FloatArray:
     rng = np.random.default_rng(seed)
     lo = np.array([lim.min_rad for lim in arm.limits])
     hi = np.array([lim.max_rad for lim in arm.limits])
-    return lo + (hi - lo) * rng.random((n, 3))
+    out: FloatArray = lo + (hi - lo) * rng.random((n, 3))
+    return out
 
 
 def workspace(arm: ArmConfig, n: int, seed: int = 0) -> FloatArray:
@@ -199,3 +209,43 @@ def pivots_separated(q1_right: float, q1_left: float, min_sep_rad: float) -> boo
     """True when the two pivots on the shared ring gear keep at least `min_sep_rad` apart (with wrap)."""
     d = abs((q1_right - q1_left + math.pi) % (2.0 * math.pi) - math.pi)
     return d >= min_sep_rad
+
+
+def chain_point_and_velocity(
+    q: tuple[float, float, float],
+    qdot: tuple[float, float, float],
+    L1: float,
+    L2: float,
+    L3: float,
+) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
+    """Position and velocity relative to the pivot of the chain point at lengths (L1, L2, L3) [m, m/s].
+
+    Zeroing trailing lengths gives the intermediate joints: (L1, 0, 0) is the q2 joint, (L1, L2, 0) the
+    elbow. Plain floats: the observer calls this on every arm sample.
+    """
+    q1, q2, q3 = q
+    d1, d2, d3 = qdot
+    s1, c1 = math.sin(q1), math.cos(q1)
+    s2, c2 = math.sin(q2), math.cos(q2)
+    s3, c3 = math.sin(q3), math.cos(q3)
+    B = L2 + L3 * c3
+    rho = L1 + B * c2
+    h = L3 * s3
+    # Chain rule on x = -B s2, y = rho s1 + h c1, z = -rho c1 + h s1 (the rows of `jacobian`).
+    dB = -L3 * s3 * d3
+    drho = dB * c2 - B * s2 * d2
+    dh = L3 * c3 * d3
+    vx = -dB * s2 - B * c2 * d2
+    vy = drho * s1 + rho * c1 * d1 + dh * c1 - h * s1 * d1
+    vz = -drho * c1 + rho * s1 * d1 + dh * s1 + h * c1 * d1
+    return (-B * s2, rho * s1 + h * c1, -rho * c1 + h * s1), (vx, vy, vz)
+
+
+def link_points(q: FloatArray | tuple[float, float, float], arm: ArmConfig) -> FloatArray:
+    """(3, 3): the q2 joint, the elbow and the end-effector in the body frame [m] (rows)."""
+    L1, L2, L3 = arm.link_lengths_m
+    qt = (float(q[0]), float(q[1]), float(q[2]))
+    pivot = np.asarray(arm.pivot_body_m, dtype=float)
+    rows = [chain_point_and_velocity(qt, (0.0, 0.0, 0.0), *lengths)[0] for lengths in
+            ((L1, 0.0, 0.0), (L1, L2, 0.0), (L1, L2, L3))]
+    return np.array(rows) + pivot

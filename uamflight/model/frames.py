@@ -84,7 +84,8 @@ def wrap_pi(a: float) -> float:
 
 def body_to_world(p_body: FloatArray, pos_ned_m: FloatArray, R_wb: FloatArray) -> FloatArray:
     """p_w = p_b + R_b p_e: a body-frame point in the world (the paper's contact point formula)."""
-    return np.asarray(pos_ned_m, dtype=float) + R_wb @ np.asarray(p_body, dtype=float)
+    out: FloatArray = np.asarray(pos_ned_m, dtype=float) + R_wb @ np.asarray(p_body, dtype=float)
+    return out
 
 
 def enu_to_ned(v: FloatArray) -> FloatArray:
