@@ -10,9 +10,11 @@ approach:
 probing:
   direction_body: [0.0, -0.2, 1.0]   # down, slightly inward; mirrored in y for the left arm
   speed_m_s: 0.05                     # seed: 0.05 (0.01 in another version)
+  # Stroke start points. The seed's (0, +-0.35, 0.1) lies inside the inner hole of the workspace
+  # (0.455 m from the pivot in the pivot plane), so we start further out and lower.
   start_body_m:
-    right: [0.0, 0.35, 0.1]
-    left: [0.0, -0.35, 0.1]
+    right: [0.0, 0.40, 0.25]
+    left: [0.0, -0.40, 0.25]
   pose_q_rad:
     right: [1.0472, 0.0, 1.6]         # (pi/3, 0, 1.6)
     left: [-1.0472, 0.0, -1.6]
@@ -36,6 +38,7 @@ observer:
   motor_lag: {enabled: true, time_constant_s: 0.04}
   arm_compensation: true
   bias_calibration: {enabled: true, window_s: 1.0}
+  max_gap_s: 0.1                      # a longer gyro gap re-references the momentum (no blind integration)
 
 detector:
   axes: [x]                           # seed: roll axis only
@@ -62,6 +65,9 @@ landing:
   max_incline_deg: 35.0
   min_contacts: 2
   descend_speed_m_s: 0.1              # seed
+  # x = 0.18 is out of reach on flat ground with q2 in +-0.6 rad: step back toward the stowed pose.
+  ee_forward_min_m: 0.05
+  ee_forward_step_m: 0.01
 
 geofence:                             # seed: setpoints clipped to a +-3 m box
   min_ned_m: [-3.0, -3.0, -3.0]

@@ -29,6 +29,9 @@ class ObserverConfig(Strict):
     motor_lag: MotorLagConfig = MotorLagConfig()
     arm_compensation: bool = Field(default=True, description="CoM shift and arm momentum from joints")
     bias_calibration: BiasCalibrationConfig = BiasCalibrationConfig()
+    max_gap_s: float = Field(
+        default=0.1, gt=0.0, le=5.0, description="longer gyro gaps restart the momentum reference [s]"
+    )
 
 
 class DetectorConfig(Strict):
@@ -77,6 +80,12 @@ class LandingConfig(Strict):
     max_incline_deg: float = Field(default=35.0, gt=0.0, le=60.0, description="refuse steeper roofs [deg]")
     min_contacts: int = Field(default=2, ge=2, le=10, description="refuse with fewer contacts")
     descend_speed_m_s: float = Field(default=0.1, gt=0.0, le=1.0, description="final descent speed [m/s]")
+    ee_forward_min_m: float = Field(
+        default=0.05, ge=-1.0, le=1.0, description="smallest end-effector x tried when IK fails [m]"
+    )
+    ee_forward_step_m: float = Field(
+        default=0.01, gt=0.0, le=0.2, description="x decrement of that search [m]"
+    )
 
 
 class ProbingConfig(Strict):
@@ -85,8 +94,9 @@ class ProbingConfig(Strict):
     direction_body: Dir3 = Field(default=(0.0, -0.2, 1.0), description="advance direction, body FRD [-]")
     speed_m_s: float = Field(default=0.05, gt=0.0, le=1.0, description="end-effector speed [m/s]")
     start_body_m: dict[Literal["right", "left"], Vec3] = Field(
-        default={"right": (0.0, 0.35, 0.1), "left": (0.0, -0.35, 0.1)},
-        description="end-effector start points, body FRD [m]",
+        # The seed's (0, +-0.35, 0.1) lies inside the workspace's inner hole (0.455 m from the pivot).
+        default={"right": (0.0, 0.40, 0.25), "left": (0.0, -0.40, 0.25)},
+        description="end-effector stroke start points, body FRD [m]",
     )
     pose_q_rad: dict[Literal["right", "left"], tuple[float, float, float]] = Field(
         default={"right": (math.pi / 3, 0.0, 1.6), "left": (-math.pi / 3, 0.0, -1.6)},

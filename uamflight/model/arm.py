@@ -246,6 +246,8 @@ def link_points(q: FloatArray | tuple[float, float, float], arm: ArmConfig) -> F
     L1, L2, L3 = arm.link_lengths_m
     qt = (float(q[0]), float(q[1]), float(q[2]))
     pivot = np.asarray(arm.pivot_body_m, dtype=float)
-    rows = [chain_point_and_velocity(qt, (0.0, 0.0, 0.0), *lengths)[0] for lengths in
-            ((L1, 0.0, 0.0), (L1, L2, 0.0), (L1, L2, L3))]
-    return np.array(rows) + pivot
+    rows = [
+        chain_point_and_velocity(qt, (0.0, 0.0, 0.0), *lengths)[0]
+        for lengths in ((L1, 0.0, 0.0), (L1, L2, 0.0), (L1, L2, L3))
+    ]
+    return np.asarray(np.array(rows) + pivot)

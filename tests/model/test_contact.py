@@ -1,0 +1,197 @@
+"""Contact detector state machine, and arm localization on 1000 randomized contacts."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from uamflight.config import DetectorConfig, load_mission, load_vehicle
+from uamflight.model.arm import forward_kinematics, jacobian
+from uamflight.model.contact import ContactDetector, contact_point_world, localize
+from uamflight.model.frames import euler_to_matrix
+
+VEHICLE = load_vehicle()
+MISSION = load_mission()
+DT = 0.004
+
+
+def _feed(det: ContactDetector, t0: float, levels: list[float], axis: int = 0) -> list[tuple[int, float]]:
+    """Feed a sequence of torque levels on one axis; return (index, onset) of the events."""
+    out = []
+    for i, v in enumerate(levels):
+        tau = [0.0, 0.0, 0.0]
+        tau[axis] = v
+        ev = det.update(t0 + i * DT, (tau[0], tau[1], tau[2]))
+        if ev is not None:
+            out.append((i, ev.onset_t_s))
+    return out
+
+
+def _det(**kw: object) -> ContactDetector:
+    d = ContactDetector(DetectorConfig(**kw))  # type: ignore[arg-type]
+    d.arm(0.0)
+    return d
+
+
+def test_min_duration_and_hysteresis() -> None:
+    d = _det(threshold_nm=0.4, hysteresis_nm=0.1, min_duration_s=0.01, refractory_s=1.2)
+    # Above for 2 samples (8 ms < 10 ms), then below the release level: no event.
+    assert _feed(d, 0.0, [0.0, 0.5, 0.5, 0.2, 0.2]) == []
+    # Above, a dip into the hysteresis band (0.35 > 0.3) keeps the onset; 12 ms after it, it counts.
+    ev = _feed(d, 1.0, [0.0, -0.5, -0.35, -0.45, -0.45, 0.0])
+    assert [i for i, _ in ev] == [4]
+    assert ev[0][1] == pytest.approx(1.0 + DT)  # onset is the first sample above threshold
+
+
+def test_refractory_and_release_before_a_new_contact() -> None:
+    d = _det(threshold_nm=0.4, hysteresis_nm=0.1, min_duration_s=0.0, refractory_s=1.2)
+    n = int(3.0 / DT)
+    # Pressing on for 3 s: one event only, even after the refractory time (no release).
+    assert len(_feed(d, 0.0, [0.6] * n)) == 1
+    d = _det(threshold_nm=0.4, hysteresis_nm=0.1, min_duration_s=0.0, refractory_s=1.2)
+    # Bounces: touch, release, touch again after 0.5 s (ignored), after 1.5 s (counted).
+    seq = [0.0] * n
+    for start in (0.1, 0.6, 1.6):
+        for k in range(5):
+            seq[int(start / DT) + k] = 0.7
+    ev = _feed(d, 0.0, seq)
+    assert [round(i * DT, 3) for i, _ in ev] == [0.1, 1.6]
+
+
+def test_armed_only_when_told() -> None:
+    d = ContactDetector(DetectorConfig(min_duration_s=0.0))
+    assert not d.armed
+    assert _feed(d, 0.0, [1.0] * 5) == []
+    d.arm(10.0)
+    assert d.armed
+    assert _feed(d, 9.9, [1.0] * 5) == []  # samples before the arming time
+    assert len(_feed(d, 10.0, [0.0, 1.0])) == 1
+    d.disarm()
+    assert _feed(d, 20.0, [0.0, 1.0]) == []
+
+
+def test_axes_and_norm_mode() -> None:
+    # Roll only: a pitch torque is not watched.
+    assert _feed(_det(min_duration_s=0.0), 0.0, [0.0, 2.0], axis=1) == []
+    d = _det(axes=("x", "y"), min_duration_s=0.0)
+    assert len(_feed(d, 0.0, [0.0, -2.0], axis=1)) == 1
+    d = _det(axes=("x", "y"), mode="norm", threshold_nm=0.4, min_duration_s=0.0)
+    assert d.update(0.0, (0.3, 0.3, 5.0)) is not None  # |(0.3, 0.3)| = 0.42 > 0.4, z not watched
+    d = _det(axes=("x", "y"), min_duration_s=0.0)
+    ev = d.update(0.0, (0.1, -0.5, 0.0))
+    assert ev is not None and ev.axis == "y" and ev.tau_nm == (0.1, -0.5, 0.0)
+    assert _det(min_duration_s=0.0).update(0.0, (math.nan, 0.0, 0.0)) is None
+
+
+# --- localization ---------------------------------------------------------------------------------------
+
+PROBE_DIR = {"right": (0.0, -0.2, 1.0), "left": (0.0, 0.2, 1.0)}  # mirrored in y for the left arm
+POSE = MISSION.probing.pose_q_rad
+
+
+def _random_contact(rng: np.random.Generator, side: str):  # type: ignore[no-untyped-def]
+    """A reachable end-effector point near the probing workspace, moving along the probing direction."""
+    arm = VEHICLE.arms[side]  # type: ignore[index]
+    sgn = 1.0 if side == "right" else -1.0
+    d = np.asarray(PROBE_DIR[side]) / np.linalg.norm(PROBE_DIR[side])
+    while True:
+        q = np.array(POSE[side]) + rng.uniform([-0.6, -0.5, -0.5], [0.6, 0.5, 0.25]) * [1.0, 1.0, sgn]
+        J = jacobian(q, arm)
+        if np.linalg.cond(J) > 50.0:
+            continue  # near a singularity no joint rate gives a clean straight probe
+        qdot = np.linalg.solve(J, MISSION.probing.speed_m_s * d)
+        if np.max(np.abs(qdot)) <= arm.max_joint_speed_rad_s:
+            return q, qdot
+
+
+def _roof_force_body(rng: np.random.Generator, d: np.ndarray) -> np.ndarray:
+    """Unit force of a roof on the end-effector: the up-normal of a roof of random incline (0-35 deg) and
+    heading under a level vehicle, plus Coulomb friction (mu 0-0.3) against the sliding direction."""
+    inc, hdg = math.radians(rng.uniform(0.0, 35.0)), rng.uniform(0.0, 2 * math.pi)
+    n = np.array([math.sin(inc) * math.cos(hdg), math.sin(inc) * math.sin(hdg), -math.cos(inc)])
+    slide = d - (d @ n) * n
+    mu = rng.uniform(0.0, 0.3)
+    f = n - (mu * slide / np.linalg.norm(slide) if np.linalg.norm(slide) > 1e-9 else 0.0)
+    return np.asarray(f / np.linalg.norm(f))
+
+
+def _trials(n: int, noise_nm: float, seed: int) -> tuple[int, int, int, list[float]]:
+    rng = np.random.default_rng(seed)
+    right = wrong = none = 0
+    angles: list[float] = []
+    cfg = MISSION.localization
+    for _ in range(n):
+        side = "right" if rng.random() < 0.5 else "left"
+        other = "left" if side == "right" else "right"
+        q, qdot = _random_contact(rng, side)
+        arm = VEHICLE.arms[side]  # type: ignore[index]
+        p = forward_kinematics(q, arm)
+        f = _roof_force_body(rng, np.asarray(PROBE_DIR[side]) / np.linalg.norm(PROBE_DIR[side]))
+        tau = np.cross(p, f)
+        # Scale so the roll residual is what a detector at 0.4 N m fires on (0.4-1.2 N m at detection).
+        tau *= rng.uniform(0.4, 1.2) / max(abs(tau[0]), 1e-9)
+        tau_hat = tau + rng.normal(0.0, noise_nm, 3)
+        arms = {side: (tuple(q), tuple(qdot)), other: (POSE[other], (0.0, 0.0, 0.0))}
+        loc = localize(tuple(tau_hat), arms, VEHICLE, PROBE_DIR, cfg)  # type: ignore[arg-type]
+        if loc.side == side:
+            right += 1
+            assert loc.p_e_body_m == pytest.approx(tuple(p))
+        elif loc.side is None:
+            none += 1
+        else:
+            wrong += 1
+        angles.append(loc.angle_deg[side])  # type: ignore[index]
+    return right, wrong, none, angles
+
+
+def test_localization_1000_noiseless_contacts_never_the_wrong_arm() -> None:
+    right, wrong, none, angles = _trials(1000, 0.0, seed=1)
+    print(f"noiseless: right {right}, wrong {wrong}, unlocalized {none}, worst angle {max(angles):.1f} deg")
+    assert wrong == 0
+    assert right >= 995
+
+
+def test_localization_1000_contacts_with_real_hover_noise() -> None:
+    # 0.05 N m per axis: the real vehicle's hover residual std at K = 10 (seed notes: 0.06 / 0.05 / 0.03),
+    # i.e. gyro noise, vibration and model error together, applied to the estimate at detection time.
+    right, wrong, none, angles = _trials(1000, 0.05, seed=2)
+    print(
+        f"noise 0.05 N m: right {right}, wrong {wrong}, unlocalized {none}, "
+        f"p99 angle {np.percentile(angles, 99):.1f} deg"
+    )
+    assert right >= 995
+    assert wrong == 0
+
+
+def test_localization_uses_motion_then_probing_direction() -> None:
+    cfg = MISSION.localization
+    q_r, q_l = POSE["right"], POSE["left"]
+    p = forward_kinematics(q_r, VEHICLE.arms["right"])
+    f = -np.asarray(PROBE_DIR["right"]) / np.linalg.norm(PROBE_DIR["right"])
+    tau = tuple(np.cross(p, f))
+    still = {"right": (q_r, (0.0, 0.0, 0.0)), "left": (q_l, (0.0, 0.0, 0.0))}
+    loc = localize(tau, still, VEHICLE, PROBE_DIR, cfg)  # type: ignore[arg-type]
+    assert loc.side == "right" and loc.angle_deg["right"] == pytest.approx(0.0, abs=1e-6)
+    # The mirrored torque is the other arm's; a pure yaw torque is neither arm's: unlocalized.
+    neg = tuple(-v for v in tau)
+    assert localize(neg, still, VEHICLE, PROBE_DIR, cfg).side == "left"  # type: ignore[arg-type]
+    yaw_only = localize((0.0, 0.0, 0.5), still, VEHICLE, PROBE_DIR, cfg)  # type: ignore[arg-type]
+    assert yaw_only.side is None and yaw_only.p_e_body_m is None
+    # Moving sideways (+x): the virtual force follows the motion, not the probing direction.
+    qdot = tuple(np.linalg.solve(jacobian(q_r, VEHICLE.arms["right"]), [0.05, 0.0, 0.0]))
+    moving = {"right": (q_r, qdot), "left": (q_l, (0.0, 0.0, 0.0))}
+    loc = localize(tuple(np.cross(p, [-1.0, 0.0, 0.0])), moving, VEHICLE, PROBE_DIR, cfg)  # type: ignore[arg-type]
+    assert loc.side == "right" and loc.f_virtual_body["right"] == pytest.approx((-1.0, 0.0, 0.0))
+    assert localize((0.0, 0.0, 0.0), still, VEHICLE, PROBE_DIR, cfg).side is None  # type: ignore[arg-type]
+
+
+def test_contact_point_world() -> None:
+    R = euler_to_matrix(0.1, -0.2, 1.0)
+    p = contact_point_world((1.0, 2.0, -1.5), R, (0.1, 0.45, 0.3))
+    np.testing.assert_allclose(p, np.array([1.0, 2.0, -1.5]) + R @ np.array([0.1, 0.45, 0.3]), atol=1e-15)
+    yaw90 = euler_to_matrix(0.0, 0.0, math.pi / 2)
+    np.testing.assert_allclose(
+        contact_point_world((0, 0, 0), yaw90, (1.0, 0.0, 0.0)), (0.0, 1.0, 0.0), atol=1e-15
+    )

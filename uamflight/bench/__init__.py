@@ -1,0 +1,1 @@
+"""Benchmarks behind `uamflight bench NAME`: the speed targets of the issues, measured on this machine."""

@@ -1,0 +1,192 @@
+"""Contact detection on the observer residual, and which arm touched (the paper's virtual-moment test).
+
+The detector only listens while armed (probing): the residual also rises in manoeuvres and transients,
+so outside probing a crossing is not a contact (paper; notes A5). After a contact it stays deaf for the
+refractory time and until the residual has dropped below the release level, so one touch that keeps
+pressing, or bounces, gives one event.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Literal
+
+import numpy as np
+
+from uamflight.model.arm import forward_kinematics, jacobian
+from uamflight.model.frames import FloatArray
+
+if TYPE_CHECKING:
+    from collections.abc import Mapping
+
+    from uamflight.config.mission import DetectorConfig, LocalizationConfig
+    from uamflight.config.vehicle import ArmSide, VehicleConfig
+
+Vec3f = tuple[float, float, float]
+_AXIS_INDEX = {"x": 0, "y": 1, "z": 2}
+_AXIS_NAMES: tuple[Literal["x"], Literal["y"], Literal["z"]] = ("x", "y", "z")
+
+
+@dataclass(frozen=True)
+class ContactEvent:
+    """A registered contact: `t_s` when it was confirmed, `onset_t_s` the first sample above threshold."""
+
+    t_s: float
+    onset_t_s: float
+    tau_nm: Vec3f
+    axis: Literal["x", "y", "z", "norm"]
+
+
+class ContactDetector:
+    """Threshold with hysteresis, minimum duration and refractory time on the configured axes."""
+
+    __slots__ = (
+        "_above", "_armed", "_axes", "_deaf_until", "_latched", "_min_dur", "_norm", "_onset", "_refractory",
+        "_release", "_threshold",
+    )  # fmt: skip
+
+    def __init__(self, cfg: DetectorConfig) -> None:
+        self._axes = tuple(_AXIS_INDEX[a] for a in cfg.axes)
+        self._norm = cfg.mode == "norm"
+        self._threshold = cfg.threshold_nm
+        self._release = cfg.threshold_nm - cfg.hysteresis_nm
+        self._min_dur = cfg.min_duration_s
+        self._refractory = cfg.refractory_s
+        self._armed = False
+        self._deaf_until = -math.inf
+        self._above = False
+        self._latched = False
+        self._onset = 0.0
+
+    @property
+    def armed(self) -> bool:
+        return self._armed
+
+    def arm(self, t_s: float) -> None:
+        """Listen from t_s on (earlier samples are ignored)."""
+        self._armed = True
+        self._deaf_until = t_s
+        self._above = False
+        self._latched = False
+
+    def disarm(self) -> None:
+        self._armed = False
+        self._above = False
+        self._latched = False
+
+    def update(self, t_s: float, tau: Vec3f) -> ContactEvent | None:
+        """One residual sample [N m]; returns the event on the sample that confirms a contact."""
+        if not self._armed or t_s < self._deaf_until:
+            return None
+        if self._norm:
+            s = 0.0
+            for i in self._axes:
+                s += tau[i] * tau[i]
+            level = math.sqrt(s)
+            axis_i = -1
+        else:
+            level = -1.0
+            axis_i = 0
+            for i in self._axes:
+                v = abs(tau[i])
+                if v > level:
+                    level, axis_i = v, i
+        if not math.isfinite(level):
+            return None
+        if self._latched:
+            # After a contact: wait for the release level before a new onset can count.
+            if level < self._release:
+                self._latched = False
+            return None
+        if self._above:
+            if level < self._release:
+                self._above = False
+                return None
+        elif level > self._threshold:
+            self._above = True
+            self._onset = t_s
+        else:
+            return None
+        if t_s - self._onset < self._min_dur:
+            return None
+        self._above = False
+        self._latched = True
+        self._deaf_until = t_s + self._refractory
+        axis: Literal["x", "y", "z", "norm"] = "norm" if axis_i < 0 else _AXIS_NAMES[axis_i]
+        return ContactEvent(t_s=t_s, onset_t_s=self._onset, tau_nm=(tau[0], tau[1], tau[2]), axis=axis)
+
+
+@dataclass(frozen=True)
+class Localization:
+    """Which arm touched (None: no arm's virtual moment within the gate), the angles, the winner's point."""
+
+    side: ArmSide | None
+    angle_deg: dict[ArmSide, float] = field(default_factory=dict)
+    p_e_body_m: Vec3f | None = None
+    f_virtual_body: dict[ArmSide, Vec3f] = field(default_factory=dict)
+
+
+def _unit(v: FloatArray) -> FloatArray | None:
+    n = float(np.linalg.norm(v))
+    if not math.isfinite(n) or n < 1e-12:
+        return None
+    return np.asarray(v / n)
+
+
+def _angle_deg(a: FloatArray, b: FloatArray) -> float:
+    ua, ub = _unit(a), _unit(b)
+    if ua is None or ub is None:
+        return math.nan
+    return math.degrees(math.acos(max(-1.0, min(1.0, float(ua @ ub)))))
+
+
+def localize(
+    tau_nm: Vec3f,
+    arms: Mapping[ArmSide, tuple[Vec3f, Vec3f]],
+    vehicle: VehicleConfig,
+    probing_dir_body: Mapping[ArmSide, Vec3f],
+    cfg: LocalizationConfig,
+) -> Localization:
+    """Match the observed 3-axis torque against each arm's virtual moment p_e x f_v.
+
+    A contact force f at p gives the external torque p x f; the roof pushes back against the motion, so
+    f_v = -J qdot / |J qdot|, or minus the probing direction when the end-effector is (nearly) still.
+    Pass the full 3-axis tau_hat even when the detector watches one axis. `p_e` is taken from the body
+    origin (the arm pivot), as in the paper; the CoM shift of the arms is a few millimetres.
+    """
+    tau = np.asarray(tau_nm, dtype=float)
+    angles: dict[ArmSide, float] = {}
+    points: dict[ArmSide, Vec3f] = {}
+    forces: dict[ArmSide, Vec3f] = {}
+    for side, (q, qdot) in arms.items():
+        arm = vehicle.arms[side]
+        p_e = forward_kinematics(q, arm)
+        v_e = jacobian(q, arm) @ np.asarray(qdot, dtype=float)
+        speed = float(np.linalg.norm(v_e))
+        f_v = _unit(-v_e) if speed >= cfg.still_speed_m_s else None
+        if f_v is None:
+            f_v = _unit(-np.asarray(probing_dir_body[side], dtype=float))
+        if f_v is None:
+            continue
+        ang = _angle_deg(np.cross(p_e, f_v), tau)
+        if math.isnan(ang):
+            continue
+        angles[side] = ang
+        points[side] = (float(p_e[0]), float(p_e[1]), float(p_e[2]))
+        forces[side] = (float(f_v[0]), float(f_v[1]), float(f_v[2]))
+    if not angles:
+        return Localization(side=None, angle_deg=angles, f_virtual_body=forces)
+    best = min(angles, key=lambda s: angles[s])
+    if angles[best] >= cfg.angle_gate_deg:
+        return Localization(side=None, angle_deg=angles, f_virtual_body=forces)
+    return Localization(side=best, angle_deg=angles, p_e_body_m=points[best], f_virtual_body=forces)
+
+
+def contact_point_world(
+    pos_ned_m: FloatArray | Vec3f, R_wb: FloatArray, p_e_body_m: FloatArray | Vec3f
+) -> FloatArray:
+    """p_c = p_b + R_b p_e: the end-effector contact point in the world, NED [m]."""
+    return np.asarray(
+        np.asarray(pos_ned_m, dtype=float) + np.asarray(R_wb, dtype=float) @ np.asarray(p_e_body_m)
+    )
