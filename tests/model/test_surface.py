@@ -43,7 +43,9 @@ def test_noiseless_points_give_the_exact_plane(p: tuple[float, float, int]) -> N
     fits.append(plane_from_two_points_and_axis(pts[0], pts[1], e1 + 0.3 * e2))
     for pl in fits:
         assert pl.incline_deg == pytest.approx(incline, abs=1e-9)
-        assert _angle_diff_deg(pl.downhill_heading_deg, heading) < 1e-9
+        # The heading is the direction of the normal's horizontal part, of length sin(incline): its
+        # round-off grows as 1/sin(incline) (undefined on a level roof), the incline's does not.
+        assert _angle_diff_deg(pl.downhill_heading_deg, heading) < 1e-9 / math.sin(math.radians(incline))
         assert 0.0 <= pl.downhill_heading_deg < 360.0
         np.testing.assert_allclose(pl.normal, n, atol=1e-12)
         assert pl.normal[2] < 0.0
