@@ -1,0 +1,128 @@
+"""`uamflight bench sim`: real-time factor of the SITL world, measured as the app runs it.
+
+Both cases run the lockstep loop the SimBackend runs (sim.lockstep) on an asyncio loop at 1 kHz
+physics, with the consumers the app has (gyro, motors and arms streams drained) and an offboard stream:
+- hover: 1.5 m hover, both arms moving sinusoidally (joint commands at 50 Hz);
+- roof: disarmed, resting on the 30.5 deg roof in the landing pose (four contacts).
+RTF = simulated seconds / wall seconds. `cpu_rtf_*` uses process CPU time instead, which is what
+to compare when other jobs share the machine.
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import json
+import math
+import time
+from collections.abc import AsyncIterator, Awaitable, Callable
+from typing import Any
+
+from sim.core import SimCore
+from sim.lockstep import Lockstep
+from sim.poses import landing_joints, rest_on_roof
+from sim.scenario import Scenario, load_scenario
+from uamflight.clock import SimClock
+from uamflight.config import load_vehicle
+
+TARGET_HOVER = 30.0
+TARGET_ROOF = 8.0
+
+
+async def _drain(it: AsyncIterator[Any]) -> None:
+    async for _ in it:
+        pass
+
+
+def _measure(
+    core: SimCore, seconds: float, work: Callable[[SimClock], Awaitable[None]]
+) -> tuple[float, float]:
+    """Run the lockstep loop with the app's three consumers and `work`; wall and CPU seconds of `work`."""
+    clock = SimClock()
+    loop = Lockstep(core, clock)
+
+    async def main() -> tuple[float, float]:
+        async with asyncio.TaskGroup() as tg:
+            physics = tg.create_task(loop.run(seconds + 30.0))
+            for topic in (loop.gyro, loop.motors, loop.arms):
+                tg.create_task(_drain(topic.subscribe()))
+            await clock.sleep(0.5)  # warm-up
+            w0, c0 = time.perf_counter(), time.process_time()
+            await work(clock)
+            w, c = time.perf_counter() - w0, time.process_time() - c0
+            loop.stop()
+        del physics
+        return w, c
+
+    return asyncio.run(main())
+
+
+def _hover(seconds: float) -> dict[str, float]:
+    vehicle = load_vehicle()
+    core = SimCore(vehicle, Scenario.model_validate({"roof": {"present": False}}))
+    ap = core.ap
+
+    async def work(clk: SimClock) -> None:
+        ap.arm(clk.now())
+        ap.takeoff(clk.now(), 1.5)
+        t_end = clk.now() + seconds
+        k = 0
+        while clk.now() < t_end:
+            t = clk.now()
+            if k % 2 == 0:  # 25 Hz offboard stream
+                ap.set_setpoint(t, "position", (0.0, 0.0, -1.6), 0.0)
+                if ap.mode == "hold":
+                    ap.start_offboard(t)
+            for first, s in ((0, 1.0), (3, -1.0)):  # both arms, sinusoids within the joint limits
+                q = (
+                    s * (math.pi / 3 + 0.3 * math.sin(t)),
+                    0.2 * math.sin(1.3 * t),
+                    s * (1.5 - 0.3 * math.sin(0.7 * t)),
+                )
+                core.servos.command(first, q, 0.5)
+            k += 1
+            await clk.sleep(0.02)
+
+    try:
+        wall, cpu = _measure(core, seconds, work)
+    finally:
+        core.close()
+    return {"rtf_hover": seconds / wall, "cpu_rtf_hover": seconds / cpu}
+
+
+def _roof(seconds: float) -> dict[str, float]:
+    vehicle = load_vehicle()
+    sc = load_scenario("paper-30.5")
+    core = SimCore(vehicle, sc)
+    joints = landing_joints(vehicle, sc.roof.incline_deg)
+    core.place_at_rest(*rest_on_roof(vehicle, sc.roof, joints), joints)
+
+    async def work(clk: SimClock) -> None:
+        await clk.sleep(seconds)
+
+    try:
+        wall, cpu = _measure(core, seconds, work)
+        contacts = len([c for c in core.world.contacts() if c.other == "roof"])
+    finally:
+        core.close()
+    return {"rtf_roof": seconds / wall, "cpu_rtf_roof": seconds / cpu, "roof_contacts": float(contacts)}
+
+
+def run_bench(args: argparse.Namespace) -> int:
+    seconds = 5.0 if getattr(args, "quick", False) else 20.0
+    out: dict[str, float | bool] = {"physics_hz": 1000.0, "sim_seconds": seconds}
+    out.update(_hover(seconds))
+    out.update(_roof(seconds))
+    out["meets_targets"] = bool(out["rtf_hover"] >= TARGET_HOVER and out["rtf_roof"] >= TARGET_ROOF)
+    if getattr(args, "json", False):
+        print(json.dumps(out))
+    else:
+        print(
+            f"hover, arms moving : RTF {out['rtf_hover']:6.1f} x (CPU {out['cpu_rtf_hover']:5.1f} x), "
+            f"target >= {TARGET_HOVER:g}"
+        )
+        print(
+            f"resting on 30.5 deg: RTF {out['rtf_roof']:6.1f} x (CPU {out['cpu_rtf_roof']:5.1f} x), "
+            f"target >= {TARGET_ROOF:g}"
+        )
+    return 0 if out["meets_targets"] else 1

@@ -1,0 +1,330 @@
+"""Virtual Feetech STS servos answering the bus protocol on a pseudo-terminal.
+
+`FeetechEmulator(ids).start()` opens a pty pair and returns the slave path; the real driver opens that
+path as if it were the USB adapter. Each servo has the STS memory table. Standalone, a servo with torque
+on moves its present position toward the goal at the goal speed (0 = the servo's maximum); driven
+externally (`set_present`, from the SITL joints) it reports what it is told and only stores goals.
+
+Why a thread and not an asyncio task: tests and the CLI drive the emulator from synchronous code and
+from event loops that come and go (one per pytest test); a thread that owns the master fd is
+independent of all of them, and select() releases the GIL so the driver's loop is not starved.
+The bench runs it in its own process (`python -m sim.feetech_emulator`) to keep its cost out of the
+driver's CPU time.
+
+Fault injection per servo (`faults(id)`): silent, corrupt the next N replies' checksum, reply late,
+report error bits; bus-wide: echo every request (as some half-duplex adapters do), garbage before the
+next reply. Writes to ID change the ID after the reply (sent from the old ID); baud changes are stored
+but a pty has no baud rate.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import select
+import signal
+import sys
+import threading
+import time
+import tty
+from collections import deque
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from types import TracebackType
+from typing import Self
+
+from uamflight.backends.feetech import codec
+from uamflight.backends.feetech import registers as regs
+from uamflight.backends.feetech.codec import BROADCAST_ID, Instruction, Packet
+
+MAX_SPEED_STEPS_S = 3400.0  # what an STS reaches with Goal_Speed 0 ([LNX])
+_IDLE_POLL_S = 0.02
+_READ_ONLY = frozenset(range(0, 5)) | frozenset(range(56, 71))
+
+
+@dataclass
+class ServoFaults:
+    silent: bool = False
+    corrupt_replies: int = 0  # the next N replies get a wrong checksum
+    delay_s: float = 0.0  # extra delay before each reply
+    error_bits: int = 0  # reported in every status packet and in register 65
+
+
+class VirtualServo:
+    def __init__(self, servo_id: int, model_number: int = 777, firmware: tuple[int, int] = (3, 10)) -> None:
+        m = bytearray(256)
+        m[0], m[1] = firmware
+        m[3:5] = model_number.to_bytes(2, "little")
+        m[5] = servo_id
+        m[8] = 1  # reply to every instruction
+        m[11:13] = (4095).to_bytes(2, "little")
+        m[13], m[14], m[15] = 70, 140, 40
+        m[16:18] = (1000).to_bytes(2, "little")
+        m[48:50] = (1000).to_bytes(2, "little")
+        m[55] = 1  # locked
+        m[62], m[63] = 120, 30  # 12.0 V, 30 degC
+        self.mem = m
+        self.faults = ServoFaults()
+        self.external = False
+        self.position_steps = float(regs.CENTER_STEPS)
+        self.speed_steps_s = 0.0
+        self.load_permille = 0
+        self.current_counts = 0
+        self.eeprom_writes = 0  # writes below address 40 while Lock = 0 (what would persist)
+        self.pending_write: tuple[int, bytes] | None = None  # REG_WRITE buffer, applied by ACTION
+        self._store(self.mem)
+
+    @property
+    def servo_id(self) -> int:
+        return self.mem[5]
+
+    def goal(self) -> tuple[int, int]:
+        return (
+            codec.decode_register(regs.GOAL_POSITION, self.mem, regs.GOAL_POSITION.address),
+            codec.decode_register(regs.GOAL_SPEED, self.mem, regs.GOAL_SPEED.address),
+        )
+
+    def step(self, dt_s: float) -> None:
+        """The standalone model: approach the goal at the goal speed when torque is on."""
+        if self.external or dt_s <= 0.0:
+            return
+        if self.mem[40] == 0:
+            self.speed_steps_s = 0.0
+        else:
+            goal, speed = self.goal()
+            v = float(abs(speed)) or MAX_SPEED_STEPS_S
+            err = goal - self.position_steps
+            move = max(-v * dt_s, min(v * dt_s, err))
+            self.position_steps += move
+            self.speed_steps_s = move / dt_s
+            self.current_counts = int(abs(self.speed_steps_s) * 0.05)
+        self._store(self.mem)
+
+    def _store(self, m: bytearray) -> None:
+        pos = max(-32767, min(32767, round(self.position_steps)))
+        spd = max(-32767, min(32767, round(self.speed_steps_s)))
+        m[56:58] = codec.encode_register(regs.PRESENT_POSITION, pos)
+        m[58:60] = codec.encode_register(regs.PRESENT_SPEED, spd)
+        m[60:62] = codec.encode_register(regs.PRESENT_LOAD, max(-1023, min(1023, self.load_permille)))
+        m[65] = self.faults.error_bits
+        m[66] = 1 if abs(spd) > 0 else 0
+        m[69:71] = codec.encode_register(regs.PRESENT_CURRENT, max(-32767, min(32767, self.current_counts)))
+
+    def write(self, address: int, data: bytes) -> None:
+        for i, b in enumerate(data):
+            a = address + i
+            if a in _READ_ONLY or a > 255:
+                continue
+            if a < regs.EEPROM_END_ADDRESS and a != 5 and self.mem[55] == 0:
+                self.eeprom_writes += 1
+            if a != 5:  # the ID changes after the reply (see FeetechEmulator._execute)
+                self.mem[a] = b
+
+
+class FeetechEmulator:
+    """N virtual servos on one pseudo-terminal. Use as a context manager or start()/stop()."""
+
+    def __init__(self, ids: Sequence[int], models: Mapping[int, int] | None = None, echo: bool = False):
+        self._servos: dict[int, VirtualServo] = {
+            i: VirtualServo(i, (models or {}).get(i, regs.MODEL_NUMBERS["STS3215"])) for i in ids
+        }
+        self.echo = echo
+        self.requests: deque[Packet] = deque(maxlen=1000)
+        self.garbage_before_next_reply = b""
+        self.lock = threading.Lock()  # guards the servos' memory against the caller's thread
+        self._master = -1
+        self._slave = -1
+        self.path = ""
+        self._thread: threading.Thread | None = None
+        self._stop = threading.Event()
+        self._parser = codec.StreamParser()
+        self._last_step = time.monotonic()
+
+    # --- lifecycle ------------------------------------------------------------------------------------
+
+    def start(self) -> str:
+        self._master, self._slave = os.openpty()
+        tty.setraw(self._slave)  # no line discipline: 0x0D, 0x11, 0x13 must pass untouched
+        tty.setraw(self._master)
+        self.path = os.ttyname(self._slave)
+        self._thread = threading.Thread(target=self._run, name="feetech-emulator", daemon=True)
+        self._thread.start()
+        return self.path
+
+    def stop(self) -> None:
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join(timeout=2.0)
+            self._thread = None
+        for fd in (self._master, self._slave):
+            if fd >= 0:
+                os.close(fd)
+        self._master = self._slave = -1
+
+    def __enter__(self) -> Self:
+        self.start()
+        return self
+
+    def __exit__(
+        self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None
+    ) -> None:
+        self.stop()
+
+    # --- the caller's handles -------------------------------------------------------------------------
+
+    def servo(self, servo_id: int) -> VirtualServo:
+        return self._servos[servo_id]
+
+    @property
+    def ids(self) -> list[int]:
+        return sorted(self._servos)
+
+    def faults(self, servo_id: int) -> ServoFaults:
+        return self._servos[servo_id].faults
+
+    def set_present(
+        self, servo_id: int, position_steps: float, speed_steps_s: float = 0.0, load_permille: int = 0
+    ) -> None:
+        """Drive a servo from outside (SITL joints): it reports these values until `release`."""
+        with self.lock:
+            s = self._servos[servo_id]
+            s.external = True
+            s.position_steps, s.speed_steps_s, s.load_permille = position_steps, speed_steps_s, load_permille
+            s._store(s.mem)
+
+    def release(self, servo_id: int) -> None:
+        with self.lock:
+            self._servos[servo_id].external = False
+
+    def goal(self, servo_id: int) -> tuple[int, int]:
+        with self.lock:
+            return self._servos[servo_id].goal()
+
+    # --- the bus side ---------------------------------------------------------------------------------
+
+    def _run(self) -> None:
+        while not self._stop.is_set():
+            try:
+                ready, _, _ = select.select([self._master], [], [], _IDLE_POLL_S)
+                data = os.read(self._master, 4096) if ready else b""
+            except OSError:
+                return  # fd closed under us by stop()
+            with self.lock:
+                now = time.monotonic()
+                for s in self._servos.values():
+                    s.step(now - self._last_step)
+                self._last_step = now
+                out = [self._execute(item) for item in self._parser.feed(data) if isinstance(item, Packet)]
+            for chunks in out:
+                for delay_s, chunk in chunks:
+                    if delay_s > 0.0:
+                        time.sleep(delay_s)
+                    try:
+                        os.write(self._master, chunk)
+                    except OSError:
+                        return
+
+    def _reply(self, s: VirtualServo, data: bytes = b"") -> tuple[float, bytes]:
+        frame = bytearray(codec.status(s.servo_id, s.faults.error_bits, data))
+        if s.faults.corrupt_replies > 0:
+            s.faults.corrupt_replies -= 1
+            frame[-1] ^= 0x5A
+        return s.faults.delay_s, bytes(frame)
+
+    def _targets(self, servo_id: int) -> list[VirtualServo]:
+        if servo_id == BROADCAST_ID:
+            return [self._servos[i] for i in sorted(self._servos)]
+        s = self._servos.get(servo_id)
+        return [s] if s is not None else []
+
+    def _execute(self, pkt: Packet) -> list[tuple[float, bytes]]:
+        """Apply one instruction; the chunks to send (delay before each, bytes)."""
+        self.requests.append(pkt)
+        out: list[tuple[float, bytes]] = []
+        if self.echo:
+            out.append((0.0, pkt.to_bytes()))
+        if self.garbage_before_next_reply:
+            out.append((0.0, self.garbage_before_next_reply))
+            self.garbage_before_next_reply = b""
+        p, code = pkt.params, pkt.code
+        if code == Instruction.SYNC_READ and len(p) >= 2:
+            address, length = p[0], p[1]
+            for servo_id in p[2:]:
+                s = self._servos.get(servo_id)
+                if s is not None and not s.faults.silent:
+                    out.append(self._reply(s, bytes(s.mem[address : address + length])))
+            return out
+        if code == Instruction.SYNC_WRITE and len(p) >= 2:
+            address, length = p[0], p[1]
+            for k in range(2, len(p) - length, length + 1):
+                s = self._servos.get(p[k])
+                if s is not None:
+                    s.write(address, p[k + 1 : k + 1 + length])
+            return out
+        for s in self._targets(pkt.servo_id):
+            reply = pkt.servo_id != BROADCAST_ID or code == Instruction.PING
+            level_ok = s.mem[8] != 0 or code in (Instruction.PING, Instruction.READ)
+            data = b""
+            new_id: int | None = None
+            if code == Instruction.READ and len(p) == 2:
+                data = bytes(s.mem[p[0] : p[0] + p[1]])
+            elif code in (Instruction.WRITE, Instruction.REG_WRITE) and p:
+                if code == Instruction.WRITE:
+                    s.write(p[0], p[1:])
+                    if p[0] <= 5 < p[0] + len(p) - 1:
+                        new_id = p[5 - p[0] + 1]
+                else:
+                    s.pending_write = (p[0], p[1:])
+                    s.mem[64] = 1
+            elif code == Instruction.ACTION:
+                if s.pending_write is not None:
+                    s.write(*s.pending_write)
+                    s.pending_write = None
+                    s.mem[64] = 0
+            elif code not in (Instruction.PING, Instruction.RESET):
+                continue  # unknown instruction: a real servo stays quiet
+            if reply and level_ok and not s.faults.silent:
+                out.append(self._reply(s, data))
+            if new_id is not None and new_id not in self._servos and new_id <= codec.MAX_SERVO_ID:
+                del self._servos[s.servo_id]
+                s.mem[5] = new_id
+                self._servos[new_id] = s
+        return out
+
+
+def _parse_ids(text: str) -> list[int]:
+    ids = [int(x) for x in text.split(",") if x.strip()]
+    if not ids or any(not 0 <= i <= codec.MAX_SERVO_ID for i in ids) or len(set(ids)) != len(ids):
+        raise ValueError(f"bad servo ID list {text!r}: distinct integers 0..253, comma-separated")
+    return ids
+
+
+def serve_forever(ids: Sequence[int], models: Mapping[int, int] | None = None, echo: bool = False) -> int:
+    """Print the pty path, serve until SIGINT/SIGTERM (the CLI and the bench subprocess use this)."""
+    done = threading.Event()
+    signal.signal(signal.SIGTERM, lambda *_: done.set())
+    with FeetechEmulator(ids, models, echo) as emu:
+        print(emu.path, flush=True)
+        try:
+            while not done.wait(0.2):
+                pass
+        except KeyboardInterrupt:
+            pass
+    return 0
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m sim.feetech_emulator")
+    parser.add_argument("--ids", default="11,32,13,1,2,3", help="comma-separated servo IDs")
+    parser.add_argument("--echo", action="store_true", help="echo every request like some adapters do")
+    args = parser.parse_args(argv)
+    try:
+        ids = _parse_ids(args.ids)
+    except ValueError as exc:
+        print(f"feetech_emulator: {exc}", file=sys.stderr)
+        return 2
+    return serve_forever(ids, echo=args.echo)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,11 @@
+name: paper-30.5
+description: "30.5 deg roof (the paper's steepest), downhill east, friction 1.0"
+roof:
+  present: true
+  incline_deg: 30.5
+  heading_deg: 90.0
+  center_ned_m: [1.5, 0.0, -0.8]
+  size_m: [2.5, 2.5]
+  thickness_m: 0.1
+  friction: 1.0
+seed: 30
