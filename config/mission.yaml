@@ -77,7 +77,7 @@ timeouts:
   preflight_s: 30.0
   takeoff_s: 20.0
   approach_s: 30.0
-  probe_s: 120.0
+  probe_s: 300.0
   plan_s: 5.0
   align_s: 30.0
   set_arms_s: 30.0

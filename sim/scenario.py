@@ -26,9 +26,10 @@ class RoofConfig(Strict):
     heading_deg: float = Field(
         default=90.0, ge=-360.0, le=360.0, description="downhill direction, clockwise from north [deg]"
     )
-    center_ned_m: Vec3 = Field(default=(1.5, 0.0, -0.8), description="top-surface centre, world NED [m]")
+    center_ned_m: Vec3 = Field(default=(2.0, 0.0, -0.8), description="top-surface centre, world NED [m]")
     size_m: tuple[float, float] = Field(
-        default=(2.5, 2.5), description="along-slope, across-slope extent of the top surface [m]"
+        # 2 x 2 m at 2 m north: clear of the take-off point (0, 0) for any heading (half-diagonal 1.41 m).
+        default=(2.0, 2.0), description="along-slope, across-slope extent of the top surface [m]"
     )
     thickness_m: float = Field(default=0.1, gt=0.0, le=2.0, description="box thickness [m]")
     friction: float = Field(

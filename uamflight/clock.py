@@ -157,3 +157,10 @@ class SimClock:
 
 class SimEnded(Exception):
     """Raised in a task that sleeps on a SimClock after the simulation ended."""
+
+
+def wall_time_s() -> float:
+    """Wall-clock seconds, for *reporting* how long a run took (never for control or timeouts)."""
+    import time
+
+    return time.perf_counter()

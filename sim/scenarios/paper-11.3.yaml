@@ -6,8 +6,8 @@ roof:
   present: true
   incline_deg: 11.3
   heading_deg: 90.0
-  center_ned_m: [1.5, 0.0, -0.8]   # top-surface centre, NED [m]: 0.8 m above the ground
-  size_m: [2.5, 2.5]               # along-slope, across [m]
+  center_ned_m: [2.0, 0.0, -0.8]   # top-surface centre, NED [m]: 0.8 m above the ground
+  size_m: [2.0, 2.0]               # along-slope, across [m]
   thickness_m: 0.1
   friction: 1.0
 start:

@@ -152,7 +152,7 @@ class TimeoutsConfig(Strict):
     preflight_s: float = Field(default=30.0, gt=0.0, le=600.0)
     takeoff_s: float = Field(default=20.0, gt=0.0, le=600.0)
     approach_s: float = Field(default=30.0, gt=0.0, le=600.0)
-    probe_s: float = Field(default=120.0, gt=0.0, le=1800.0)
+    probe_s: float = Field(default=300.0, gt=0.0, le=1800.0)
     plan_s: float = Field(default=5.0, gt=0.0, le=600.0)
     align_s: float = Field(default=30.0, gt=0.0, le=600.0)
     set_arms_s: float = Field(default=30.0, gt=0.0, le=600.0)

@@ -1,0 +1,94 @@
+"""The observer -> detector pipeline as tasks: one owner per input stream.
+
+Motor commands and arm joints only update the observer's inputs; every gyro sample runs the observer
+and the detector (scalar hot path) and queues a contact event when the detector fires while armed.
+"""
+
+from __future__ import annotations
+
+import asyncio
+from collections.abc import Awaitable, Callable
+from dataclasses import dataclass, field
+
+from uamflight.config import MissionConfig, VehicleConfig
+from uamflight.model.contact import ContactDetector, ContactEvent
+from uamflight.model.observer import MomentumObserver
+from uamflight.ports import ArmsSample, Arms, Clock, Flight
+
+TRACE_PERIOD_S = 0.02  # 50 Hz history for plots and telemetry; the observer itself runs at IMU rate
+
+
+@dataclass
+class Trace:
+    """Decimated history of the residual and the detector state (for figures and telemetry)."""
+
+    t_s: list[float] = field(default_factory=list)
+    tau_nm: list[tuple[float, float, float]] = field(default_factory=list)
+    armed: list[bool] = field(default_factory=list)
+
+
+class Pipeline:
+    def __init__(
+        self, flight: Flight, arms: Arms, clock: Clock, vehicle: VehicleConfig, cfg: MissionConfig
+    ) -> None:
+        self._flight = flight
+        self._arms = arms
+        self._clock = clock
+        self.observer = MomentumObserver.from_config(vehicle, cfg.observer)
+        self.detector = ContactDetector(cfg.detector)
+        self.events: asyncio.Queue[ContactEvent] = asyncio.Queue(maxsize=64)
+        self.tau_nm: tuple[float, float, float] = (0.0, 0.0, 0.0)
+        self.last_arms: ArmsSample | None = None
+        self.gyro_samples = 0
+        self.dropped_events = 0
+        self.trace = Trace()
+        self._next_trace_s = 0.0
+
+    def arm_detector(self) -> None:
+        # Events from before arming belong to a manoeuvre, not to a probe.
+        while not self.events.empty():
+            self.events.get_nowait()
+        self.detector.arm(self._clock.now())
+
+    def disarm_detector(self) -> None:
+        self.detector.disarm()
+
+    async def calibrate_bias(
+        self, window_s: float, wait: Callable[[float], Awaitable[None]]
+    ) -> tuple[float, float, float]:
+        """Average the residual over `window_s` in the current (held) pose and subtract it from now on.
+
+        `wait` is the mission's live wait (it keeps the setpoint heartbeat going meanwhile).
+        """
+        self.observer.begin_bias()
+        await wait(window_s)
+        return self.observer.end_bias()
+
+    async def run_gyro(self) -> None:
+        obs, det = self.observer, self.detector
+        async for s in self._flight.gyro():
+            tau = obs.update(s.t_s, s.wx_rad_s, s.wy_rad_s, s.wz_rad_s)
+            self.tau_nm = tau
+            self.gyro_samples += 1
+            ev = det.update(s.t_s, tau)
+            if ev is not None:
+                if self.events.full():
+                    self.dropped_events += 1
+                else:
+                    self.events.put_nowait(ev)
+            if s.t_s >= self._next_trace_s:
+                self._next_trace_s = s.t_s + TRACE_PERIOD_S
+                self.trace.t_s.append(s.t_s)
+                self.trace.tau_nm.append(tau)
+                self.trace.armed.append(det.armed)
+
+    async def run_motors(self) -> None:
+        obs = self.observer
+        async for m in self._flight.motors():
+            obs.set_motors(m.t_s, m.u)
+
+    async def run_arms(self) -> None:
+        obs = self.observer
+        async for a in self._arms.samples():
+            self.last_arms = a
+            obs.set_arms(a.t_s, a.right.q_rad, a.right.qdot_rad_s, a.left.q_rad, a.left.qdot_rad_s)

@@ -1,0 +1,209 @@
+"""Probing: strokes along the probing direction, raise-arm after a contact, the search pattern, 3-D mode.
+
+A stroke advances one arm's end-effector along its probing direction with the detector armed; the
+first localized contact ends it. The contacted arm is lifted out of the way (climb, raise, return)
+and the other arm probes on. A stroke that reaches the workspace end without contact descends one
+search step and probes again, down to the configured depth. In 3-D mode a third contact is taken
+after shifting the vehicle along its body x axis, so the roof heading is measured, not assumed.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from uamflight.config import ARM_SIDES, ArmSide
+from uamflight.errors import MissionAborted
+from uamflight.mission.context import TICK_S, Ctx
+from uamflight.mission.result import ContactRecord, RejectedContact
+from uamflight.model.contact import ContactEvent, contact_point_world, localize
+from uamflight.model.frames import quat_to_matrix
+from uamflight.ports import Vec3
+
+LATE_EVENT_WAIT_S = 0.3  # after the workspace end, a contact may still be on its way through the observer
+_LOWEST_CLEARANCE_M = 0.05  # a raised arm stays at least this high above the roof it touched
+
+
+def _add(a: Vec3, b: Vec3, k: float = 1.0) -> Vec3:
+    return (a[0] + k * b[0], a[1] + k * b[1], a[2] + k * b[2])
+
+
+def contacts_needed(ctx: Ctx) -> int:
+    return 2 if ctx.cfg.mode_3d.enabled == "off" else 3
+
+
+def _register(ctx: Ctx, ev: ContactEvent, active: list[ArmSide]) -> ContactRecord | None:
+    """Localize an event; return the contact, or None (and keep why) when it must be rejected."""
+    arms = ctx.pipeline.last_arms
+    if arms is None:
+        ctx.result.rejected.append(RejectedContact(ev.t_s, "no_joint_state", ev.tau_nm))
+        return None
+    joints = {s: (arms.side(s).q_rad, arms.side(s).qdot_rad_s) for s in ARM_SIDES}
+    dirs = {s: ctx.probe_direction(s) for s in ARM_SIDES}
+    loc = localize(ev.tau_nm, joints, ctx.vehicle, dirs, ctx.cfg.localization)
+    if loc.side is None:
+        ctx.result.rejected.append(RejectedContact(ev.t_s, "unlocalized", ev.tau_nm))
+        return None
+    if loc.side not in active:
+        ctx.result.rejected.append(RejectedContact(ev.t_s, f"inactive_arm_{loc.side}", ev.tau_nm))
+        return None
+    st = ctx.flight.state()
+    p_w = contact_point_world(st.pos_ned_m, quat_to_matrix(st.q_wxyz), loc.p_e_body_m)
+    point = (float(p_w[0]), float(p_w[1]), float(p_w[2]))
+    for c in ctx.result.contacts:
+        if math.dist(c.point_world_m, point) < ctx.cfg.localization.min_point_separation_m:
+            ctx.result.rejected.append(RejectedContact(ev.t_s, "too_close_to_previous", ev.tau_nm))
+            return None
+    p_e = tuple(float(v) for v in loc.p_e_body_m)
+    return ContactRecord(
+        arm=loc.side,
+        t_s=ev.t_s,
+        onset_t_s=ev.onset_t_s,
+        point_world_m=point,
+        p_e_body_m=(p_e[0], p_e[1], p_e[2]),
+        tau_nm=ev.tau_nm,
+        angle_deg=float(loc.angle_deg[loc.side]),
+    )
+
+
+def _hold_arms(ctx: Ctx, sides: list[ArmSide]) -> None:
+    for s in sides:
+        ctx.command(s, ctx.arms.state(s).q_rad)
+
+
+async def stroke(ctx: Ctx, active: list[ArmSide]) -> ContactRecord | None:
+    """Advance the active end-effectors until a localized contact (returned) or the workspace end."""
+    speed = ctx.cfg.probing.speed_m_s
+    targets: dict[ArmSide, Vec3] = {s: ctx.ee_body(s) for s in active}
+    dirs = {s: ctx.probe_direction(s) for s in active}
+    moving = list(active)
+    ended_at: float | None = None
+    ctx.pipeline.arm_detector()
+    try:
+        while True:
+            while not ctx.pipeline.events.empty():
+                rec = _register(ctx, ctx.pipeline.events.get_nowait(), active)
+                if rec is not None:
+                    _hold_arms(ctx, active)
+                    return rec
+            for s in list(moving):
+                nxt = _add(targets[s], dirs[s], speed * TICK_S)
+                pivot = ctx.vehicle.arms[s].pivot_body_m
+                q = None if math.dist(nxt, pivot) > ctx.ee_reach_limit_m(s) else ctx.ik(s, nxt)
+                if q is None:
+                    moving.remove(s)
+                    continue
+                targets[s] = nxt
+                ctx.command(s, q)
+            if not moving:
+                ended_at = ctx.clock.now() if ended_at is None else ended_at
+                if ctx.clock.now() - ended_at > LATE_EVENT_WAIT_S:
+                    return None
+            await ctx.tick()
+    finally:
+        ctx.pipeline.disarm_detector()
+
+
+async def _move_ee(ctx: Ctx, side: ArmSide, p_body_m: Vec3, timeout_s: float) -> None:
+    q = ctx.ik(side, p_body_m)
+    if q is None:
+        raise MissionAborted("arm_unreachable", f"{side} end-effector target {p_body_m} is unreachable")
+    await ctx.move_joints({side: q}, timeout_s)
+
+
+async def _lift_clear(ctx: Ctx, rec: ContactRecord, base: Vec3, yaw: float) -> float:
+    """Climb, raise the contacted arm, return to the probing location; return the raised clearance [m]."""
+    t = ctx.cfg.timeouts
+    ac = ctx.cfg.after_contact
+    tol = t.setpoint_tolerance_m
+    here = ctx.flight.state().pos_ned_m
+    await ctx.goto((here[0], here[1], here[2] - ac.climb_m), yaw, tol, t.probe_s)
+    # Straight up from the contact runs into the workspace's inner hole; the probing pose (arm out and
+    # up, end-effector near body level) is always reachable and clears the contact by more than
+    # raise_arm_m for any contact inside the stroke.
+    q_up = ctx.cfg.probing.pose_q_rad[rec.arm]
+    await ctx.move_joints({rec.arm: q_up}, t.set_arms_s)
+    raised_z = ctx.ee_body(rec.arm)[2]
+    clearance = rec.p_e_body_m[2] - raised_z
+    if clearance < ac.raise_arm_m - 1e-3:
+        raise MissionAborted("raise_arm_failed", f"{rec.arm} arm raised only {clearance:.2f} m")
+    await ctx.goto(base, yaw, tol, t.probe_s)
+    return clearance
+
+
+async def probe(ctx: Ctx) -> None:
+    """Gather the contacts (2, or 3 in 3-D mode) into ctx.result.contacts."""
+    t = ctx.cfg.timeouts
+    search = ctx.cfg.search
+    tol = t.setpoint_tolerance_m
+    yaw = math.radians(ctx.cfg.approach.yaw_deg)
+    start = ctx.cfg.approach.probe_start_ned_m
+    base: Vec3 = ctx.guidance.goal
+    need = contacts_needed(ctx)
+    first: ArmSide = "right" if ctx.cfg.probing.first_arm == "auto" else ctx.cfg.probing.first_arm
+    # One arm at a time: two arms touching together give opposite roll torques that cancel (a level
+    # roof touched by both end-effectors at once shows almost no residual), and one moving arm keeps
+    # the localization unambiguous.
+    pending: list[ArmSide] = [first, "left" if first == "right" else "right"]
+    tried: set[ArmSide] = set()  # arms whose stroke at this height found nothing
+    clearance: dict[ArmSide, float] = {}
+    depth_at_contact: dict[ArmSide, float] = {}
+    shifted = False
+    async with ctx.clock.timeout(t.probe_s):
+        while len(ctx.result.contacts) < need:
+            untried = [a for a in pending if a not in tried]
+            depth = base[2] - start[2]
+            if not untried:
+                # Search pattern: one step lower, as far as the depth and the raised arms allow.
+                limit = search.max_depth_m
+                for s_, c in clearance.items():
+                    limit = min(limit, depth_at_contact[s_] + c - _LOWEST_CLEARANCE_M)
+                if depth + search.step_down_m > limit + 1e-9:
+                    if len(ctx.result.contacts) >= 2 and ctx.cfg.mode_3d.enabled == "auto":
+                        return  # fall back to the paper's heading-aligned 2-point plane
+                    raise MissionAborted(
+                        "no_roof", f"no contact within the search depth ({depth:.2f} of {search.max_depth_m} m)"
+                    )
+                base = (base[0], base[1], base[2] + search.step_down_m)
+                await ctx.goto(base, yaw, tol, t.probe_s)
+                tried.clear()
+                continue
+            arm = untried[0]
+            rec = await stroke(ctx, [arm])
+            if rec is None:
+                # The other arm may still reach the roof from here: the uphill side is higher.
+                await _move_ee(ctx, arm, ctx.cfg.probing.start_body_m[arm], t.set_arms_s)
+                tried.add(arm)
+                continue
+            ctx.result.contacts.append(rec)
+            pending.remove(rec.arm)
+            clearance[rec.arm] = await _lift_clear(ctx, rec, base, yaw)
+            depth_at_contact[rec.arm] = depth
+            if len(ctx.result.contacts) >= need:
+                break
+            if not pending and not shifted:
+                # 3-D mode: move along the body x axis and probe again with the arm that touched first
+                # (the shallower side), starting a little above the height where it touched.
+                shifted = True
+                again = ctx.result.contacts[0].arm
+                R = quat_to_matrix(ctx.flight.state().q_wxyz)
+                fwd = np.array([R[0, 0], R[1, 0], 0.0])
+                fwd /= float(np.linalg.norm(fwd))
+                s_m = ctx.cfg.mode_3d.shift_m
+                z = max(start[2], start[2] + depth_at_contact[again] - 2 * search.step_down_m)
+                base = (base[0] + s_m * float(fwd[0]), base[1] + s_m * float(fwd[1]), z)
+                await _lift_all(ctx)
+                await ctx.goto(base, yaw, tol, t.probe_s)
+                await ctx.wait(0.5)
+                pending = [again]
+                tried.clear()
+                clearance.clear()
+                depth_at_contact.clear()
+
+
+async def _lift_all(ctx: Ctx) -> None:
+    """Both end-effectors back to their stroke start points (before moving sideways)."""
+    t = ctx.cfg.timeouts
+    for s in ARM_SIDES:
+        await _move_ee(ctx, s, ctx.cfg.probing.start_body_m[s], t.set_arms_s)

@@ -1,0 +1,225 @@
+"""Composition root of a SITL run: the PyBullet backend, the mission, ground truth, the report.
+
+`uamflight sim` and the campaign runner call `run_sim`; its `summary` is the documented `--json` object.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import json
+import math
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+from uamflight.backends.sim import SimBackend
+from uamflight.clock import SimEnded, wall_time_s
+from uamflight.config import CONFIG_DIR, MissionConfig, VehicleConfig, load_mission, load_vehicle
+from uamflight.mission.result import MissionResult
+from uamflight.mission.runner import Mission, PhaseHook
+from uamflight.model.frames import matrix_to_euler, quat_to_matrix, wrap_pi
+
+from sim.scenario import Scenario, load_scenario
+
+TRUTH_PERIOD_S = 0.005  # ground-truth contact sampling for detection latencies
+# Default probing start above the roof's top-surface centre: high enough that the arms' probing pose
+# clears a 45 deg roof on the uphill side (0.52 m at the end-effector); the search pattern comes down.
+PROBE_HEIGHT_ABOVE_ROOF_M = 0.8
+
+
+@dataclass
+class ContactEpisodes:
+    """Ground-truth onsets of each arm's contact with the roof."""
+
+    onsets: dict[str, list[float]] = field(default_factory=lambda: {"right": [], "left": []})
+    touching: dict[str, bool] = field(default_factory=lambda: {"right": False, "left": False})
+
+    def update(self, t_s: float, links: set[str]) -> None:
+        for side in ("right", "left"):
+            now = any(name.startswith(side) for name in links)
+            if now and not self.touching[side]:
+                self.onsets[side].append(t_s)
+            self.touching[side] = now
+
+    def latency(self, side: str, t_s: float) -> float | None:
+        before = [t for t in self.onsets.get(side, []) if t <= t_s + 1e-9]
+        if not before or t_s - before[-1] > 3.0:
+            return None
+        return t_s - before[-1]
+
+
+@dataclass
+class SimReport:
+    summary: dict[str, Any]
+    result: MissionResult
+    trace: dict[str, Any]
+
+
+def mission_for(scenario: Scenario, cfg: MissionConfig, mode_3d: str | None) -> MissionConfig:
+    """The mission config with the scenario's probing start (above the roof) and an optional 3-D mode."""
+    if scenario.probe_start_ned_m is not None:
+        start = scenario.probe_start_ned_m
+    else:
+        cx, cy, cz = scenario.roof.center_ned_m
+        start = (cx, cy, cz - PROBE_HEIGHT_ABOVE_ROOF_M)
+    approach = cfg.approach.model_copy(update={"probe_start_ned_m": start, "yaw_deg": scenario.start.yaw_deg})
+    update: dict[str, Any] = {"approach": approach}
+    if mode_3d is not None:
+        update["mode_3d"] = cfg.mode_3d.model_copy(update={"enabled": mode_3d})
+    return MissionConfig.model_validate({**cfg.model_dump(), **{k: v.model_dump() for k, v in update.items()}})
+
+
+def build_scenario(
+    scenario: str | Path | None, slope_deg: float | None, roof_heading_deg: float | None, seed: int | None
+) -> Scenario:
+    if scenario is not None:
+        sc = load_scenario(scenario)
+    else:
+        sc = Scenario()
+        roof = sc.roof.model_copy(
+            update={
+                k: v for k, v in (("incline_deg", slope_deg), ("heading_deg", roof_heading_deg)) if v is not None
+            }
+        )
+        name = f"slope-{roof.incline_deg:g}" + ("" if roof_heading_deg is None else f"-heading-{roof_heading_deg:g}")
+        sc = Scenario.model_validate({**sc.model_dump(), "name": name, "roof": roof.model_dump()})
+    if seed is not None:
+        sc = sc.model_copy(update={"seed": seed})
+    return sc
+
+
+async def _fly(
+    backend: SimBackend, vehicle: VehicleConfig, cfg: MissionConfig, live: PhaseHook | None, max_wall_s: float
+) -> tuple[MissionResult, ContactEpisodes, str | None]:
+    mission = Mission(backend.flight, backend.arms, backend.clock, vehicle, cfg, on_phase=live)
+    episodes = ContactEpisodes()
+    error: str | None = None
+
+    async def watch_truth() -> None:
+        clock = backend.clock
+        try:
+            while True:
+                gt = backend.truth()
+                episodes.update(gt.t_s, {c.link for c in gt.contacts if c.other == "roof"})
+                await clock.sleep(TRUTH_PERIOD_S)
+        except SimEnded:
+            return  # the world stopped after the mission: nothing more to watch
+
+    async def fly() -> None:
+        try:
+            await mission.run()
+        finally:
+            backend.stop()
+
+    try:
+        # A wall-clock backstop only: every phase has its own timeout on sim time.
+        async with asyncio.timeout(max_wall_s), asyncio.TaskGroup() as tg:
+            tg.create_task(backend.run(), name="sim.physics")
+            watcher = tg.create_task(watch_truth(), name="sim.truth")
+            flight = tg.create_task(fly(), name="mission")
+            await asyncio.wait({flight})
+            watcher.cancel()
+    except* SimEnded:
+        error = "sim_time_exceeded"
+    except* TimeoutError:
+        error = "wall_time_exceeded"
+    return mission.result, episodes, error
+
+
+def run_sim(
+    *,
+    scenario: str | Path | None = None,
+    slope_deg: float | None = None,
+    roof_heading_deg: float | None = None,
+    seed: int | None = None,
+    mode_3d: str | None = None,
+    gui: bool = False,
+    vehicle_path: str | Path = CONFIG_DIR / "vehicle.yaml",
+    mission_path: str | Path = CONFIG_DIR / "mission.yaml",
+    max_wall_s: float = 600.0,
+    live: PhaseHook | None = None,
+) -> SimReport:
+    vehicle = load_vehicle(vehicle_path)
+    sc = build_scenario(scenario, slope_deg, roof_heading_deg, seed)
+    cfg = mission_for(sc, load_mission(mission_path), mode_3d)
+    t0 = wall_time_s()
+    backend = SimBackend(vehicle, sc, seed=sc.seed, gui=gui)
+    try:
+        result, episodes, error = asyncio.run(_fly(backend, vehicle, cfg, live, max_wall_s))
+        gt = backend.truth()
+    finally:
+        backend.close()
+    wall = wall_time_s() - t0
+    if error is not None and result.outcome == "landed":
+        result.outcome = "failed"
+    if error is not None:
+        result.outcome, result.reason = "failed", error
+    summary = summarize(sc, result, episodes, gt, wall)
+    return SimReport(summary, result, {})
+
+
+def _heading_deg(v: float) -> float:
+    return v % 360.0
+
+
+def summarize(sc: Scenario, result: MissionResult, episodes: ContactEpisodes, gt: Any, wall_s: float) -> dict[str, Any]:
+    roof = gt.roof
+    plane = result.plane
+    true_incline = roof.incline_deg if roof.present else None
+    true_heading = _heading_deg(roof.heading_deg) if roof.present and roof.incline_deg > 0 else None
+    est_incline = plane.incline_deg if plane is not None else None
+    est_heading = plane.downhill_heading_deg if plane is not None else None
+    err = None if true_incline is None or est_incline is None else true_incline - est_incline
+    herr = None
+    if true_heading is not None and est_heading is not None:
+        herr = math.degrees(wrap_pi(math.radians(est_heading - true_heading)))
+    contacts = []
+    false_contacts = 0
+    for c in result.contacts:
+        lat = episodes.latency(c.arm, c.t_s)
+        false_contacts += lat is None
+        contacts.append(
+            {
+                "arm": c.arm,
+                "t_s": c.t_s,
+                "point_world_m": list(c.point_world_m),
+                "detection_latency_s": lat,
+                "angle_deg": c.angle_deg,
+                "tau_nm": list(c.tau_nm),
+            }
+        )
+    roll, pitch, _ = matrix_to_euler(quat_to_matrix(gt.q_wxyz))
+    on_roof = result.outcome == "landed"
+    return {
+        "schema_version": 1,
+        "scenario": sc.name,
+        "seed": sc.seed,
+        "landed": bool(on_roof and result.landed),
+        "outcome": result.outcome,
+        "reason": result.reason,
+        "message": result.message,
+        "true_incline_deg": true_incline,
+        "estimated_incline_deg": est_incline,
+        "incline_error_deg": err,
+        "true_roof_heading_deg": true_heading,
+        "estimated_roof_heading_deg": est_heading,
+        "heading_error_deg": herr,
+        "mode_3d": result.mode_3d,
+        "contacts": contacts,
+        "false_contacts": false_contacts,
+        "rejected_contacts": [{"t_s": r.t_s, "why": r.why} for r in result.rejected],
+        "phases": [{"name": p.name, "start_s": p.start_s, "end_s": p.end_s} for p in result.phases],
+        "bias_nm": list(result.bias_nm),
+        "final_pos_ned_m": list(gt.pos_ned_m),
+        "final_tilt_deg": math.degrees(math.hypot(roll, pitch)),
+        "disarmed": result.disarmed,
+        "sim_time_s": gt.t_s,
+        "wall_time_s": wall_s,
+    }
+
+
+def write_run_dir(out: Path, report: SimReport) -> None:
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "summary.json").write_text(json.dumps(report.summary, indent=2))
+    if report.result.plan is not None:
+        (out / "plan.json").write_text(json.dumps(asdict(report.result.plan), indent=2, default=list))
