@@ -27,7 +27,10 @@ search:
 
 after_contact:
   climb_m: 0.4                        # seed: climb 0.4 m
-  raise_arm_m: 0.2                    # seed: raise the contacted arm 0.2 m
+  raise_arm_m: 0.2                    # seed: raise the contacted arm 0.2 m (at least, here)
+  raised_q_rad:                       # arm up and to its side: clears a 45 deg roof on the uphill side
+    right: [0.35, 0.0, 0.5]
+    left: [-0.35, 0.0, -0.5]
 
 mode_3d:
   enabled: auto                       # a third contact when the roof is not heading-aligned

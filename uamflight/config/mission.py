@@ -121,7 +121,13 @@ class SearchConfig(Strict):
 
 class AfterContactConfig(Strict):
     climb_m: float = Field(default=0.4, ge=0.0, le=2.0, description="climb after a contact [m]")
-    raise_arm_m: float = Field(default=0.2, ge=0.0, le=1.0, description="lift the contacted arm [m]")
+    raise_arm_m: float = Field(default=0.2, ge=0.0, le=1.0, description="lift the contacted arm at least [m]")
+    # Arm up and to its side (end-effector ~0.6 m above the body at |y| 0.36 m): clear of a 45 deg roof
+    # on the uphill side, where the probing pose still touches it.
+    raised_q_rad: dict[Literal["right", "left"], tuple[float, float, float]] = Field(
+        default={"right": (0.35, 0.0, 0.5), "left": (-0.35, 0.0, -0.5)},
+        description="pose of a contacted arm while the other probes [rad]",
+    )
 
 
 class ApproachConfig(Strict):

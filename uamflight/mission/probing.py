@@ -119,10 +119,15 @@ async def _lift_clear(ctx: Ctx, rec: ContactRecord, base: Vec3, yaw: float) -> f
     tol = t.setpoint_tolerance_m
     here = ctx.flight.state().pos_ned_m
     await ctx.goto((here[0], here[1], here[2] - ac.climb_m), yaw, tol, t.probe_s)
-    # Straight up from the contact runs into the workspace's inner hole; the probing pose (arm out and
-    # up, end-effector near body level) is always reachable and clears the contact by more than
-    # raise_arm_m for any contact inside the stroke.
-    q_up = ctx.cfg.probing.pose_q_rad[rec.arm]
+    # Straight up from the contact runs into the workspace's inner hole; the raised pose (arm up and
+    # to its side) is always reachable and clears the roof even on the uphill side of a steep roof.
+    q_up = ctx.cfg.after_contact.raised_q_rad[rec.arm]
+    other: ArmSide = "left" if rec.arm == "right" else "right"
+    other_q1 = ctx.q_cmd.get(other, ctx.arms.state(other).q_rad)[0]
+    if abs(other_q1 - ctx.cfg.after_contact.raised_q_rad[other][0]) < 0.05:
+        # Both arms up would put the pivots closer than the ring gear allows; the probing pose (arm
+        # out to its side, end-effector near body level) still clears this arm's own contact.
+        q_up = ctx.cfg.probing.pose_q_rad[rec.arm]
     await ctx.move_joints({rec.arm: q_up}, t.set_arms_s)
     raised_z = ctx.ee_body(rec.arm)[2]
     clearance = rec.p_e_body_m[2] - raised_z

@@ -94,7 +94,10 @@ class Mission:
         self._begin("failsafe")
         if ctx.guidance.streaming or ctx.flight.state().mode == "offboard":
             ctx.guidance.hold_here()
-        go_home = reason in _GO_HOME_REASONS or ctx.cfg.failsafe.action == "return_and_land"
+        # Over a roof, the take-off point is the only ground known to be flat: the mission's own
+        # decisions and timeouts fly home; a lost or refusing link follows the configured failsafe.
+        own = reason in _GO_HOME_REASONS or reason.endswith("_timeout")
+        go_home = own or ctx.cfg.failsafe.action == "return_and_land"
         if not go_home:
             hold_until = ctx.clock.now() + ctx.cfg.failsafe.hold_s
             while ctx.clock.now() < hold_until:
