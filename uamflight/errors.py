@@ -64,3 +64,72 @@ class MissionAborted(UamError):
     def __init__(self, reason: str, message: str) -> None:
         super().__init__(message)
         self.reason = reason
+
+
+# --- Feetech servo bus (uamflight.backends.feetech) -------------------------------------------------------
+
+
+class ServoError(ArmsError):
+    """Root of the servo-bus errors: the wire, a servo's reply, or the port itself."""
+
+
+class ServoBusError(ServoError):
+    """The serial port cannot be opened or failed while in use (unplugged adapter, bad path)."""
+
+
+class ServoTimeout(ServoError):
+    """Servo(s) did not reply within the transaction deadline.
+
+    `servo_id` is the first silent servo, `servo_ids` all of them; `received` holds the replies that did
+    arrive in a group read (id -> (error byte, data)), so a caller can keep the servos that answered.
+    """
+
+    def __init__(
+        self,
+        servo_ids: tuple[int, ...],
+        deadline_s: float,
+        received: dict[int, tuple[int, bytes]] | None = None,
+    ) -> None:
+        ids = ", ".join(str(i) for i in servo_ids)
+        super().__init__(f"servo {ids}: no reply within {deadline_s * 1e3:.2f} ms")
+        self.servo_id = servo_ids[0]
+        self.servo_ids = servo_ids
+        self.deadline_s = deadline_s
+        self.received = dict(received or {})
+
+
+class ServoChecksumError(ServoError):
+    """A frame on the bus had a bad checksum. `servo_id` is the ID byte of that frame (may be corrupt too)."""
+
+    def __init__(self, servo_id: int | None, message: str = "") -> None:
+        super().__init__(message or f"servo {servo_id}: corrupted reply (bad checksum)")
+        self.servo_id = servo_id
+
+
+class ServoProtocolError(ServoError):
+    """A well-formed frame that is not the reply we asked for (wrong ID, wrong length)."""
+
+    def __init__(self, servo_id: int | None, message: str) -> None:
+        super().__init__(message)
+        self.servo_id = servo_id
+
+
+class ServoFault(ServoError):
+    """A servo replied with error bits set (voltage, angle, overheat, overcurrent, overload)."""
+
+    def __init__(self, servo_id: int, flags: int, names: tuple[str, ...] = ()) -> None:
+        what = ", ".join(names) if names else f"0x{flags:02x}"
+        super().__init__(f"servo {servo_id}: fault {what}")
+        self.servo_id = servo_id
+        self.flags = flags
+        self.names = names
+
+
+class ServoLost(ServoError):
+    """Servo(s) stopped answering during flight; the arms went to their configured safe state."""
+
+    def __init__(self, servo_ids: tuple[int, ...], action: str) -> None:
+        ids = ", ".join(str(i) for i in servo_ids)
+        super().__init__(f"servo {ids} lost; arms in safe state '{action}'")
+        self.servo_ids = servo_ids
+        self.action = action

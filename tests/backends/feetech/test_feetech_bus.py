@@ -1,0 +1,173 @@
+"""The asyncio driver against the emulator over a real pseudo-terminal."""
+
+from __future__ import annotations
+
+import asyncio
+import time
+
+import pytest
+
+from sim.feetech_emulator import FeetechEmulator
+from uamflight.backends.feetech import codec
+from uamflight.backends.feetech import registers as regs
+from uamflight.backends.feetech.bus import FeetechBus
+from uamflight.errors import ServoBusError, ServoChecksumError, ServoFault, ServoTimeout
+
+SEED_IDS = (11, 32, 13, 1, 2, 3)
+
+# thread hand-offs and the event loop's wake-up on a loaded CI machine
+SCHEDULING_MARGIN_S = 0.03
+
+
+async def test_ping_and_model(bus: FeetechBus) -> None:
+    assert await bus.ping(11) == 0
+    assert await bus.read_register(11, regs.MODEL_NUMBER) == 777
+    assert bus.stats.transactions == 2 and bus.stats.retries == 0
+
+
+async def test_write_read_round_trip(bus: FeetechBus, emulator: FeetechEmulator) -> None:
+    assert await bus.write_register(2, regs.GOAL_POSITION, -1234) == 0
+    assert await bus.read_register(2, regs.GOAL_POSITION) == -1234
+    assert emulator.goal(2)[0] == -1234
+
+
+async def test_sync_write_then_sync_read_round_trip(bus: FeetechBus, emulator: FeetechEmulator) -> None:
+    goals = {i: codec.encode_goal(1000 + i, 200 + i) for i in SEED_IDS}
+    await bus.sync_write(regs.GOAL_ADDRESS, regs.GOAL_LENGTH, goals)
+    replies = await bus.sync_read(regs.GOAL_ADDRESS, regs.GOAL_LENGTH, SEED_IDS)
+    assert list(replies) == list(SEED_IDS)
+    for i in SEED_IDS:
+        assert replies[i].params == goals[i]
+        assert emulator.goal(i) == (1000 + i, 200 + i)
+
+
+async def test_full_state_sync_read_reflects_external_drive(
+    bus: FeetechBus, emulator: FeetechEmulator
+) -> None:
+    emulator.set_present(13, -300, speed_steps_s=-40, load_permille=-250)
+    replies = await bus.sync_read(regs.FEEDBACK_ADDRESS, regs.FEEDBACK_LENGTH, SEED_IDS)
+    fb = codec.decode_feedback(replies[13].params)
+    assert (fb.position_steps, fb.speed_steps_s, fb.load_permille) == (-300, -40, -250)
+    assert fb.voltage_dv == 120
+
+
+async def test_silent_servo_times_out_naming_it_within_the_deadline(emulator: FeetechEmulator) -> None:
+    emulator.faults(32).silent = True
+    async with FeetechBus(emulator.path, retries=0) as bus:
+        deadline = bus.deadline_s(len(codec.ping(32)), codec.status_size(0), 1)
+        assert deadline < 0.005  # bytes at 1 Mbaud plus the margin, not the SDKs' 35-70 ms
+        elapsed = []
+        for _ in range(3):  # the best of three: a shared machine may deschedule one attempt
+            t0 = time.perf_counter()
+            with pytest.raises(ServoTimeout) as info:
+                await bus.ping(32)
+            elapsed.append(time.perf_counter() - t0)
+            assert info.value.servo_id == 32 and "servo 32" in str(info.value)
+    assert deadline * 0.9 <= min(elapsed) <= deadline + SCHEDULING_MARGIN_S
+    assert bus.stats.timeouts == 3
+
+
+async def test_silent_servo_with_retries_costs_retries_plus_one_deadlines(emulator: FeetechEmulator) -> None:
+    emulator.faults(32).silent = True
+    async with FeetechBus(emulator.path, retries=2) as bus:
+        deadline = bus.deadline_s(len(codec.ping(32)), codec.status_size(0), 1)
+        elapsed = []
+        for _ in range(3):  # best of three, as above
+            t0 = time.perf_counter()
+            with pytest.raises(ServoTimeout):
+                await bus.ping(32)
+            elapsed.append(time.perf_counter() - t0)
+    assert bus.stats.retries == 6 and bus.stats.timeouts == 9
+    assert 3 * deadline * 0.9 <= min(elapsed) <= 3 * deadline + SCHEDULING_MARGIN_S
+
+
+async def test_silent_servo_in_a_sync_read_keeps_the_others(
+    bus: FeetechBus, emulator: FeetechEmulator
+) -> None:
+    emulator.faults(32).silent = True
+    with pytest.raises(ServoTimeout) as info:
+        await bus.sync_read(regs.FEEDBACK_ADDRESS, regs.FEEDBACK_LENGTH, SEED_IDS)
+    assert info.value.servo_ids == (32,)
+    assert sorted(info.value.received) == sorted(set(SEED_IDS) - {32})
+
+
+async def test_corrupted_reply_is_retried_and_succeeds(bus: FeetechBus, emulator: FeetechEmulator) -> None:
+    emulator.faults(1).corrupt_replies = 1
+    assert await bus.read_register(1, regs.PRESENT_VOLTAGE) == 120
+    assert bus.stats.retries == 1 and bus.stats.checksum_errors == 1
+
+
+async def test_persistent_corruption_raises_checksum_error(emulator: FeetechEmulator) -> None:
+    emulator.faults(1).corrupt_replies = 10
+    async with FeetechBus(emulator.path, retries=1, margin_s=0.02) as bus:
+        with pytest.raises(ServoChecksumError):
+            await bus.ping(1)
+    assert bus.stats.checksum_errors == 2
+
+
+async def test_late_reply_times_out_and_is_drained_before_the_next_request(emulator: FeetechEmulator) -> None:
+    emulator.faults(1).delay_s = 0.06
+    async with FeetechBus(emulator.path, retries=0, margin_s=0.02) as bus:
+        with pytest.raises(ServoTimeout):
+            await bus.read_register(1, regs.PRESENT_POSITION)
+        emulator.faults(1).delay_s = 0.0
+        await asyncio.sleep(0.1)  # the late position reply (2048) arrives now, between transactions
+        await bus.write_register(1, regs.GOAL_POSITION, 77)
+        assert await bus.read_register(1, regs.GOAL_POSITION) == 77  # not the stale 2048
+    assert bus.stats.stale_bytes_drained >= codec.status_size(2)
+
+
+async def test_echo_is_skipped(emulator: FeetechEmulator) -> None:
+    emulator.echo = True
+    async with FeetechBus(emulator.path, retries=0, margin_s=0.02) as bus:
+        assert await bus.read_register(11, regs.MODEL_NUMBER) == 777
+        replies = await bus.sync_read(regs.FEEDBACK_ADDRESS, regs.FEEDBACK_LENGTH, SEED_IDS)
+        assert len(replies) == 6
+        await bus.sync_write(regs.GOAL_ADDRESS, regs.GOAL_LENGTH, {1: codec.encode_goal(10, 10)})
+        assert await bus.ping(1) == 0  # the sync write's echo was drained, not taken as the reply
+    assert bus.stats.echoes_skipped >= 2
+
+
+async def test_garbage_before_reply_is_skipped(bus: FeetechBus, emulator: FeetechEmulator) -> None:
+    emulator.garbage_before_next_reply = b"\x00\xff\x13\xff\xff\xff\x07"
+    assert await bus.read_register(3, regs.MODEL_NUMBER) == 2057
+    assert bus.stats.retries == 0
+
+
+async def test_error_bits_raise_servo_fault_on_unicast_and_are_returned_by_sync_read(
+    bus: FeetechBus, emulator: FeetechEmulator
+) -> None:
+    emulator.faults(2).error_bits = 0x20
+    with pytest.raises(ServoFault) as info:
+        await bus.read_register(2, regs.PRESENT_POSITION)
+    assert (info.value.servo_id, info.value.flags, info.value.names) == (2, 0x20, ("overload",))
+    assert await bus.read_register(2, regs.PRESENT_POSITION, check=False) == 2048
+    replies = await bus.sync_read(regs.FEEDBACK_ADDRESS, regs.FEEDBACK_LENGTH, SEED_IDS)
+    assert replies[2].code == 0x20 and replies[1].code == 0
+    assert codec.decode_feedback(replies[2].params).status == 0x20
+
+
+async def test_bad_port_is_a_typed_error() -> None:
+    bus = FeetechBus("/dev/does-not-exist-uamflight")
+    with pytest.raises(ServoBusError, match="cannot open servo port"):
+        await bus.open()
+
+
+async def test_transactions_are_serialized(bus: FeetechBus) -> None:
+    results = await asyncio.gather(*(bus.read_register(i, regs.MODEL_NUMBER) for i in SEED_IDS * 5))
+    assert results == [777, 2825, 2057, 777, 2825, 2057] * 5
+    assert bus.stats.retries == 0
+
+
+async def test_unplugged_adapter_is_a_bus_error_not_a_hang() -> None:
+    emu = FeetechEmulator(SEED_IDS)
+    emu.start()
+    async with FeetechBus(emu.path, retries=0, margin_s=0.02) as bus:
+        assert await bus.ping(1) == 0
+        emu.stop()  # the pty's other side goes away, as an unplugged USB adapter does
+        async with asyncio.timeout(1.0):
+            with pytest.raises((ServoBusError, ServoTimeout)):
+                await bus.ping(1)
+            await asyncio.sleep(0.05)
+            with pytest.raises(ServoBusError):
+                await bus.ping(1)
