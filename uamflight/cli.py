@@ -22,6 +22,9 @@ COMMAND_MODULES = (
     "uamflight.commands.workspace",
     "uamflight.commands.bench",
     "uamflight.commands.servo",
+    "uamflight.commands.telemetry",
+    "uamflight.commands.monitor",
+    "uamflight.commands.replay",
 )
 
 EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2

@@ -11,6 +11,7 @@ BENCHES: dict[str, tuple[str, str]] = {
     "observer": ("uamflight.bench.observer", "observer + detector per-sample cost and replay rate"),
     "sim": ("sim.bench", "real-time factor of the PyBullet world (hover, resting on a roof)"),
     "servo": ("uamflight.backends.feetech.bench", "servo bus cycle rate against the emulator"),
+    "telemetry": ("uamflight.telemetry.bench", "publish hand-off cost and loopback latency at 100 Hz"),
 }
 
 

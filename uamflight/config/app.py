@@ -46,10 +46,33 @@ FlightBackend = Annotated[SimFlightBackend | MavsdkFlightBackend, Field(discrimi
 ArmsBackend = Annotated[SimArmsBackend | FeetechArmsBackend, Field(discriminator="type")]
 
 
+class TelemetryRates(Strict):
+    """Per-topic publish rate limits [Hz] on the message's own t_s; events (contact, surface, landing,
+    log) are never rate-limited."""
+
+    observer: float = Field(default=100.0, gt=0.0, le=2000.0)
+    state: float = Field(default=20.0, gt=0.0, le=1000.0)
+    arms: float = Field(default=20.0, gt=0.0, le=1000.0)
+    health: float = Field(default=2.0, gt=0.0, le=100.0)
+
+
 class TelemetryConfig(Strict):
     enabled: bool = False
     listen: tuple[str, ...] = Field(default=("tcp/127.0.0.1:7447",), max_length=8)
     connect: tuple[str, ...] = Field(default=(), max_length=8)
+    # Off: the vehicle only talks to the configured endpoints (deterministic, no LAN discovery).
+    multicast_scouting: bool = False
+    connect_timeout_s: float = Field(default=2.0, gt=0.0, le=60.0, description="wait for connect peers [s]")
+    rates_hz: TelemetryRates = TelemetryRates()
+    queue_depth: int = Field(default=256, ge=4, le=65536, description="hand-off depth per topic [messages]")
+    # Zenoh transport auth (transport.auth.usrpwd): peers connecting to our listeners must appear in
+    # this `user:password` file; `user` / `password_file` are what we present when we connect out.
+    usrpwd_dictionary_file: str | None = Field(default=None, max_length=4096)
+    user: str | None = Field(default=None, pattern=r"^[A-Za-z0-9_.-]{1,64}$")
+    password_file: str | None = Field(default=None, max_length=4096)
+    # Application-level command auth: `ground_station_id:token` lines; no file = every command refused.
+    ground_stations_file: str | None = Field(default=None, max_length=4096)
+    command_timeout_s: float = Field(default=1.0, gt=0.0, le=30.0, description="handler reply deadline [s]")
 
 
 class AppConfig(Strict):

@@ -1,0 +1,83 @@
+"""The MCAP flight log: round trip of every topic, and a log cut by SIGKILL."""
+
+from __future__ import annotations
+
+import signal
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+from uamflight.telemetry.log import FlightLog, read_log
+from uamflight.telemetry.messages import RAW_TOPICS, TOPICS, ArmsMsg, GyroMsg, MotorsMsg, PoseMsg
+
+from .test_zenoh import J, _event, _stream
+
+
+def test_every_written_message_is_in_the_log(tmp_path: Path) -> None:
+    path = tmp_path / "flight.mcap"
+    written = []
+    with FlightLog(path, metadata={"vehicle_id": "v1"}) as log:
+        for k in range(50):
+            t = k * 0.01
+            for topic in ("observer", "state", "arms", "health"):
+                written.append((topic, _stream(topic, t)))
+            for topic in ("contact", "surface", "landing", "log"):
+                written.append((topic, _event(topic, t)))
+            written.append(("raw/gyro", GyroMsg(t_s=t, w_body_rad_s=(0.01 * k, 0.0, -0.02))))
+            written.append(("raw/motors", MotorsMsg(t_s=t, u=(0.5, 0.5, 0.51, 0.49))))
+            written.append(("raw/arms", ArmsMsg(t_s=t, right=J, left=J)))
+            written.append(
+                ("raw/pose", PoseMsg(t_s=t, pos_ned_m=(1, 0, -1), vel_ned_m_s=(0, 0, 0), q_wxyz=(1, 0, 0, 0)))
+            )
+        for topic, msg in written:
+            assert log.write(topic, msg)
+    assert log.stats.dropped == 0 and log.stats.errors == 0
+    contents = read_log(path)
+    assert not contents.truncated and contents.profile == "uamflight"
+    assert len(contents.messages) == len(written)
+    models = {**TOPICS, **RAW_TOPICS}
+    for (topic, msg), got in zip(written, contents.messages, strict=True):
+        assert got.topic == topic
+        assert models[topic].model_validate(got.data) == msg
+        assert abs(got.t_s - msg.t_s) < 1e-9
+
+
+_WRITER = textwrap.dedent(
+    """
+    import sys, time
+    from uamflight.telemetry.log import FlightLog
+    from uamflight.telemetry.messages import GyroMsg
+    log = FlightLog(sys.argv[1], chunk_size_bytes=4096)
+    log.start()
+    k = 0
+    while True:  # until killed
+        log.write("raw/gyro", GyroMsg.model_construct(t_s=k * 0.004, w_body_rad_s=(float(k), 0.0, 0.0)))
+        k += 1
+        if k % 50 == 0:
+            print(log.stats.flushed, flush=True)
+            time.sleep(0.005)
+    """
+)
+
+
+def test_log_of_a_sigkilled_writer_reads_up_to_its_last_chunk(tmp_path: Path) -> None:
+    path = tmp_path / "killed.mcap"
+    proc = subprocess.Popen([sys.executable, "-c", _WRITER, str(path)], stdout=subprocess.PIPE, text=True)
+    flushed = 0
+    try:
+        assert proc.stdout is not None
+        for line in proc.stdout:
+            flushed = int(line)
+            if flushed >= 2000:
+                break
+    finally:
+        proc.send_signal(signal.SIGKILL)
+        proc.wait(10)
+    assert flushed >= 2000, "writer never flushed"
+    contents = read_log(path)
+    assert contents.truncated  # no summary, no footer
+    xs = [m.data["w_body_rad_s"][0] for m in contents.messages]
+    # Everything in finished chunks is there, in order, with nothing missing before it.
+    assert len(xs) >= flushed
+    assert xs == [float(k) for k in range(len(xs))]

@@ -1,0 +1,41 @@
+"""`uamflight monitor [--vehicle ID] [--connect ENDPOINT]`: live terminal view with abort/confirm keys."""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+from pathlib import Path
+from typing import Any
+
+
+def add_parser(sub: Any) -> None:
+    p = sub.add_parser("monitor", help="live terminal view of a vehicle (keys: a/c then y, q)")
+    p.add_argument("--vehicle", default="sim", help="vehicle id (AppConfig.vehicle_id)")
+    p.add_argument(
+        "--connect",
+        action="append",
+        default=None,
+        metavar="ENDPOINT",
+        help="Zenoh endpoint of the vehicle (repeatable; default tcp/127.0.0.1:7447)",
+    )
+    p.add_argument("--user", default=None, help="Zenoh usrpwd user")
+    p.add_argument("--password-file", type=Path, default=None, help="file holding the Zenoh password")
+    p.add_argument("--gs-id", default=None, help="this ground station's id (commands)")
+    p.add_argument("--token-file", type=Path, default=None, help="file holding this station's command token")
+    p.add_argument("--refresh-hz", type=float, default=10.0, help="screen refresh rate")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from uamflight.groundstation.monitor import run_monitor
+    from uamflight.telemetry.ground import GroundStationConfig
+    from uamflight.telemetry.session import read_secret
+
+    cfg = GroundStationConfig(
+        connect=tuple(args.connect or ("tcp/127.0.0.1:7447",)),
+        user=args.user,
+        password=read_secret(str(args.password_file)) if args.password_file else None,
+        ground_station_id=args.gs_id,
+        token=read_secret(str(args.token_file)) if args.token_file else None,
+    )
+    return asyncio.run(run_monitor(args.vehicle, cfg, args.refresh_hz))

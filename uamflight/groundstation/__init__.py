@@ -1,0 +1,1 @@
+"""Ground side: the live monitor. Never imports the mission, pybullet or matplotlib."""

@@ -1,0 +1,220 @@
+"""The flight log: an MCAP file with one JSON-schema channel per topic (telemetry and raw inputs).
+
+Writing is off the control path: `write()` is a bounded hand-off (drop-oldest, drops counted) to a daemon
+writer thread that encodes and appends. The file is made to survive SIGKILL up to its last chunk: chunks
+are small, every finished chunk is flushed to the kernel at once (it then survives the process) and the
+writer also closes the open chunk every `flush_interval_s` when the stream is slow. A killed log has no
+summary or footer; `read_log` reads it sequentially and stops at the first incomplete record.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import logging
+import threading
+from collections import deque
+from collections.abc import Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import IO, Any
+
+from mcap.reader import NonSeekingReader
+from mcap.writer import CompressionType, Writer
+
+from uamflight.telemetry.messages import RAW_TOPICS, TOPICS, GyroMsg, MotorsMsg, Msg, PoseMsg
+
+logger = logging.getLogger(__name__)
+PROFILE = "uamflight"
+_IDLE_WAIT_S = 0.05
+
+
+@dataclass
+class LogStats:
+    queued: int = 0
+    written: int = 0
+    dropped: int = 0
+    flushed: int = 0  # messages inside chunks that are already in the file
+    errors: int = 0
+
+
+class FlightLog:
+    """`with FlightLog(path) as log: log.write("observer", msg)`; see the module docstring."""
+
+    def __init__(
+        self,
+        path: str | Path,
+        *,
+        chunk_size_bytes: int = 16_384,
+        queue_depth: int = 16_384,
+        flush_interval_s: float = 0.5,
+        metadata: dict[str, str] | None = None,
+    ) -> None:
+        self.path = Path(path)
+        self._chunk_size = chunk_size_bytes
+        self._flush_interval_s = flush_interval_s
+        self._metadata = dict(metadata or {})
+        self._queue: deque[tuple[str, Msg]] = deque(maxlen=queue_depth)
+        self._lock = threading.Lock()
+        self._wake = threading.Event()
+        self._stopping = threading.Event()
+        self._thread: threading.Thread | None = None
+        self._file: IO[bytes] | None = None
+        self._writer: Writer | None = None
+        self._channels: dict[str, int] = {}
+        self.stats = LogStats()
+
+    def start(self) -> None:
+        if self._thread is not None:
+            return
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        # Buffered (mcap's Writer mis-writes to a raw unbuffered file); the writer thread flushes the
+        # buffer to the OS after every finished chunk, so a SIGKILL loses at most the open chunk.
+        self._file = open(self.path, "wb")  # noqa: SIM115 - owned until stop()
+        self._writer = Writer(self._file, chunk_size=self._chunk_size, compression=CompressionType.ZSTD)
+        self._writer.start(profile=PROFILE, library="uamflight")
+        if self._metadata:
+            self._writer.add_metadata("uamflight", self._metadata)
+        for topic, model in {**TOPICS, **RAW_TOPICS}.items():
+            self._channel(topic, model)
+        # Header, schemas and channels are readable even if we die right now.
+        self._writer.flush()  # type: ignore[no-untyped-call]
+        self._stopping.clear()
+        self._thread = threading.Thread(target=self._run, name=f"flightlog[{self.path.name}]", daemon=True)
+        self._thread.start()
+
+    def stop(self, timeout_s: float = 5.0) -> None:
+        """Write everything queued, the summary and the footer; close the file."""
+        thread, self._thread = self._thread, None
+        if thread is None:
+            return
+        self._stopping.set()
+        self._wake.set()
+        thread.join(timeout_s)
+        if self._writer is not None:
+            self._writer.finish()  # type: ignore[no-untyped-call]
+        if self._file is not None:
+            self._file.close()
+        self._writer, self._file = None, None
+
+    def __enter__(self) -> FlightLog:
+        self.start()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.stop()
+
+    # --- the control path ------------------------------------------------------------------------------
+
+    def write(self, topic: str, msg: Msg) -> bool:
+        """Queue one message; False when the queue was full and the oldest message was dropped."""
+        with self._lock:
+            full = len(self._queue) == self._queue.maxlen
+            if full:
+                self.stats.dropped += 1
+            self._queue.append((topic, msg))
+            self.stats.queued += 1
+        if not self._wake.is_set():
+            self._wake.set()
+        return not full
+
+    def write_gyro(self, t_s: float, w_body_rad_s: tuple[float, float, float]) -> bool:
+        return self.write("raw/gyro", GyroMsg.model_construct(t_s=t_s, w_body_rad_s=w_body_rad_s))
+
+    def write_motors(self, t_s: float, u: tuple[float, ...]) -> bool:
+        return self.write("raw/motors", MotorsMsg.model_construct(t_s=t_s, u=u))
+
+    def write_pose(self, msg: PoseMsg) -> bool:
+        return self.write("raw/pose", msg)
+
+    # --- writer thread ---------------------------------------------------------------------------------
+
+    def _channel(self, topic: str, model: type[Msg]) -> int:
+        ch = self._channels.get(topic)
+        if ch is None:
+            assert self._writer is not None
+            schema = json.dumps(model.model_json_schema()).encode()
+            sid = self._writer.register_schema(name=model.__name__, encoding="jsonschema", data=schema)
+            ch = self._writer.register_channel(topic=topic, message_encoding="json", schema_id=sid)
+            self._channels[topic] = ch
+        return ch
+
+    def _pop(self) -> tuple[str, Msg] | None:
+        with self._lock:
+            return self._queue.popleft() if self._queue else None
+
+    def _run(self) -> None:
+        writer, f = self._writer, self._file
+        assert writer is not None and f is not None
+        pending = 0  # written but not yet in a finished chunk
+        while True:
+            flushed_by_timeout = not self._wake.wait(self._flush_interval_s if pending else _IDLE_WAIT_S)
+            self._wake.clear()
+            while (item := self._pop()) is not None:
+                topic, msg = item
+                try:
+                    t_ns = max(0, int(msg.t_s * 1e9))
+                    before = f.tell()
+                    writer.add_message(
+                        self._channel(topic, type(msg)), t_ns, msg.model_dump_json().encode(), t_ns
+                    )
+                    self.stats.written += 1
+                    pending += 1
+                    if f.tell() != before:  # a chunk was finished, this message in it: hand it to the OS
+                        f.flush()
+                        self.stats.flushed = self.stats.written
+                        pending = 0
+                except Exception:  # one bad message must not end the log
+                    self.stats.errors += 1
+                    logger.exception("flight log: writing %s failed", topic)
+            if pending and (flushed_by_timeout or self._stopping.is_set()):
+                writer.flush()  # type: ignore[no-untyped-call]
+                self.stats.flushed = self.stats.written
+                pending = 0
+            if self._stopping.is_set():
+                return
+
+
+@dataclass(frozen=True)
+class LoggedMessage:
+    topic: str
+    t_s: float
+    data: dict[str, Any]
+
+
+@dataclass
+class LogContents:
+    messages: list[LoggedMessage] = field(default_factory=list)
+    truncated: bool = False
+    error: str | None = None
+    profile: str = ""
+
+    def topic(self, name: str) -> list[LoggedMessage]:
+        return [m for m in self.messages if m.topic == name]
+
+
+def iter_log(path: str | Path, contents: LogContents | None = None) -> Iterator[LoggedMessage]:
+    """Messages in file order; a truncated file ends at its last complete record (`contents.truncated`)."""
+    out = contents if contents is not None else LogContents()
+    with open(path, "rb") as f:
+        with contextlib.suppress(Exception):
+            out.profile = NonSeekingReader(f).get_header().profile
+        f.seek(0)
+        reader = NonSeekingReader(f)  # one query per non-seeking reader
+        try:
+            for _schema, channel, message in reader.iter_messages(log_time_order=False):
+                yield LoggedMessage(channel.topic, message.log_time * 1e-9, json.loads(message.data))
+        except Exception as exc:  # any decoding error past the last good record means a cut file
+            out.truncated = True
+            out.error = f"{type(exc).__name__}: {exc}"
+    if not out.truncated:
+        # A complete file ends with the footer's magic; a file cut between chunks does not.
+        with contextlib.suppress(Exception), open(path, "rb") as f:
+            f.seek(-8, 2)
+            out.truncated = f.read(8) != b"\x89MCAP0\r\n"
+
+
+def read_log(path: str | Path) -> LogContents:
+    contents = LogContents()
+    contents.messages = list(iter_log(path, contents))
+    return contents
