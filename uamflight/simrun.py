@@ -22,6 +22,7 @@ from uamflight.model.frames import matrix_to_euler, quat_to_matrix, wrap_pi
 from sim.scenario import Scenario, load_scenario
 
 TRUTH_PERIOD_S = 0.005  # ground-truth contact sampling for detection latencies
+PATH_DECIMATION = 4  # the true path is kept at 50 Hz
 # Default probing start above the roof's top-surface centre: high enough that the arms' probing pose
 # clears a 45 deg roof on the uphill side (0.52 m at the end-effector); the search pattern comes down.
 PROBE_HEIGHT_ABOVE_ROOF_M = 0.8
@@ -88,19 +89,33 @@ def build_scenario(
     return sc
 
 
+@dataclass
+class Path3:
+    """Decimated true vehicle path for the figures."""
+
+    t_s: list[float] = field(default_factory=list)
+    pos_ned_m: list[tuple[float, float, float]] = field(default_factory=list)
+
+
 async def _fly(
     backend: SimBackend, vehicle: VehicleConfig, cfg: MissionConfig, live: PhaseHook | None, max_wall_s: float
-) -> tuple[MissionResult, ContactEpisodes, str | None]:
+) -> tuple[Mission, ContactEpisodes, Path3, str | None]:
     mission = Mission(backend.flight, backend.arms, backend.clock, vehicle, cfg, on_phase=live)
     episodes = ContactEpisodes()
+    path = Path3()
     error: str | None = None
 
     async def watch_truth() -> None:
         clock = backend.clock
+        n = 0
         try:
             while True:
                 gt = backend.truth()
                 episodes.update(gt.t_s, {c.link for c in gt.contacts if c.other == "roof"})
+                if n % PATH_DECIMATION == 0:
+                    path.t_s.append(gt.t_s)
+                    path.pos_ned_m.append(gt.pos_ned_m)
+                n += 1
                 await clock.sleep(TRUTH_PERIOD_S)
         except SimEnded:
             return  # the world stopped after the mission: nothing more to watch
@@ -123,7 +138,7 @@ async def _fly(
         error = "sim_time_exceeded"
     except* TimeoutError:
         error = "wall_time_exceeded"
-    return mission.result, episodes, error
+    return mission, episodes, path, error
 
 
 def run_sim(
@@ -145,7 +160,8 @@ def run_sim(
     t0 = wall_time_s()
     backend = SimBackend(vehicle, sc, seed=sc.seed, gui=gui)
     try:
-        result, episodes, error = asyncio.run(_fly(backend, vehicle, cfg, live, max_wall_s))
+        mission, episodes, path, error = asyncio.run(_fly(backend, vehicle, cfg, live, max_wall_s))
+        result = mission.result
         gt = backend.truth()
     finally:
         backend.close()
@@ -155,7 +171,21 @@ def run_sim(
     if error is not None:
         result.outcome, result.reason = "failed", error
     summary = summarize(sc, result, episodes, gt, wall)
-    return SimReport(summary, result, {})
+    tr = mission.ctx.pipeline.trace
+    trace = {
+        "observer": {"t_s": tr.t_s, "tau_nm": tr.tau_nm, "armed": tr.armed},
+        "threshold_nm": cfg.detector.threshold_nm,
+        "detector_axes": list(cfg.detector.axes),
+        "path": {"t_s": path.t_s, "pos_ned_m": path.pos_ned_m},
+        "true_roof": {
+            "present": gt.roof.present,
+            "normal_ned": list(gt.roof.normal_ned),
+            "point_ned_m": list(gt.roof.point_ned_m),
+        },
+        "estimated_plane": None if result.plane is None else asdict(result.plane),
+        "plan": None if result.plan is None else asdict(result.plan),
+    }
+    return SimReport(summary, result, trace)
 
 
 def _heading_deg(v: float) -> float:
@@ -219,7 +249,7 @@ def summarize(sc: Scenario, result: MissionResult, episodes: ContactEpisodes, gt
 
 
 def write_run_dir(out: Path, report: SimReport) -> None:
+    """summary.json (the --json object) and trace.json (residual, phases, path, planes) for the figures."""
     out.mkdir(parents=True, exist_ok=True)
     (out / "summary.json").write_text(json.dumps(report.summary, indent=2))
-    if report.result.plan is not None:
-        (out / "plan.json").write_text(json.dumps(asdict(report.result.plan), indent=2, default=list))
+    (out / "trace.json").write_text(json.dumps(report.trace, default=list))
