@@ -66,8 +66,10 @@ def test_deterministic_for_a_seed() -> None:
 
 def test_cli_json_and_exit_codes(tmp_path: Path) -> None:
     exe = [sys.executable, "-m", "uamflight.cli"]
-    out = subprocess.run([*exe, "sim", "--slope", "20.6", "--seed", "1", "--json"], capture_output=True, text=True)
+    out = subprocess.run(
+        [*exe, "sim", "--slope", "20.6", "--seed", "1", "--json"], capture_output=True, text=True, check=False
+    )
     assert out.returncode == 0, out.stderr
     jsonschema.validate(json.loads(out.stdout), SCHEMA)
-    bad = subprocess.run([*exe, "sim", "--slope", "-5"], capture_output=True, text=True)
+    bad = subprocess.run([*exe, "sim", "--slope", "-5"], capture_output=True, text=True, check=False)
     assert bad.returncode == 2 and "--slope" in bad.stderr and "Traceback" not in bad.stderr

@@ -45,7 +45,7 @@ class Ctx:
         return st.armed and not st.landed
 
     async def tick(self) -> None:
-        """One mission tick: heartbeat, honour an operator abort, watch the mode, sleep on the mission clock."""
+        """One tick: heartbeat, honour an operator abort, watch the mode, sleep on the mission clock."""
         if self.abort_request.is_set():
             raise MissionAborted("operator_abort", "abort requested by the operator")
         if self.expect_offboard:
@@ -57,7 +57,12 @@ class Ctx:
         await self.clock.sleep(TICK_S)
 
     async def goto(
-        self, pos_ned_m: Vec3, yaw_rad: float | None, tol_m: float, timeout_s: float, speed_m_s: float | None = None
+        self,
+        pos_ned_m: Vec3,
+        yaw_rad: float | None,
+        tol_m: float,
+        timeout_s: float,
+        speed_m_s: float | None = None,
     ) -> None:
         """Fly to a point and wait there (TimeoutError on the mission clock if it is not reached)."""
         self.guidance.set_goal(pos_ned_m, yaw_rad, speed_m_s)
@@ -76,7 +81,9 @@ class Ctx:
         """Never command outside the limits or the pivot-separation rule (DESIGN section 7)."""
         a = self.vehicle.arms[side]
         if not kin.within_limits(q, a):
-            raise JointLimitError(f"{side} arm command {tuple(round(v, 3) for v in q)} outside its joint limits")
+            raise JointLimitError(
+                f"{side} arm command {tuple(round(v, 3) for v in q)} outside its joint limits"
+            )
         other: ArmSide = "left" if side == "right" else "right"
         q_other = self.q_cmd.get(other, self.arms.state(other).q_rad)
         q1_r, q1_l = (q[0], q_other[0]) if side == "right" else (q_other[0], q[0])
@@ -97,7 +104,9 @@ class Ctx:
                 return False
         return True
 
-    async def move_joints(self, targets: dict[ArmSide, Vec3], timeout_s: float, tol_rad: float = 0.02) -> None:
+    async def move_joints(
+        self, targets: dict[ArmSide, Vec3], timeout_s: float, tol_rad: float = 0.02
+    ) -> None:
         """Move arms in joint space at their speed limits and wait until they are there."""
         for side, q in targets.items():
             self.command(side, q)

@@ -27,7 +27,9 @@ class GuidanceLimits:
 
 
 class Guidance:
-    def __init__(self, flight: Flight, clock: Clock, geofence: GeofenceConfig, limits: GuidanceLimits) -> None:
+    def __init__(
+        self, flight: Flight, clock: Clock, geofence: GeofenceConfig, limits: GuidanceLimits
+    ) -> None:
         self._flight = flight
         self._clock = clock
         self._fence = geofence
@@ -115,7 +117,9 @@ class Guidance:
             self._sp = (sx + k * dx, sy + k * dy, sz + k * dz)
         dyaw = wrap_pi(self._goal_yaw - self._sp_yaw)
         ystep = self._lim.yaw_rate_rad_s * dt_s
-        self._sp_yaw = self._goal_yaw if abs(dyaw) <= ystep else wrap_pi(self._sp_yaw + math.copysign(ystep, dyaw))
+        self._sp_yaw = (
+            self._goal_yaw if abs(dyaw) <= ystep else wrap_pi(self._sp_yaw + math.copysign(ystep, dyaw))
+        )
 
     def _send(self) -> None:
         if self._sp is not None:

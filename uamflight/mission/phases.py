@@ -71,7 +71,9 @@ async def approach(ctx: Ctx) -> None:
         for s in ARM_SIDES:
             q = ctx.ik(s, ctx.cfg.probing.start_body_m[s])
             if q is None:
-                raise MissionAborted("probe_start_unreachable", f"{s} probing start point is outside the workspace")
+                raise MissionAborted(
+                    "probe_start_unreachable", f"{s} probing start point is outside the workspace"
+                )
             starts[s] = q
         await ctx.move_joints(starts, timeout_s=t.approach_s)
         # Settle, then average the residual in this held pose: the bias of this pose, this battery.
@@ -122,7 +124,9 @@ async def align(ctx: Ctx, lp: LandingPlan) -> None:
     up = min(here[2], lp.approach_ned_m[2])
     async with ctx.clock.timeout(t.align_s):
         await ctx.goto((here[0], here[1], up), None, t.setpoint_tolerance_m, t.align_s)
-        await ctx.goto((lp.approach_ned_m[0], lp.approach_ned_m[1], up), None, t.setpoint_tolerance_m, t.align_s)
+        await ctx.goto(
+            (lp.approach_ned_m[0], lp.approach_ned_m[1], up), None, t.setpoint_tolerance_m, t.align_s
+        )
         await ctx.goto(lp.approach_ned_m, lp.yaw_rad, t.setpoint_tolerance_m, t.align_s)
 
 
@@ -131,7 +135,9 @@ async def set_arms(ctx: Ctx, lp: LandingPlan) -> None:
     await ctx.move_joints(targets, timeout_s=ctx.cfg.timeouts.set_arms_s, tol_rad=0.01)
 
 
-async def descend_and_touch_down(ctx: Ctx, target_ned_m: Vec3, yaw_rad: float | None, timeout_s: float) -> None:
+async def descend_and_touch_down(
+    ctx: Ctx, target_ned_m: Vec3, yaw_rad: float | None, timeout_s: float
+) -> None:
     """Descend at the landing speed to below `target`, detect touchdown, land and disarm."""
     speed = ctx.cfg.landing.descend_speed_m_s
     below: Vec3 = (target_ned_m[0], target_ned_m[1], target_ned_m[2] + 0.3)
@@ -141,7 +147,11 @@ async def descend_and_touch_down(ctx: Ctx, target_ned_m: Vec3, yaw_rad: float | 
         while supported_s < TOUCHDOWN_HOLD_S:
             st = ctx.flight.state()
             sp_below = ctx.guidance.goal[2] - st.pos_ned_m[2]
-            if st.landed or (abs(st.vel_ned_m_s[2]) < 0.03 and st.pos_ned_m[2] > target_ned_m[2] - 0.15 and sp_below > TOUCHDOWN_GAP_M):
+            if st.landed or (
+                abs(st.vel_ned_m_s[2]) < 0.03
+                and st.pos_ned_m[2] > target_ned_m[2] - 0.15
+                and sp_below > TOUCHDOWN_GAP_M
+            ):
                 supported_s += TICK_S
             else:
                 supported_s = 0.0
@@ -164,7 +174,11 @@ async def return_and_land(ctx: Ctx) -> None:
     """Climb clear, fly back over the take-off point with the arms stowed, and land there."""
     t = ctx.cfg.timeouts
     here = ctx.flight.state().pos_ned_m
-    safe_z = min(here[2] - 0.3, ctx.home_ned_m[2] - ctx.cfg.takeoff_altitude_m, ctx.cfg.approach.probe_start_ned_m[2] - 0.3)
+    safe_z = min(
+        here[2] - 0.3,
+        ctx.home_ned_m[2] - ctx.cfg.takeoff_altitude_m,
+        ctx.cfg.approach.probe_start_ned_m[2] - 0.3,
+    )
     tol = 0.1
     await ctx.goto((here[0], here[1], safe_z), None, tol, t.align_s)
     await ctx.move_joints(stowed(ctx), timeout_s=t.set_arms_s)

@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 from uamflight.config import MissionConfig, VehicleConfig
 from uamflight.model.contact import ContactDetector, ContactEvent
 from uamflight.model.observer import MomentumObserver
-from uamflight.ports import ArmsSample, Arms, Clock, Flight
+from uamflight.ports import Arms, ArmsSample, Clock, Flight
 
 TRACE_PERIOD_S = 0.02  # 50 Hz history for plots and telemetry; the observer itself runs at IMU rate
 

@@ -42,7 +42,7 @@ def _register(ctx: Ctx, ev: ContactEvent, active: list[ArmSide]) -> ContactRecor
     joints = {s: (arms.side(s).q_rad, arms.side(s).qdot_rad_s) for s in ARM_SIDES}
     dirs = {s: ctx.probe_direction(s) for s in ARM_SIDES}
     loc = localize(ev.tau_nm, joints, ctx.vehicle, dirs, ctx.cfg.localization)
-    if loc.side is None:
+    if loc.side is None or loc.p_e_body_m is None:
         ctx.result.rejected.append(RejectedContact(ev.t_s, "unlocalized", ev.tau_nm))
         return None
     if loc.side not in active:
@@ -168,7 +168,8 @@ async def probe(ctx: Ctx) -> None:
                     if len(ctx.result.contacts) >= 2 and ctx.cfg.mode_3d.enabled == "auto":
                         return  # fall back to the paper's heading-aligned 2-point plane
                     raise MissionAborted(
-                        "no_roof", f"no contact within the search depth ({depth:.2f} of {search.max_depth_m} m)"
+                        "no_roof",
+                        f"no contact within the search depth ({depth:.2f} of {search.max_depth_m} m)",
                     )
                 base = (base[0], base[1], base[2] + search.step_down_m)
                 await ctx.goto(base, yaw, tol, t.probe_s)

@@ -7,6 +7,7 @@ from typing import Literal
 
 from uamflight.model.landing import LandingPlan
 from uamflight.model.surface import Plane
+from uamflight.ports import ArmSide
 
 Outcome = Literal["landed", "aborted", "failed"]
 
@@ -21,7 +22,7 @@ class PhaseRecord:
 
 @dataclass
 class ContactRecord:
-    arm: str
+    arm: ArmSide
     t_s: float
     onset_t_s: float
     point_world_m: tuple[float, float, float]

@@ -8,6 +8,7 @@ point; a fault or timeout runs the configured failsafe (hold, then land in place
 from __future__ import annotations
 
 import asyncio
+import re
 from collections.abc import Awaitable, Callable
 
 from uamflight.config import MissionConfig, VehicleConfig
@@ -21,10 +22,23 @@ from uamflight.mission.result import MissionResult
 from uamflight.ports import Arms, Clock, Flight
 
 # Reasons that are the mission's own decision, not a fault: the vehicle flies home and lands there.
-_GO_HOME_REASONS = ("no_roof", "incline_too_steep", "residual_too_high", "too_few_contacts", "unreachable",
-                    "degenerate_contacts", "operator_abort", "probe_start_unreachable")
+_GO_HOME_REASONS = (
+    "no_roof",
+    "incline_too_steep",
+    "residual_too_high",
+    "too_few_contacts",
+    "unreachable",
+    "degenerate_contacts",
+    "operator_abort",
+    "probe_start_unreachable",
+)
 
 PhaseHook = Callable[[str, float], None]
+
+
+def _snake(name: str) -> str:
+    """`JointLimitError` -> `joint_limit_error`: error classes as machine-readable reasons."""
+    return re.sub(r"(?<!^)(?=[A-Z])", "_", name).lower()
 
 
 class Mission:
@@ -112,11 +126,12 @@ class Mission:
         res = self.ctx.result
         try:
             await self._sequence()
-            return
         except MissionAborted as exc:
             res.outcome, res.reason, res.message = "aborted", exc.reason, str(exc)
         except (LinkError, ModelError) as exc:
-            res.outcome, res.reason, res.message = "aborted", type(exc).__name__, str(exc)
+            res.outcome, res.reason, res.message = "aborted", _snake(type(exc).__name__), str(exc)
+        else:
+            return
         try:
             await self._safe_ending(res.reason)
             self._begin("done")
