@@ -6,6 +6,7 @@
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import json
 import math
 from dataclasses import asdict, dataclass, field
@@ -14,10 +15,18 @@ from typing import Any
 
 from uamflight.backends.sim import SimBackend
 from uamflight.clock import SimEnded, wall_time_s
-from uamflight.config import CONFIG_DIR, MissionConfig, VehicleConfig, load_mission, load_vehicle
+from uamflight.config import (
+    CONFIG_DIR,
+    MissionConfig,
+    TelemetryConfig,
+    VehicleConfig,
+    load_mission,
+    load_vehicle,
+)
 from uamflight.mission.result import MissionResult
 from uamflight.mission.runner import Mission, PhaseHook
 from uamflight.model.frames import matrix_to_euler, quat_to_matrix, wrap_pi
+from uamflight.taps import MissionTap
 
 from sim.scenario import Scenario, load_scenario
 
@@ -67,22 +76,33 @@ def mission_for(scenario: Scenario, cfg: MissionConfig, mode_3d: str | None) -> 
     update: dict[str, Any] = {"approach": approach}
     if mode_3d is not None:
         update["mode_3d"] = cfg.mode_3d.model_copy(update={"enabled": mode_3d})
-    return MissionConfig.model_validate({**cfg.model_dump(), **{k: v.model_dump() for k, v in update.items()}})
+    return MissionConfig.model_validate(
+        {**cfg.model_dump(), **{k: v.model_dump() for k, v in update.items()}}
+    )
 
 
 def build_scenario(
-    scenario: str | Path | None, slope_deg: float | None, roof_heading_deg: float | None, seed: int | None
+    scenario: str | Path | Scenario | None,
+    slope_deg: float | None,
+    roof_heading_deg: float | None,
+    seed: int | None,
 ) -> Scenario:
-    if scenario is not None:
+    if isinstance(scenario, Scenario):
+        sc = scenario  # in memory (the campaign runner): already validated, no file to read
+    elif scenario is not None:
         sc = load_scenario(scenario)
     else:
         sc = Scenario()
         roof = sc.roof.model_copy(
             update={
-                k: v for k, v in (("incline_deg", slope_deg), ("heading_deg", roof_heading_deg)) if v is not None
+                k: v
+                for k, v in (("incline_deg", slope_deg), ("heading_deg", roof_heading_deg))
+                if v is not None
             }
         )
-        name = f"slope-{roof.incline_deg:g}" + ("" if roof_heading_deg is None else f"-heading-{roof_heading_deg:g}")
+        name = f"slope-{roof.incline_deg:g}" + (
+            "" if roof_heading_deg is None else f"-heading-{roof_heading_deg:g}"
+        )
         sc = Scenario.model_validate({**sc.model_dump(), "name": name, "roof": roof.model_dump()})
     if seed is not None:
         sc = sc.model_copy(update={"seed": seed})
@@ -97,13 +117,44 @@ class Path3:
     pos_ned_m: list[tuple[float, float, float]] = field(default_factory=list)
 
 
+@dataclass(frozen=True)
+class Outputs:
+    """Optional outputs of a run: Zenoh telemetry and an MCAP flight log (never needed to fly)."""
+
+    telemetry: TelemetryConfig | None = None
+    vehicle_id: str = "sim"
+    mcap_path: Path | None = None
+
+
 async def _fly(
-    backend: SimBackend, vehicle: VehicleConfig, cfg: MissionConfig, live: PhaseHook | None, max_wall_s: float
+    backend: SimBackend,
+    vehicle: VehicleConfig,
+    cfg: MissionConfig,
+    live: PhaseHook | None,
+    max_wall_s: float,
+    outputs: Outputs = Outputs(),
 ) -> tuple[Mission, ContactEpisodes, Path3, str | None]:
     mission = Mission(backend.flight, backend.arms, backend.clock, vehicle, cfg, on_phase=live)
     episodes = ContactEpisodes()
     path = Path3()
     error: str | None = None
+    stack = contextlib.ExitStack()
+    publisher = log = None
+    if outputs.telemetry is not None:
+        from uamflight.telemetry.zenoh import TelemetryPublisher
+
+        publisher = TelemetryPublisher(outputs.vehicle_id, outputs.telemetry, loop=asyncio.get_running_loop())
+        publisher.start()
+        stack.callback(publisher.stop)
+    if outputs.mcap_path is not None:
+        from uamflight.telemetry.log import FlightLog
+
+        # Faster than real time the raw inputs arrive ~10x faster than on the drone: a deep queue (and
+        # a long final drain) keeps every sample instead of dropping the oldest.
+        log = FlightLog(outputs.mcap_path, queue_depth=2_000_000, metadata={"vehicle": vehicle.name})
+        log.start()
+        stack.callback(log.stop, 120.0)
+    tap = MissionTap(mission, publisher, log) if publisher is not None or log is not None else None
 
     async def watch_truth() -> None:
         clock = backend.clock
@@ -126,14 +177,27 @@ async def _fly(
         finally:
             backend.stop()
 
+    async def run_tap() -> None:
+        if tap is None:
+            return
+        try:
+            await tap.run()
+        except SimEnded:
+            return
+
     try:
         # A wall-clock backstop only: every phase has its own timeout on sim time.
-        async with asyncio.timeout(max_wall_s), asyncio.TaskGroup() as tg:
-            tg.create_task(backend.run(), name="sim.physics")
-            watcher = tg.create_task(watch_truth(), name="sim.truth")
-            flight = tg.create_task(fly(), name="mission")
-            await asyncio.wait({flight})
-            watcher.cancel()
+        with stack:
+            async with asyncio.timeout(max_wall_s), asyncio.TaskGroup() as tg:
+                tg.create_task(backend.run(), name="sim.physics")
+                watcher = tg.create_task(watch_truth(), name="sim.truth")
+                tapper = tg.create_task(run_tap(), name="telemetry.tap")
+                flight = tg.create_task(fly(), name="mission")
+                await asyncio.wait({flight})
+                if tap is not None:
+                    tap.sample()  # the final phase and outcome go out too
+                watcher.cancel()
+                tapper.cancel()
     except* SimEnded:
         error = "sim_time_exceeded"
     except* TimeoutError:
@@ -143,7 +207,7 @@ async def _fly(
 
 def run_sim(
     *,
-    scenario: str | Path | None = None,
+    scenario: str | Path | Scenario | None = None,
     slope_deg: float | None = None,
     roof_heading_deg: float | None = None,
     seed: int | None = None,
@@ -153,6 +217,7 @@ def run_sim(
     mission_path: str | Path = CONFIG_DIR / "mission.yaml",
     max_wall_s: float = 600.0,
     live: PhaseHook | None = None,
+    outputs: Outputs = Outputs(),
 ) -> SimReport:
     vehicle = load_vehicle(vehicle_path)
     sc = build_scenario(scenario, slope_deg, roof_heading_deg, seed)
@@ -160,7 +225,7 @@ def run_sim(
     t0 = wall_time_s()
     backend = SimBackend(vehicle, sc, seed=sc.seed, gui=gui)
     try:
-        mission, episodes, path, error = asyncio.run(_fly(backend, vehicle, cfg, live, max_wall_s))
+        mission, episodes, path, error = asyncio.run(_fly(backend, vehicle, cfg, live, max_wall_s, outputs))
         result = mission.result
         gt = backend.truth()
     finally:
@@ -192,7 +257,9 @@ def _heading_deg(v: float) -> float:
     return v % 360.0
 
 
-def summarize(sc: Scenario, result: MissionResult, episodes: ContactEpisodes, gt: Any, wall_s: float) -> dict[str, Any]:
+def summarize(
+    sc: Scenario, result: MissionResult, episodes: ContactEpisodes, gt: Any, wall_s: float
+) -> dict[str, Any]:
     roof = gt.roof
     plane = result.plane
     true_incline = roof.incline_deg if roof.present else None

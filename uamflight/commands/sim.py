@@ -19,14 +19,24 @@ SUMMARY_SCHEMA_VERSION = 1
 
 def add_parser(sub: Any) -> None:
     p = sub.add_parser("sim", help="fly the mission in the SITL world (headless, faster than real time)")
-    p.add_argument("--scenario", metavar="FILE", help="scenario YAML, or a name in sim/scenarios/ (e.g. paper-20.6)")
+    p.add_argument(
+        "--scenario", metavar="FILE", help="scenario YAML, or a name in sim/scenarios/ (e.g. paper-20.6)"
+    )
     p.add_argument("--slope", type=float, metavar="DEG", help="roof incline [deg] (default scenario's roof)")
     p.add_argument("--roof-heading", type=float, metavar="DEG", help="roof downhill heading from north [deg]")
     p.add_argument("--seed", type=int, metavar="N", help="noise seed (same seed, same run)")
-    p.add_argument("--mode-3d", choices=("auto", "on", "off"), help="gather a third contact (default: config)")
+    p.add_argument(
+        "--mode-3d", choices=("auto", "on", "off"), help="gather a third contact (default: config)"
+    )
     p.add_argument("--gui", action="store_true", help="show the PyBullet window")
     p.add_argument("--log", type=Path, metavar="DIR", help="write the run (summary and traces) into DIR")
     p.add_argument("--json", action="store_true", help="print one JSON object (schema in the README)")
+    p.add_argument("--telemetry", action="store_true", help="publish telemetry over Zenoh while flying")
+    p.add_argument(
+        "--zenoh-listen", metavar="ENDPOINT", default="tcp/127.0.0.1:7447", help="Zenoh listen endpoint"
+    )
+    p.add_argument("--vehicle-id", default="sim", help="the vehicle's key chunk: topics under uam/<id>/")
+    p.add_argument("--ground-stations", type=Path, metavar="FILE", help="'id:token' lines allowed to command")
     p.add_argument("--vehicle", type=Path, default=CONFIG_DIR / "vehicle.yaml", help="vehicle config")
     p.add_argument("--mission", type=Path, default=CONFIG_DIR / "mission.yaml", help="mission config")
     p.add_argument("--max-wall-s", type=float, default=600.0, help="give up after this much wall time [s]")
@@ -48,7 +58,7 @@ def run(args: argparse.Namespace) -> int:
     if args.scenario is not None and (args.slope is not None or args.roof_heading is not None):
         return _usage_error("give either --scenario or --slope/--roof-heading, not both")
     try:
-        from uamflight.simrun import run_sim
+        from uamflight.simrun import Outputs, run_sim
     except ImportError as exc:
         print(f"uamflight sim: needs the simulator (pip install 'uamflight[sim]'): {exc}", file=sys.stderr)
         return 1
@@ -63,6 +73,7 @@ def run(args: argparse.Namespace) -> int:
         mission_path=args.mission,
         max_wall_s=args.max_wall_s,
         live=None if args.json else _print_phase,
+        outputs=_outputs(args, Outputs),
     )
     if args.log is not None:
         from uamflight.simrun import write_run_dir
@@ -73,6 +84,20 @@ def run(args: argparse.Namespace) -> int:
     else:
         print(human_summary(report.summary))
     return 0 if report.summary["landed"] else 1
+
+
+def _outputs(args: argparse.Namespace, outputs_cls: Any) -> Any:
+    from uamflight.config import TelemetryConfig
+
+    tel = None
+    if args.telemetry:
+        tel = TelemetryConfig(
+            enabled=True,
+            listen=(args.zenoh_listen,),
+            ground_stations_file=None if args.ground_stations is None else str(args.ground_stations),
+        )
+    mcap = None if args.log is None else args.log / "flight.mcap"
+    return outputs_cls(telemetry=tel, vehicle_id=args.vehicle_id, mcap_path=mcap)
 
 
 def _print_phase(name: str, t_s: float) -> None:
@@ -109,5 +134,7 @@ def human_summary(s: dict[str, Any]) -> str:
     else:
         lines.append(f"NOT LANDED on the roof: {s['outcome']}: {s['reason']} ({s['message']})")
     ratio = s["sim_time_s"] / s["wall_time_s"] if s["wall_time_s"] > 0 else float("inf")
-    lines.append(f"sim time {s['sim_time_s']:.1f} s, wall time {s['wall_time_s']:.1f} s ({ratio:.1f}x real time)")
+    lines.append(
+        f"sim time {s['sim_time_s']:.1f} s, wall time {s['wall_time_s']:.1f} s ({ratio:.1f}x real time)"
+    )
     return "\n".join(lines)

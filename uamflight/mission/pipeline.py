@@ -43,6 +43,8 @@ class Pipeline:
         self.dropped_events = 0
         self.trace = Trace()
         self._next_trace_s = 0.0
+        # Observers of the raw inputs (flight log): called with each sample, must not block.
+        self.taps: list[Callable[[object], None]] = []
 
     def arm_detector(self) -> None:
         # Events from before arming belong to a manoeuvre, not to a probe.
@@ -68,6 +70,8 @@ class Pipeline:
         obs, det = self.observer, self.detector
         async for s in self._flight.gyro():
             tau = obs.update(s.t_s, s.wx_rad_s, s.wy_rad_s, s.wz_rad_s)
+            for tap in self.taps:
+                tap(s)
             self.tau_nm = tau
             self.gyro_samples += 1
             ev = det.update(s.t_s, tau)
@@ -86,9 +90,13 @@ class Pipeline:
         obs = self.observer
         async for m in self._flight.motors():
             obs.set_motors(m.t_s, m.u)
+            for tap in self.taps:
+                tap(m)
 
     async def run_arms(self) -> None:
         obs = self.observer
         async for a in self._arms.samples():
             self.last_arms = a
+            for tap in self.taps:
+                tap(a)
             obs.set_arms(a.t_s, a.right.q_rad, a.right.qdot_rad_s, a.left.q_rad, a.left.qdot_rad_s)
