@@ -13,6 +13,7 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
+from sim.scenario import Scenario, load_scenario
 from uamflight.backends.sim import SimBackend
 from uamflight.clock import SimEnded, wall_time_s
 from uamflight.config import (
@@ -27,8 +28,6 @@ from uamflight.mission.result import MissionResult
 from uamflight.mission.runner import Mission, PhaseHook
 from uamflight.model.frames import matrix_to_euler, quat_to_matrix, wrap_pi
 from uamflight.taps import MissionTap
-
-from sim.scenario import Scenario, load_scenario
 
 TRUTH_PERIOD_S = 0.005  # ground-truth contact sampling for detection latencies
 PATH_DECIMATION = 4  # the true path is kept at 50 Hz

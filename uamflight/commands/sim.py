@@ -126,8 +126,9 @@ def human_summary(s: dict[str, Any]) -> str:
         f"error {_fmt(s['incline_error_deg'])}"
     )
     lines.append(
-        f"roof heading: true {_fmt(s['true_roof_heading_deg'])}, estimated {_fmt(s['estimated_roof_heading_deg'])}"
-        f" ({'3-D fit' if s['mode_3d'] else 'heading-aligned 2-point fit'})"
+        f"roof heading: true {_fmt(s['true_roof_heading_deg'])}, "
+        f"estimated {_fmt(s['estimated_roof_heading_deg'])} "
+        f"({'3-D fit' if s['mode_3d'] else 'heading-aligned 2-point fit'})"
     )
     if s["landed"]:
         lines.append(f"LANDED on the roof, body tilt {_fmt(s['final_tilt_deg'])}")
