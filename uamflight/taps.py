@@ -123,8 +123,10 @@ class MissionTap:
         if phase != self._phase:
             self._phase = phase
             self._emit("log", LogMsg(t_s=t, level="info", text=f"phase {phase}"))
+        # Stamped with the sampling time (the estimate itself updates at the autopilot's 50 Hz), so the
+        # publisher's rate limit sees an even stream.
         st = ctx.flight.state()
-        self._emit("state", StateMsg.from_vehicle_state(st, phase))
+        self._emit("state", StateMsg.from_vehicle_state(st, phase).model_copy(update={"t_s": t}))
         tau = ctx.pipeline.tau_nm
         self._emit(
             "observer",
