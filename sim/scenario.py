@@ -29,7 +29,8 @@ class RoofConfig(Strict):
     center_ned_m: Vec3 = Field(default=(2.0, 0.0, -0.8), description="top-surface centre, world NED [m]")
     size_m: tuple[float, float] = Field(
         # 2 x 2 m at 2 m north: clear of the take-off point (0, 0) for any heading (half-diagonal 1.41 m).
-        default=(2.0, 2.0), description="along-slope, across-slope extent of the top surface [m]"
+        default=(2.0, 2.0),
+        description="along-slope, across-slope extent of the top surface [m]",
     )
     thickness_m: float = Field(default=0.1, gt=0.0, le=2.0, description="box thickness [m]")
     friction: float = Field(
