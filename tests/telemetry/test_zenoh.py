@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import asyncio
 import threading
-import time
 
 import pytest
 
@@ -232,16 +231,19 @@ def test_publish_never_blocks_with_the_worker_stalled(loopback: Loopback) -> Non
     try:
         tp.publish("contact", _event("contact", 0.0))
         assert entered.wait(2.0)
+        # Publishing must finish while the worker is stuck: if publish() waited on the worker, this
+        # thread would hang until `release` (10 s). The per-call cost is the bench's job, not a test's.
         n = 5000
-        worst = 0.0
-        t0 = time.perf_counter()
-        for k in range(n):
-            a = time.perf_counter()
-            tp.publish("log", _event("log", k * 1e-3))
-            worst = max(worst, time.perf_counter() - a)
-        total = time.perf_counter() - t0
-        assert total / n < 20e-6, f"mean publish {total / n * 1e6:.1f} us"
-        assert worst < 5e-3, f"worst publish {worst * 1e3:.2f} ms"
+        done = threading.Event()
+
+        def burst() -> None:
+            for k in range(n):
+                tp.publish("log", _event("log", k * 1e-3))
+            done.set()
+
+        threading.Thread(target=burst, daemon=True).start()
+        assert done.wait(5.0), "publish() blocked behind a stalled worker"
+        assert not release.is_set() and sent == []  # the worker really was stuck the whole time
         assert tp.stats.dropped["log"] == n - 64
         assert tp.stats.queued["log"] == n
     finally:
