@@ -18,6 +18,7 @@ from uamflight.errors import ConfigError, UamError
 # (module defining add_parser) in the order `--help` lists them.
 COMMAND_MODULES = (
     "uamflight.commands.sim",
+    "uamflight.commands.run",
     "uamflight.commands.config",
     "uamflight.commands.workspace",
     "uamflight.commands.bench",
@@ -25,6 +26,8 @@ COMMAND_MODULES = (
     "uamflight.commands.telemetry",
     "uamflight.commands.monitor",
     "uamflight.commands.replay",
+    "uamflight.commands.campaign",
+    "uamflight.commands.plot",
 )
 
 EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2

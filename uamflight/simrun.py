@@ -14,6 +14,7 @@ from pathlib import Path
 from typing import Any
 
 from sim.scenario import Scenario, load_scenario
+from uamflight.app import Lifecycle
 from uamflight.backends.sim import SimBackend
 from uamflight.clock import SimEnded, wall_time_s
 from uamflight.config import (
@@ -27,6 +28,7 @@ from uamflight.config import (
 from uamflight.mission.result import MissionResult
 from uamflight.mission.runner import Mission, PhaseHook
 from uamflight.model.frames import matrix_to_euler, quat_to_matrix, wrap_pi
+from uamflight.ports import Clock, Flight
 from uamflight.taps import MissionTap
 
 TRUTH_PERIOD_S = 0.005  # ground-truth contact sampling for detection latencies
@@ -123,6 +125,9 @@ class Outputs:
     telemetry: TelemetryConfig | None = None
     vehicle_id: str = "sim"
     mcap_path: Path | None = None
+    # As a service (the CLI, not the campaign's workers): SIGTERM/SIGINT land or stop, sd_notify.
+    service: bool = False
+    debug_stall: tuple[float, float] | None = None  # (mission time, wall s): a stuck-loop test hook
 
 
 async def _fly(
@@ -133,7 +138,13 @@ async def _fly(
     max_wall_s: float,
     outputs: Outputs = Outputs(),
 ) -> tuple[Mission, ContactEpisodes, Path3, str | None]:
-    mission = Mission(backend.flight, backend.arms, backend.clock, vehicle, cfg, on_phase=live)
+    life = Lifecycle() if outputs.service else None
+    m_flight: Flight = backend.flight
+    m_clock: Clock = backend.clock
+    if life is not None and outputs.debug_stall is not None:
+        m_flight, m_clock = life.debug_stall(m_flight, m_clock, *outputs.debug_stall)
+    hook = live if life is None else life.phase_hook(live)
+    mission = Mission(m_flight, backend.arms, m_clock, vehicle, cfg, on_phase=hook)
     episodes = ContactEpisodes()
     path = Path3()
     error: str | None = None
@@ -172,7 +183,7 @@ async def _fly(
 
     async def fly() -> None:
         try:
-            await mission.run()
+            await (mission.run() if life is None else life.fly(mission))
         finally:
             backend.stop()
 
@@ -187,16 +198,24 @@ async def _fly(
     try:
         # A wall-clock backstop only: every phase has its own timeout on sim time.
         with stack:
+            if life is not None:
+                life.install_signals()
+                stack.callback(life.remove_signals)
             async with asyncio.timeout(max_wall_s), asyncio.TaskGroup() as tg:
                 tg.create_task(backend.run(), name="sim.physics")
                 watcher = tg.create_task(watch_truth(), name="sim.truth")
                 tapper = tg.create_task(run_tap(), name="telemetry.tap")
+                dog = tg.create_task(life.watchdog(mission), name="sd.watchdog") if life else None
                 flight = tg.create_task(fly(), name="mission")
                 await asyncio.wait({flight})
                 if tap is not None:
                     tap.sample()  # the final phase and outcome go out too
                 watcher.cancel()
                 tapper.cancel()
+                if dog is not None:
+                    dog.cancel()
+                if life is not None:
+                    life.notify.stopping(f"mission {mission.result.outcome} {mission.result.reason}".strip())
     except* SimEnded:
         error = "sim_time_exceeded"
     except* TimeoutError:

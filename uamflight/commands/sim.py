@@ -1,6 +1,7 @@
 """`uamflight sim`: fly the whole mission in the PyBullet world, faster than real time, and report.
 
-Exit 0 landed on the roof, 1 aborted or failed (the reason is printed), 2 bad input.
+Exit 0 landed on the roof (or stopped by SIGTERM/SIGINT and safely down), 1 aborted or failed (the reason
+is printed), 2 bad input.
 """
 
 from __future__ import annotations
@@ -39,7 +40,17 @@ def add_parser(sub: Any) -> None:
     p.add_argument("--ground-stations", type=Path, metavar="FILE", help="'id:token' lines allowed to command")
     p.add_argument("--vehicle", type=Path, default=CONFIG_DIR / "vehicle.yaml", help="vehicle config")
     p.add_argument("--mission", type=Path, default=CONFIG_DIR / "mission.yaml", help="mission config")
+    p.add_argument(
+        "--wire",
+        action="store_true",
+        help="wire-level SITL in real time: the world serves MAVLink on UDP and the servo bus on a pty, the app "
+        "flies it with the mavsdk + feetech backends (the drone's code path)",
+    )
+    p.add_argument("--port", type=int, metavar="N", help="--wire: the MAVLink UDP port (default: a free one)")
     p.add_argument("--max-wall-s", type=float, default=600.0, help="give up after this much wall time [s]")
+    # Test hook (hidden): from mission time S on, the mission's awaits hang for W wall seconds.
+    p.add_argument("--debug-stall-at", type=float, metavar="S", help=argparse.SUPPRESS)
+    p.add_argument("--debug-stall-for", type=float, metavar="W", default=5.0, help=argparse.SUPPRESS)
     p.set_defaults(func=run)
 
 
@@ -57,6 +68,10 @@ def run(args: argparse.Namespace) -> int:
         return _usage_error("--seed must be within 0..4294967295")
     if args.scenario is not None and (args.slope is not None or args.roof_heading is not None):
         return _usage_error("give either --scenario or --slope/--roof-heading, not both")
+    if args.wire:
+        return _run_wire(args)
+    if args.port is not None:
+        return _usage_error("--port needs --wire")
     try:
         from uamflight.simrun import Outputs, run_sim
     except ImportError as exc:
@@ -83,6 +98,8 @@ def run(args: argparse.Namespace) -> int:
         print(json.dumps(report.summary))
     else:
         print(human_summary(report.summary))
+    if report.summary["reason"] == "shutdown_signal":  # stopped by SIGTERM/SIGINT: 0 once safely down
+        return 0 if report.summary["disarmed"] else 1
     return 0 if report.summary["landed"] else 1
 
 
@@ -97,7 +114,43 @@ def _outputs(args: argparse.Namespace, outputs_cls: Any) -> Any:
             ground_stations_file=None if args.ground_stations is None else str(args.ground_stations),
         )
     mcap = None if args.log is None else args.log / "flight.mcap"
-    return outputs_cls(telemetry=tel, vehicle_id=args.vehicle_id, mcap_path=mcap)
+    stall = None if args.debug_stall_at is None else (args.debug_stall_at, args.debug_stall_for)
+    return outputs_cls(
+        telemetry=tel, vehicle_id=args.vehicle_id, mcap_path=mcap, service=True, debug_stall=stall
+    )
+
+
+def _run_wire(args: argparse.Namespace) -> int:
+    if args.gui:
+        return _usage_error("--gui is not available with --wire")
+    if args.port is not None and not 1024 <= args.port <= 65535:
+        return _usage_error("--port must be within 1024..65535")
+    try:
+        from uamflight.wirerun import run_wire
+    except ImportError as exc:
+        print(f"uamflight sim: needs the simulator (pip install 'uamflight[sim]'): {exc}", file=sys.stderr)
+        return 1
+    report = run_wire(
+        scenario=args.scenario,
+        slope_deg=args.slope,
+        roof_heading_deg=args.roof_heading,
+        seed=args.seed,
+        mode_3d=args.mode_3d,
+        vehicle_path=args.vehicle,
+        mission_path=args.mission,
+        max_wall_s=args.max_wall_s,
+        live=None if args.json else _print_phase,
+        port=args.port,
+    )
+    if args.log is not None:
+        from uamflight.simrun import write_run_dir
+
+        write_run_dir(args.log, report)
+    if args.json:
+        print(json.dumps(report.summary))
+    else:
+        print(human_summary(report.summary))
+    return 0 if report.summary["landed"] else 1
 
 
 def _print_phase(name: str, t_s: float) -> None:

@@ -48,6 +48,11 @@ class Guidance:
         """The mission is alive; call at least every HEARTBEAT_STALE_S."""
         self._beat_s = self._clock.now()
 
+    @property
+    def last_beat_s(self) -> float:
+        """Mission-clock time of the latest heartbeat (-inf before the first); read by the watchdog."""
+        return self._beat_s
+
     def clamp(self, pos_ned_m: Vec3) -> Vec3:
         """Clip to the geofence: no setpoint ever leaves the configured box."""
         lo, hi = self._fence.min_ned_m, self._fence.max_ned_m

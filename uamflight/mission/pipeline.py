@@ -13,9 +13,27 @@ from dataclasses import dataclass, field
 from uamflight.config import MissionConfig, VehicleConfig
 from uamflight.model.contact import ContactDetector, ContactEvent
 from uamflight.model.observer import MomentumObserver
-from uamflight.ports import Arms, ArmsSample, Clock, Flight
+from uamflight.ports import Arms, ArmsSample, Clock, Flight, VehicleState
 
 TRACE_PERIOD_S = 0.02  # 50 Hz history for plots and telemetry; the observer itself runs at IMU rate
+
+
+@dataclass(frozen=True)
+class DetectedContact:
+    """A detector event with the joint state and pose of that same gyro sample (not of a later tick)."""
+
+    event: ContactEvent
+    arms: ArmsSample | None
+    state: VehicleState
+
+
+@dataclass(frozen=True)
+class DetectorMarker:
+    """Arming and bias calibration, for the flight log: replay re-runs the flight with them exactly."""
+
+    t_s: float
+    kind: str  # "arm" | "disarm" | "bias_begin" | "bias_end"
+    bias_nm: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
 
 @dataclass
@@ -36,7 +54,7 @@ class Pipeline:
         self._clock = clock
         self.observer = MomentumObserver.from_config(vehicle, cfg.observer)
         self.detector = ContactDetector(cfg.detector)
-        self.events: asyncio.Queue[ContactEvent] = asyncio.Queue(maxsize=64)
+        self.events: asyncio.Queue[DetectedContact] = asyncio.Queue(maxsize=64)
         self.tau_nm: tuple[float, float, float] = (0.0, 0.0, 0.0)
         self.last_arms: ArmsSample | None = None
         self.gyro_samples = 0
@@ -50,10 +68,18 @@ class Pipeline:
         # Events from before arming belong to a manoeuvre, not to a probe.
         while not self.events.empty():
             self.events.get_nowait()
-        self.detector.arm(self._clock.now())
+        t = self._clock.now()
+        self.detector.arm(t)
+        self._mark(DetectorMarker(t, "arm"))
 
     def disarm_detector(self) -> None:
+        if self.detector.armed:
+            self._mark(DetectorMarker(self._clock.now(), "disarm"))
         self.detector.disarm()
+
+    def _mark(self, marker: DetectorMarker) -> None:
+        for tap in self.taps:
+            tap(marker)
 
     async def calibrate_bias(
         self, window_s: float, wait: Callable[[float], Awaitable[None]]
@@ -63,8 +89,11 @@ class Pipeline:
         `wait` is the mission's live wait (it keeps the setpoint heartbeat going meanwhile).
         """
         self.observer.begin_bias()
+        self._mark(DetectorMarker(self._clock.now(), "bias_begin"))
         await wait(window_s)
-        return self.observer.end_bias()
+        bias = self.observer.end_bias()
+        self._mark(DetectorMarker(self._clock.now(), "bias_end", bias))
+        return bias
 
     async def run_gyro(self) -> None:
         obs, det = self.observer, self.detector
@@ -79,7 +108,7 @@ class Pipeline:
                 if self.events.full():
                     self.dropped_events += 1
                 else:
-                    self.events.put_nowait(ev)
+                    self.events.put_nowait(DetectedContact(ev, self.last_arms, self._flight.state()))
             if s.t_s >= self._next_trace_s:
                 self._next_trace_s = s.t_s + TRACE_PERIOD_S
                 self.trace.t_s.append(s.t_s)

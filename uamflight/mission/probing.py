@@ -16,8 +16,9 @@ import numpy as np
 from uamflight.config import ARM_SIDES, ArmSide
 from uamflight.errors import MissionAborted
 from uamflight.mission.context import TICK_S, Ctx
+from uamflight.mission.pipeline import DetectedContact
 from uamflight.mission.result import ContactRecord, RejectedContact
-from uamflight.model.contact import ContactEvent, contact_point_world, localize
+from uamflight.model.contact import contact_point_world, localize
 from uamflight.model.frames import quat_to_matrix
 from uamflight.ports import Vec3
 
@@ -33,9 +34,9 @@ def contacts_needed(ctx: Ctx) -> int:
     return 2 if ctx.cfg.mode_3d.enabled == "off" else 3
 
 
-def _register(ctx: Ctx, ev: ContactEvent, active: list[ArmSide]) -> ContactRecord | None:
+def _register(ctx: Ctx, detected: DetectedContact, active: list[ArmSide]) -> ContactRecord | None:
     """Localize an event; return the contact, or None (and keep why) when it must be rejected."""
-    arms = ctx.pipeline.last_arms
+    ev, arms = detected.event, detected.arms
     if arms is None:
         ctx.result.rejected.append(RejectedContact(ev.t_s, "no_joint_state", ev.tau_nm))
         return None
@@ -48,7 +49,7 @@ def _register(ctx: Ctx, ev: ContactEvent, active: list[ArmSide]) -> ContactRecor
     if loc.side not in active:
         ctx.result.rejected.append(RejectedContact(ev.t_s, f"inactive_arm_{loc.side}", ev.tau_nm))
         return None
-    st = ctx.flight.state()
+    st = detected.state
     p_w = contact_point_world(st.pos_ned_m, quat_to_matrix(st.q_wxyz), loc.p_e_body_m)
     point = (float(p_w[0]), float(p_w[1]), float(p_w[2]))
     for c in ctx.result.contacts:

@@ -31,6 +31,7 @@ _GO_HOME_REASONS = (
     "degenerate_contacts",
     "operator_abort",
     "probe_start_unreachable",
+    "shutdown_signal",  # SIGTERM/SIGINT in the air (the app's Lifecycle): home is the flat ground we know
 )
 
 PhaseHook = Callable[[str, float], None]
@@ -55,13 +56,23 @@ class Mission:
         pipeline = Pipeline(flight, arms, clock, vehicle, cfg)
         self.ctx = Ctx(flight, arms, clock, vehicle, cfg, guidance, pipeline, MissionResult())
         self._on_phase = on_phase
+        self._abort_why: tuple[str, str] | None = None
+        self._ending = False
 
     @property
     def result(self) -> MissionResult:
         return self.ctx.result
 
-    def abort(self) -> None:
-        """Operator abort (telemetry command, signal): the running phase stops at its next tick."""
+    def abort(self, reason: str = "operator_abort", message: str = "abort requested by the operator") -> None:
+        """Operator abort (telemetry command, signal): the running phase stops at its next tick.
+
+        Ignored once the safe ending runs: it is already bringing the vehicle down, and an abort raised
+        inside it would end it half way (in the air). The first request's reason is the one reported.
+        """
+        if self._ending:
+            return
+        if not self.ctx.abort_request.is_set():
+            self._abort_why = (reason, message)
         self.ctx.abort_request.set()
 
     def confirm(self) -> None:
@@ -97,6 +108,7 @@ class Mission:
 
     async def _safe_ending(self, reason: str) -> None:
         ctx = self.ctx
+        self._ending = True
         ctx.pipeline.disarm_detector()
         ctx.abort_request.clear()
         ctx.expect_offboard = False
@@ -128,6 +140,8 @@ class Mission:
             await self._sequence()
         except MissionAborted as exc:
             res.outcome, res.reason, res.message = "aborted", exc.reason, str(exc)
+            if exc.reason == "operator_abort" and self._abort_why is not None:
+                res.reason, res.message = self._abort_why
         except (LinkError, ModelError) as exc:
             res.outcome, res.reason, res.message = "aborted", _snake(type(exc).__name__), str(exc)
         else:
