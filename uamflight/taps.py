@@ -12,11 +12,13 @@ import logging
 import math
 from typing import TYPE_CHECKING
 
+from uamflight.mission.pipeline import DetectorMarker
 from uamflight.ports import ArmsSample, GyroSample, MotorSample
 from uamflight.telemetry.messages import (
     ArmsMsg,
     CommandReply,
     ContactMsg,
+    DetectorMsg,
     GyroMsg,
     HealthMsg,
     LandingMsg,
@@ -110,6 +112,9 @@ class MissionTap:
                 log.write("raw/motors", MotorsMsg.from_sample(sample))
             elif isinstance(sample, ArmsSample):
                 log.write("raw/arms", ArmsMsg.from_sample(sample))
+            elif isinstance(sample, DetectorMarker):
+                msg = DetectorMsg(t_s=sample.t_s, event=sample.kind, bias_nm=sample.bias_nm)
+                log.write("raw/detector", msg)
         except Exception:
             self.errors += 1
             logger.exception("flight log tap dropped a sample")

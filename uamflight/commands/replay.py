@@ -65,6 +65,11 @@ def _scale(values: list[str] | None) -> tuple[float, float, float] | str | None:
 
 
 def run(args: argparse.Namespace) -> int:
+    import math
+
+    for flag, v in (("--from", args.t_from), ("--to", args.t_to)):
+        if v is not None and not math.isfinite(v):
+            raise SystemExit(f"uamflight replay: {flag} must be a finite time [s], got {v}")
     from uamflight.config import load_mission, load_vehicle
     from uamflight.telemetry.replay import apply_overrides, run_replay
     from uamflight.telemetry.replay_inputs import load_inputs
@@ -73,6 +78,12 @@ def run(args: argparse.Namespace) -> int:
     scale = _scale(args.torque_scale_nm)
     inputs = load_inputs(args.log, vehicle, args.input, scale)  # type: ignore[arg-type]
     report = run_replay(inputs, vehicle, mission, args.t_from, args.t_to)
+    if inputs.source == "mcap" and args.t_from is None and args.t_to is None:
+        from uamflight.telemetry.replay_exact import has_detector_markers, replay_exact
+
+        if has_detector_markers(args.log):
+            # Our own log: also re-fly the pipeline exactly as armed and calibrated in flight.
+            report["as_flown"] = replay_exact(args.log, vehicle, mission)
     if args.json:
         print(json.dumps(report))
         return 0
@@ -92,4 +103,18 @@ def run(args: argparse.Namespace) -> int:
         print(f"    t {c['t_s']:.3f} s  tau {c['tau_nm']}  arm {c['arm']}  point {c['point_world_m']}")
     if report["surface"] is not None:
         print(f"  surface: {report['surface']}")
+    flown = report.get("as_flown")
+    if flown is not None:
+        print(
+            f"  as flown (detector armed and bias calibrated as in flight): {len(flown['contacts'])} contacts"
+        )
+        for c in flown["contacts"]:
+            p = ", ".join(f"{v:+.3f}" for v in c["point_world_m"])
+            print(f"    {c['arm']:<5} t {c['t_s']:.3f} s at ({p}) m NED")
+        if flown["surface"] is not None:
+            sf = flown["surface"]
+            print(
+                f"    plane: incline {sf['incline_deg']:.3f} deg, "
+                f"downhill heading {sf['heading_deg']:.2f} deg"
+            )
     return 0

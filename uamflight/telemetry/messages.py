@@ -168,6 +168,13 @@ class PoseMsg(Msg):
         )
 
 
+class DetectorMsg(Msg):
+    """Detector armed/disarmed and bias calibration begin/end, as the flight did them (for replay)."""
+
+    event: Literal["arm", "disarm", "bias_begin", "bias_end"]
+    bias_nm: Vec3 = Field(default=(0.0, 0.0, 0.0), description="calibrated bias (bias_end) [N m]")
+
+
 # --- commands --------------------------------------------------------------------------------------------
 
 COMMANDS = ("abort", "status", "confirm")
@@ -209,6 +216,7 @@ RAW_TOPICS: dict[str, type[Msg]] = {
     "raw/motors": MotorsMsg,
     "raw/arms": ArmsMsg,
     "raw/pose": PoseMsg,
+    "raw/detector": DetectorMsg,
 }
 #: Events: never rate-limited, published reliably (BLOCK + INTERACTIVE_HIGH).
 EVENT_TOPICS = frozenset({"contact", "surface", "landing", "log"})

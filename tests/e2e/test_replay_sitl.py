@@ -1,0 +1,34 @@
+"""A SITL run's flight log replays to the very same contacts and plane (unchanged parameters)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from uamflight.config import load_mission, load_vehicle
+from uamflight.simrun import Outputs, run_sim
+from uamflight.telemetry.replay_exact import replay_exact
+
+pytestmark = [pytest.mark.sitl, pytest.mark.slow]
+
+
+def test_replay_of_a_sitl_log_reproduces_contacts_and_plane(tmp_path: Path) -> None:
+    mcap = tmp_path / "flight.mcap"
+    rep = run_sim(slope_deg=20.6, seed=11, outputs=Outputs(mcap_path=mcap))
+    s = rep.summary
+    assert s["landed"], s
+    # The mission config the run used (its probing start came from the scenario; the pipeline did not).
+    out = replay_exact(mcap, load_vehicle(), load_mission())
+    assert not out["truncated_log"]
+    assert [c["arm"] for c in out["contacts"]] == [c["arm"] for c in s["contacts"]]
+    for got, flown in zip(out["contacts"], s["contacts"], strict=True):
+        assert got["t_s"] == flown["t_s"]
+        assert got["point_world_m"] == pytest.approx(flown["point_world_m"], abs=1e-12)
+    assert out["surface"]["incline_deg"] == pytest.approx(s["estimated_incline_deg"], abs=1e-9)
+    assert out["surface"]["heading_deg"] == pytest.approx(s["estimated_roof_heading_deg"], abs=1e-9)
+    # A changed parameter changes the outcome: the replay is not a recording being played back.
+    stiff = load_mission().model_copy(
+        update={"detector": load_mission().detector.model_copy(update={"threshold_nm": 5.0})}
+    )
+    assert replay_exact(mcap, load_vehicle(), stiff)["contacts"] == []
