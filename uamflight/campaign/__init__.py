@@ -1,0 +1,6 @@
+"""Campaigns: many independent SITL runs from one file, in parallel, into a table, a summary and figures.
+
+`spec` reads and expands a campaign file into runs (pure, fast), `results` turns run summaries into the
+paper's table and the campaign summary, `runner` executes runs on local processes or a Dask cluster.
+Matplotlib lives in `uamflight.plots_campaign` only.
+"""
