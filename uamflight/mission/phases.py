@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 from uamflight.config import ARM_SIDES, ArmSide
@@ -90,13 +91,20 @@ def estimate_plane(ctx: Ctx) -> Plane:
     try:
         if len(pts) >= 3:
             ctx.result.mode_3d = True
-            return fit_plane(pts)
-        # The paper's heading-aligned case: the body x axis at probing time lies in the roof.
-        R = quat_to_matrix(ctx.flight.state().q_wxyz)
-        axis = (float(R[0, 0]), float(R[1, 0]), 0.0)
-        return plane_from_two_points_and_axis(pts[0], pts[1], axis)
+            plane = fit_plane(pts)
+        else:
+            # The paper's heading-aligned case: the body x axis at probing time lies in the roof.
+            R = quat_to_matrix(ctx.flight.state().q_wxyz)
+            axis = (float(R[0, 0]), float(R[1, 0]), 0.0)
+            plane = plane_from_two_points_and_axis(pts[0], pts[1], axis)
     except DegenerateGeometryError as exc:
         raise MissionAborted("degenerate_contacts", f"contacts do not define a plane: {exc}") from exc
+    # The points are end-effector sphere centres; the roof is one radius further along -normal. The
+    # slope is unaffected, the height is not (it sets the touchdown point).
+    r = sum(ctx.vehicle.arms[c.arm].end_effector_radius_m for c in ctx.result.contacts) / len(pts)
+    n, c0 = plane.normal, plane.centroid_ned_m
+    surface = (c0[0] - r * n[0], c0[1] - r * n[1], c0[2] - r * n[2])
+    return dataclasses.replace(plane, centroid_ned_m=surface)
 
 
 async def plan(ctx: Ctx) -> LandingPlan:
