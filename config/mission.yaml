@@ -92,4 +92,7 @@ failsafe:
   action: land_in_place
   hold_s: 2.0
 
+battery:
+  min_remaining: 0.2                  # abort and fly home below 20 % (the report's battery_remaining)
+
 require_confirmation: false           # the seed needed an operator; off by default in SITL

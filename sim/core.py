@@ -16,6 +16,7 @@ import pybullet as p
 
 from sim import pbframes as pf
 from sim.autopilot import Autopilot, AutopilotParams
+from sim.faults import injector_for, world_scenario
 from sim.motors import RotorModel
 from sim.scenario import Scenario
 from sim.sensors import Disturbance, Estimate, Gyro, VectorStream
@@ -42,8 +43,9 @@ class SimCore:
     ) -> None:
         self.vehicle = vehicle
         self.scenario = scenario
-        self.rng = np.random.default_rng(scenario.seed if seed is None else seed)
-        self.world = World(vehicle, scenario, gui=gui)
+        self.rng_seed = scenario.seed if seed is None else seed
+        self.rng = np.random.default_rng(self.rng_seed)
+        self.world = World(vehicle, world_scenario(scenario), gui=gui)  # roof faults move the roof only
         hz = scenario.physics_hz
         self.dt_s = 1.0 / hz
         mm = scenario.mismatch
@@ -97,6 +99,8 @@ class SimCore:
         # Initial estimate so that arm() records the resting pose as home.
         self.read_state(full=True)
         self.ap.pos, self.ap.vel, self.ap.q = self.true_pos, self.true_vel, self.true_q
+        # Injected faults (sim/faults.py); None unless the scenario has one, so the default step runs none.
+        self.faults = injector_for(self, self.rng_seed)
 
     def _ee_links(self) -> dict[int, str]:
         li = self.world.link_index
@@ -155,6 +159,8 @@ class SimCore:
                 self._wrench = self.rotors.step(ap.rate_step(self.ap_gyro.sample(wx, wy, wz)))
             if do_gyro:
                 gx, gy, gz = self.gyro.sample(wx, wy, wz)
+                if self.faults is not None:
+                    gx, gy, gz = self.faults.gyro(t, gx, gy, gz)
                 self.out_gyro.append((t, gx, gy, gz))
             self._update_wrench()
         if do_motor:
@@ -170,6 +176,8 @@ class SimCore:
             q, qd, cur = self.servos.read()
             self.out_arms.append((t, q, qd, cur))
             self._check_first_contacts(t)
+        if self.faults is not None:
+            self.faults.step(t)
         self._step_sim(physicsClientId=self._cid)
         self.k = k = k + 1
         self.t_s = k * self.dt_s

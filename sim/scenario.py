@@ -8,7 +8,7 @@ models (observer, allocation) are never exactly right, as on the real vehicle.
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Self
+from typing import Annotated, Self
 
 from pydantic import Field, model_validator
 
@@ -116,6 +116,91 @@ class StartConfig(Strict):
         return self
 
 
+# --- fault injection (all off by default; see sim/faults.py and docs/reliability.md) ----------------------
+
+SimTime = Annotated[float, Field(ge=0.0, le=36000.0, description="sim time [s]")]
+Newton = Annotated[float, Field(ge=-100.0, le=100.0, allow_inf_nan=False)]
+NewtonMeter = Annotated[float, Field(ge=-20.0, le=20.0, allow_inf_nan=False)]
+RadPerS = Annotated[float, Field(ge=-2.0, le=2.0, allow_inf_nan=False)]
+
+
+class ServoBusFaults(Strict):
+    """The servo bus as FeetechArms sees it: per-attempt timeouts and corrupted replies, one dead servo."""
+
+    timeout_rate: float = Field(default=0.0, ge=0.0, le=1.0, description="P(an attempt times out) [-]")
+    corrupt_rate: float = Field(default=0.0, ge=0.0, le=1.0, description="P(a reply has a bad checksum) [-]")
+    retries: int = Field(default=2, ge=0, le=10, description="bus retries per cycle (FeetechArmsBackend)")
+    dead_servo_id: int | None = Field(default=None, ge=0, le=253, description="this servo dies [bus ID]")
+    dead_at_s: SimTime = 0.0
+
+
+class GyroFaults(Strict):
+    spike_rate_hz: float = Field(
+        default=0.0, ge=0.0, le=100.0, description="mean rate of one-sample spikes [Hz]"
+    )
+    spike_rad_s: float = Field(
+        default=0.0, ge=0.0, le=35.0, description="spike size, random axis and sign [rad/s]"
+    )
+    bias_jump_at_s: SimTime | None = Field(default=None, description="a bias step at this time")
+    bias_jump_rad_s: tuple[RadPerS, RadPerS, RadPerS] = (0.0, 0.0, 0.0)
+
+
+class Gust(Strict):
+    """A force on the body's centre of mass, world NED, for `duration_s` (a wind gust)."""
+
+    at_s: SimTime
+    force_ned_n: tuple[Newton, Newton, Newton]
+    duration_s: float = Field(gt=0.0, le=30.0, description="[s]")
+
+
+class FalseContact(Strict):
+    """A body torque impulse (a bump, a bird, a cable) that the observer cannot tell from a contact."""
+
+    at_s: SimTime | None = Field(default=None, description="absolute time")
+    after_first_contact_s: float | None = Field(
+        default=None, ge=0.0, le=600.0, description="this long after the first true roof contact [s]"
+    )
+    torque_body_nm: tuple[NewtonMeter, NewtonMeter, NewtonMeter] = (1.0, 0.0, 0.0)
+    duration_s: float = Field(default=0.15, gt=0.0, le=5.0, description="[s]")
+
+    @model_validator(mode="after")
+    def _when(self) -> Self:
+        if (self.at_s is None) == (self.after_first_contact_s is None):
+            raise ValueError("give exactly one of at_s, after_first_contact_s")
+        return self
+
+
+class RoofFaults(Strict):
+    """The roof is not where the mission expects it (the probing start stays at the nominal place)."""
+
+    missing: bool = Field(default=False, description="no roof at all")
+    offset_ned_m: Vec3 = Field(default=(0.0, 0.0, 0.0), description="true roof = configured + this [m]")
+
+
+class BatteryFaults(Strict):
+    """A draining battery: remaining = 1 - drain (t - start), voltage linear in remaining."""
+
+    drain_start_s: SimTime | None = Field(default=None, description="None: always full")
+    drain_per_s: float = Field(
+        default=0.0, ge=0.0, le=1.0, description="fraction of capacity per second [1/s]"
+    )
+    full_v: float = Field(default=25.2, gt=0.0, le=60.0, description="6S full [V]")
+    empty_v: float = Field(default=19.8, gt=0.0, le=60.0, description="6S empty [V]")
+
+
+class FaultsConfig(Strict):
+    servo_bus: ServoBusFaults = ServoBusFaults()
+    gyro: GyroFaults = GyroFaults()
+    gusts: tuple[Gust, ...] = Field(default=(), max_length=20)
+    false_contact: FalseContact | None = None
+    roof: RoofFaults = RoofFaults()
+    battery: BatteryFaults = BatteryFaults()
+
+    @property
+    def any(self) -> bool:
+        return self != FaultsConfig()
+
+
 class Scenario(Strict):
     name: str = Field(default="default", min_length=1, max_length=64)
     description: str = Field(default="", max_length=500)
@@ -135,6 +220,7 @@ class Scenario(Strict):
     solver_iterations: int = Field(default=50, ge=5, le=500, description="PyBullet solver iterations [-]")
     max_sim_time_s: float = Field(default=600.0, gt=0.0, le=36000.0, description="the run ends here [s]")
     seed: int = Field(default=0, ge=0, le=2**32 - 1, description="noise seed [-]")
+    faults: FaultsConfig = Field(default=FaultsConfig(), description="injected faults (none by default)")
 
     @model_validator(mode="after")
     def _rates(self) -> Self:

@@ -15,12 +15,14 @@ from dataclasses import dataclass, field
 from typing import TypeVar
 
 from sim.core import SimCore
+from sim.faults import BusFaults, battery
 from sim.lockstep import Lockstep
 from sim.scenario import Scenario
 from sim.world import Contact, RoofPlane
+from uamflight.backends.feetech.arms import FAULT_LOST
 from uamflight.clock import SimClock
 from uamflight.config.vehicle import VehicleConfig
-from uamflight.errors import FlightError, JointLimitError
+from uamflight.errors import FlightError, JointLimitError, ServoLost
 from uamflight.model.arm import pivots_separated, within_limits
 from uamflight.ports import ArmSide, ArmsSample, GyroSample, JointState, MotorSample, Vec3, VehicleState
 
@@ -52,6 +54,8 @@ class SimFlight:
         self._ap = backend.core.ap
         self.gyro_topic = backend.lockstep.gyro
         self.motor_topic = backend.lockstep.motors
+        bat = backend.scenario.faults.battery
+        self._battery = None if bat.drain_start_s is None else bat  # a draining battery (fault injection)
 
     def _now(self) -> float:
         return self._b.clock.now()
@@ -121,14 +125,18 @@ class SimFlight:
 
     def state(self) -> VehicleState:
         ap = self._ap
+        t = self._b.core.est_t_s
+        volts, remaining = (25.2, 1.0) if self._battery is None else battery(self._battery, t)
         return VehicleState(
-            t_s=self._b.core.est_t_s,
+            t_s=t,
             pos_ned_m=ap.pos,
             vel_ned_m_s=ap.vel,
             q_wxyz=ap.q,
             armed=ap.armed,
             landed=ap.landed,
             mode=ap.mode,
+            battery_v=volts,
+            battery_remaining=remaining,
             extra={"thrust_sp": ap.thrust_sp},
         )
 
@@ -148,6 +156,14 @@ class SimArms:
         self._vehicle = backend.vehicle
         self._lockstep = backend.lockstep
         self.topic = backend.lockstep.arms
+        # Servo-bus faults, emulated as FeetechArms reports them (None: a perfect bus, the default path).
+        f = backend.scenario.faults.servo_bus
+        faulty = f.timeout_rate > 0.0 or f.corrupt_rate > 0.0 or f.dead_servo_id is not None
+        v = backend.vehicle
+        self.servo_ids = tuple(s.id for side in ("right", "left") for s in v.arms[side].servos)
+        self.bus_faults = BusFaults(f, self.servo_ids, backend.core.rng_seed) if faulty else None
+        self.lost_servo_ids: set[int] = set()
+        self._faulty_latest: ArmsSample | None = None
 
     async def enable(self) -> None:
         self._servos.set_enabled(0, True)
@@ -160,6 +176,8 @@ class SimArms:
         await asyncio.sleep(0)
 
     def command(self, side: ArmSide, q_rad: Vec3, speed_rad_s: float) -> None:
+        if self.lost_servo_ids:  # as FeetechArms: a lost servo is latched, the arms refuse commands
+            raise ServoLost(tuple(sorted(self.lost_servo_ids)), "hold")
         arm = self._vehicle.arms[side]
         q = tuple(float(v) for v in q_rad)
         if len(q) != 3 or not all(math.isfinite(v) for v in q):
@@ -184,10 +202,52 @@ class SimArms:
         self._servos.command(first, (q[0], q[1], q[2]), speed_rad_s)
 
     def state(self, side: ArmSide) -> JointState:
+        if self._faulty_latest is not None:
+            return self._faulty_latest.side(side)
         return self._lockstep.latest_arms.side(side)
 
     def samples(self) -> AsyncIterator[ArmsSample]:
-        return self.topic.subscribe()
+        if self.bus_faults is None:
+            return self.topic.subscribe()
+        return self._faulty_samples()
+
+    async def _faulty_samples(self) -> AsyncIterator[ArmsSample]:
+        """Each bus cycle through the fault model: a cycle that failed after its retries latches its servo
+        as lost; from then on that servo's joint reads its last known angle with the FAULT_LOST flag."""
+        bus = self.bus_faults
+        assert bus is not None
+        async for s in self.topic.subscribe():
+            fate = bus.cycle(s.t_s)
+            if fate is not None:
+                self.lost_servo_ids.add(fate[1])
+            if self.lost_servo_ids:
+                s = self._mark_lost(s)
+            self._faulty_latest = s
+            yield s
+
+    def _mark_lost(self, s: ArmsSample) -> ArmsSample:
+        prev = self._faulty_latest
+        sides = []
+        for n, js in enumerate((s.right, s.left)):
+            q, qd, flags = list(js.q_rad), list(js.qdot_rad_s), list(js.fault_flags)
+            for k in range(3):
+                if self.servo_ids[3 * n + k] in self.lost_servo_ids:
+                    if prev is not None:
+                        q[k] = (prev.right, prev.left)[n].q_rad[k]
+                    qd[k] = 0.0
+                    flags[k] |= FAULT_LOST
+            sides.append(
+                JointState(
+                    js.side,
+                    js.t_s,
+                    (q[0], q[1], q[2]),
+                    (qd[0], qd[1], qd[2]),
+                    js.current_a,
+                    js.temperature_c,
+                    (flags[0], flags[1], flags[2]),
+                )
+            )
+        return ArmsSample(s.t_s, sides[0], sides[1])
 
 
 class SimBackend:

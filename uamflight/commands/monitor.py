@@ -27,6 +27,21 @@ def add_parser(sub: Any) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    import math
+    import re
+    import sys
+
+    if not (math.isfinite(args.refresh_hz) and 0.1 <= args.refresh_hz <= 100.0):
+        print(
+            f"uamflight monitor: error: --refresh-hz must be within 0.1..100, got {args.refresh_hz}",
+            file=sys.stderr,
+        )
+        return 2
+    if not re.fullmatch(r"[A-Za-z0-9_-]{1,32}", args.vehicle):
+        print(
+            f"uamflight monitor: error: --vehicle {args.vehicle[:40]!r} is not a vehicle id", file=sys.stderr
+        )
+        return 2
     from uamflight.groundstation.monitor import run_monitor
     from uamflight.telemetry.ground import GroundStationConfig
     from uamflight.telemetry.session import read_secret

@@ -9,6 +9,7 @@ from pathlib import Path
 from typing import Any
 
 from uamflight.config import CONFIG_DIR
+from uamflight.errors import ConfigError
 
 
 def add_parser(sub: Any) -> None:
@@ -60,7 +61,7 @@ def _scale(values: list[str] | None) -> tuple[float, float, float] | str | None:
     except ValueError:
         nums = []
     if len(nums) != 3 or not all(v > 0 for v in nums):
-        raise SystemExit("uamflight replay: --torque-scale-nm takes three positive numbers or 'auto'")
+        raise ConfigError(["uamflight replay: --torque-scale-nm takes three positive numbers or 'auto'"])
     return (nums[0], nums[1], nums[2])
 
 
@@ -69,7 +70,7 @@ def run(args: argparse.Namespace) -> int:
 
     for flag, v in (("--from", args.t_from), ("--to", args.t_to)):
         if v is not None and not math.isfinite(v):
-            raise SystemExit(f"uamflight replay: {flag} must be a finite time [s], got {v}")
+            raise ConfigError([f"uamflight replay: {flag} must be a finite time [s], got {v}"])
     from uamflight.config import load_mission, load_vehicle
     from uamflight.telemetry.replay import apply_overrides, run_replay
     from uamflight.telemetry.replay_inputs import load_inputs

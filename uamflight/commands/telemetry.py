@@ -21,8 +21,10 @@ def run(args: argparse.Namespace) -> int:
     out = schemas()
     if args.topic is not None:
         if args.topic not in out:
-            raise SystemExit(
-                f"uamflight telemetry schema: unknown topic {args.topic!r} (known: {', '.join(out)})"
+            from uamflight.errors import ConfigError  # exit 2 (usage), like every unknown name
+
+            raise ConfigError(
+                [f"uamflight telemetry schema: unknown topic {args.topic!r} (known: {', '.join(out)})"]
             )
         print(json.dumps(out[args.topic], indent=2))
         return 0

@@ -7,6 +7,7 @@ from pathlib import Path
 from typing import Any
 
 from uamflight.config import CONFIG_DIR, load_vehicle
+from uamflight.errors import ConfigError
 
 
 def add_parser(sub: Any) -> None:
@@ -19,7 +20,7 @@ def add_parser(sub: Any) -> None:
 
 def run(args: argparse.Namespace) -> int:
     if not 100 <= args.samples <= 5_000_000:
-        raise SystemExit("uamflight workspace: --samples must be between 100 and 5000000")
+        raise ConfigError(["uamflight workspace: --samples must be between 100 and 5000000"])
     vehicle = load_vehicle(args.vehicle)
     try:
         from uamflight.plots import workspace_figures

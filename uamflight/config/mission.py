@@ -3,13 +3,16 @@
 from __future__ import annotations
 
 import math
-from typing import Literal, Self
+from typing import Annotated, Literal, Self
 
 from pydantic import Field, model_validator
 
 from uamflight.config.base import Dir3, Strict, Vec3
 
 Axis = Literal["x", "y", "z"]
+# A joint angle [rad]: the vehicle config has the real limits, this only refuses what is no angle at all.
+JointRad = Annotated[float, Field(ge=-2 * math.pi, le=2 * math.pi, allow_inf_nan=False)]
+Joints3 = tuple[JointRad, JointRad, JointRad]
 
 
 class MotorLagConfig(Strict):
@@ -98,7 +101,7 @@ class ProbingConfig(Strict):
         default={"right": (0.0, 0.40, 0.25), "left": (0.0, -0.40, 0.25)},
         description="end-effector stroke start points, body FRD [m]",
     )
-    pose_q_rad: dict[Literal["right", "left"], tuple[float, float, float]] = Field(
+    pose_q_rad: dict[Literal["right", "left"], Joints3] = Field(
         default={"right": (math.pi / 3, 0.0, 1.6), "left": (-math.pi / 3, 0.0, -1.6)},
         description="arm pose before probing [rad]",
     )
@@ -124,7 +127,7 @@ class AfterContactConfig(Strict):
     raise_arm_m: float = Field(default=0.2, ge=0.0, le=1.0, description="lift the contacted arm at least [m]")
     # Arm up and to its side (end-effector ~0.6 m above the body at |y| 0.36 m): clear of a 45 deg roof
     # on the uphill side, where the probing pose still touches it.
-    raised_q_rad: dict[Literal["right", "left"], tuple[float, float, float]] = Field(
+    raised_q_rad: dict[Literal["right", "left"], Joints3] = Field(
         default={"right": (0.35, 0.0, 0.5), "left": (-0.35, 0.0, -0.5)},
         description="pose of a contacted arm while the other probes [rad]",
     )
@@ -172,6 +175,14 @@ class FailsafeConfig(Strict):
     hold_s: float = Field(default=2.0, ge=0.0, le=60.0, description="hold before the failsafe landing [s]")
 
 
+class BatteryConfig(Strict):
+    # A 6S pack at 20 % still flies the ~1 min home-and-land with margin; below that PX4's own failsafe
+    # would take over in the middle of a probe.
+    min_remaining: float = Field(
+        default=0.2, ge=0.0, le=0.9, description="abort and fly home below this charge [0..1]; 0 = never"
+    )
+
+
 class MissionConfig(Strict):
     takeoff_altitude_m: float = Field(default=1.1, gt=0.2, le=20.0, description="take-off altitude [m]")
     approach: ApproachConfig = ApproachConfig()
@@ -187,4 +198,5 @@ class MissionConfig(Strict):
     geofence: GeofenceConfig = GeofenceConfig()
     timeouts: TimeoutsConfig = TimeoutsConfig()
     failsafe: FailsafeConfig = FailsafeConfig()
+    battery: BatteryConfig = BatteryConfig()
     require_confirmation: bool = Field(default=False, description="operator gate before landing")

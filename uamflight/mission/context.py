@@ -18,6 +18,9 @@ from uamflight.model.frames import matrix_to_euler, quat_to_matrix
 from uamflight.ports import Arms, Clock, Flight, Vec3
 
 TICK_S = 0.02  # 50 Hz: the mission's control tick (probing advance, waits)
+# JointState.fault_flags bit a backend sets for a servo that stopped answering (FeetechArms.FAULT_LOST; the
+# sim backend emulates it). Here, not imported: the mission reaches the backends only through the ports.
+SERVO_LOST_FLAG = 0x100
 
 
 @dataclass
@@ -35,6 +38,8 @@ class Ctx:
     abort_request: asyncio.Event = field(default_factory=asyncio.Event)
     q_cmd: dict[ArmSide, Vec3] = field(default_factory=dict)
     expect_offboard: bool = False
+    # Off in the safe ending: it is already bringing the vehicle down, a second abort would stop it half way.
+    health_checks: bool = True
 
     # --- vehicle -----------------------------------------------------------------------------------
     def yaw_rad(self) -> float:
@@ -48,6 +53,8 @@ class Ctx:
         """One tick: heartbeat, honour an operator abort, watch the mode, sleep on the mission clock."""
         if self.abort_request.is_set():
             raise MissionAborted("operator_abort", "abort requested by the operator")
+        if self.health_checks:
+            self._check_health()
         if self.expect_offboard:
             mode = self.flight.state().mode
             if mode != "offboard":
@@ -55,6 +62,23 @@ class Ctx:
                 raise LinkError(f"the autopilot left offboard (now '{mode}')")
         self.guidance.beat()
         await self.clock.sleep(TICK_S)
+
+    def _check_health(self) -> None:
+        """Battery and servo bus, every tick: a low battery flies home, a lost servo runs the failsafe."""
+        st = self.flight.state()
+        low = self.cfg.battery.min_remaining
+        remaining = st.battery_remaining
+        if low > 0.0 and math.isfinite(remaining) and 0.0 <= remaining < low:  # NaN / -1: not reported
+            raise MissionAborted(
+                "low_battery",
+                f"battery at {remaining:.0%} ({st.battery_v:.1f} V), below {low:.0%}: flying home",
+            )
+        arms = self.pipeline.last_arms
+        if arms is not None:
+            lost = [f"{js.side} q{k + 1}" for js in (arms.right, arms.left) for k in range(3)
+                    if js.fault_flags[k] & SERVO_LOST_FLAG]  # fmt: skip
+            if lost:  # the same reason as a command refused with ServoLost: the configured failsafe
+                raise MissionAborted("servo_lost", f"servo bus: {', '.join(lost)} not answering")
 
     async def goto(
         self,

@@ -6,7 +6,7 @@ import dataclasses
 import math
 
 from uamflight.config import ARM_SIDES, ArmSide
-from uamflight.errors import DegenerateGeometryError, LandingRefused, MissionAborted
+from uamflight.errors import ArmsError, DegenerateGeometryError, LandingRefused, MissionAborted
 from uamflight.mission.context import TICK_S, Ctx
 from uamflight.model.frames import quat_to_matrix
 from uamflight.model.landing import LandingPlan, plan_landing
@@ -200,6 +200,9 @@ async def land_in_place(ctx: Ctx) -> None:
     t = ctx.cfg.timeouts
     try:
         await ctx.move_joints(stowed(ctx), timeout_s=t.set_arms_s)
+    except (ArmsError, TimeoutError) as exc:
+        # A lost or stuck servo cannot stow: land with the arms as they are rather than not at all.
+        ctx.result.message += f"; arms not stowed ({exc})"
     finally:
         ctx.expect_offboard = False
         await ctx.flight.land()

@@ -32,6 +32,7 @@ _GO_HOME_REASONS = (
     "operator_abort",
     "probe_start_unreachable",
     "shutdown_signal",  # SIGTERM/SIGINT in the air (the app's Lifecycle): home is the flat ground we know
+    "low_battery",  # home is ~2 m away: shorter and safer than an autopilot landing on the roof's edge
 )
 
 PhaseHook = Callable[[str, float], None]
@@ -109,6 +110,7 @@ class Mission:
     async def _safe_ending(self, reason: str) -> None:
         ctx = self.ctx
         self._ending = True
+        ctx.health_checks = False
         ctx.pipeline.disarm_detector()
         ctx.abort_request.clear()
         ctx.expect_offboard = False
@@ -130,9 +132,17 @@ class Mission:
                 ctx.guidance.beat()
                 await ctx.clock.sleep(0.05)
         if go_home and ctx.flight.state().mode == "offboard":
-            await phases.return_and_land(ctx)
-        else:
-            await phases.land_in_place(ctx)
+            try:
+                await phases.return_and_land(ctx)
+            except (UamError, TimeoutError) as exc:
+                # Blocked on the way home (under an unexpected roof, a stuck arm): an autopilot landing
+                # where it is beats hovering until the battery is empty.
+                ctx.result.message += f"; return home failed ({exc or type(exc).__name__}), landing in place"
+                if not ctx.in_air():
+                    return
+            else:
+                return
+        await phases.land_in_place(ctx)
 
     async def _main(self) -> None:
         res = self.ctx.result

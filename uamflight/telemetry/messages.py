@@ -184,7 +184,7 @@ class CommandRequest(BaseModel):
     """Payload of a `uam/<id>/cmd/<name>` query. The ground-station id and signature travel in the
     query attachment (see `uamflight.telemetry.auth`), so the payload itself holds no secret."""
 
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)  # args: no 1e999 -> inf
 
     reason: str = Field(default="", max_length=200, description="operator's note, logged")
     args: dict[str, str | float | int | bool] = Field(default_factory=dict)

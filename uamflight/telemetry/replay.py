@@ -20,7 +20,7 @@ import yaml
 from pydantic import BaseModel, ValidationError
 
 from uamflight.config import ArmSide, MissionConfig, VehicleConfig
-from uamflight.config.loader import format_validation
+from uamflight.config.loader import format_validation, parse_value
 from uamflight.errors import ConfigError, ModelError
 from uamflight.model.contact import ContactDetector, contact_point_world, localize
 from uamflight.model.frames import quat_to_matrix
@@ -49,12 +49,12 @@ def _set_path(data: Any, path: list[str], raw: str, item: str) -> None:
                 where = ".".join(path[: i + 1])
                 raise ConfigError([f"--set {item}: unknown key '{where}' (known here: {known})"])
             if last:
-                node[key] = yaml.safe_load(raw)
+                node[key] = parse_value(raw, f"--set {item}")
             else:
                 node = node[key]
         elif isinstance(node, list) and key.isdigit() and int(key) < len(node):
             if last:
-                node[int(key)] = yaml.safe_load(raw)
+                node[int(key)] = parse_value(raw, f"--set {item}")
             else:
                 node = node[int(key)]
         else:

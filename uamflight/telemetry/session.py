@@ -31,6 +31,9 @@ from uamflight.errors import ConfigError, UamError
 _ID_RE = re.compile(r"^[A-Za-z0-9_.-]{1,64}$")
 # Nonces remembered against replay; older ones fall out (a replay of a very old command is then accepted).
 _NONCE_MEMORY = 4096
+# A real attachment is ~150 bytes ({gs, nonce, mac}); anything much longer is not ours (and a deeply
+# nested one would exhaust the JSON decoder's recursion).
+MAX_ATTACHMENT_BYTES = 1024
 
 
 class TelemetryError(UamError):
@@ -158,10 +161,16 @@ class CommandAuth:
         """(ground-station id, "") when authorized, else (claimed id or None, why refused)."""
         if not attachment:
             return None, "no credentials"
+        if len(attachment) > MAX_ATTACHMENT_BYTES:
+            return None, "malformed credentials (too long)"
         try:
             att = json.loads(attachment)
-            gs_id, nonce, mac = str(att["gs"]), str(att["nonce"]), str(att["mac"])
-        except (ValueError, KeyError, TypeError):
+            gs_id, nonce, mac = att["gs"], att["nonce"], att["mac"]
+            # JSON may carry lone surrogates ("\ud800"), which cannot be encoded for the HMAC
+            ok = all(isinstance(v, str) and v.encode() is not None for v in (gs_id, nonce, mac))
+        except (ValueError, KeyError, TypeError, RecursionError):
+            ok = False
+        if not ok:
             return None, "malformed credentials"
         token = self._stations.get(gs_id)
         expected = _mac(token if token is not None else self._dummy, name, nonce, payload)

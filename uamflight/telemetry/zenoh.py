@@ -67,6 +67,9 @@ _VEHICLE_ID = re.compile(r"^[A-Za-z0-9_-]{1,32}$")
 _RATE_TOLERANCE = 0.1
 # Worker wake-up when idle [s]; only bounds how fast stop() is noticed, not latency (publish wakes it).
 _IDLE_WAIT_S = 0.1
+# A command payload is {reason <= 200 chars, a few args}: far below this; bigger is refused unread.
+MAX_COMMAND_PAYLOAD_BYTES = 8192
+_COMMAND_NAME = re.compile(r"[a-z_]{1,32}")
 
 
 @dataclass(frozen=True)
@@ -90,6 +93,7 @@ class TelemetryStats:
     send_errors: int = 0
     commands_refused: int = 0
     commands_handled: int = 0
+    commands_dropped: int = 0  # a query that broke the handler itself: no reply (the ground side times out)
 
 
 class TelemetryPublisher:
@@ -329,13 +333,32 @@ class TelemetryPublisher:
         name = str(query.key_expr).rsplit("/", 1)[-1]
         payload = query.payload.to_bytes() if query.payload is not None else b""
         attachment = query.attachment.to_bytes() if query.attachment is not None else None
-        reply = self._handle_query(name, payload, attachment)
+        try:
+            reply = self._handle_query(name, payload, attachment)
+        except Exception:  # a bug on this thread must not take the queryable down: drop, count, log
+            self.stats.commands_dropped += 1
+            logger.exception("telemetry: command query %r dropped", name[:64])
+            query.drop()  # type: ignore[no-untyped-call]
+            return
         try:
             query.reply(query.key_expr, reply.model_dump_json(), encoding=zenoh.Encoding.APPLICATION_JSON)
         finally:
             query.drop()  # type: ignore[no-untyped-call]
 
     def _handle_query(self, name: str, payload: bytes, attachment: bytes | None) -> CommandReply:
+        if not _COMMAND_NAME.fullmatch(name):
+            self.stats.commands_refused += 1
+            return CommandReply(
+                ok=False, command=name[:64], refused=True, message="refused: bad command name"
+            )
+        if len(payload) > MAX_COMMAND_PAYLOAD_BYTES:
+            self.stats.commands_refused += 1
+            return CommandReply(
+                ok=False,
+                command=name,
+                refused=True,
+                message=f"refused: payload over {MAX_COMMAND_PAYLOAD_BYTES} bytes",
+            )
         gs_id, why = self._auth.check(name, payload, attachment)
         if why:
             self.stats.commands_refused += 1

@@ -1,0 +1,158 @@
+# The fault campaign (issue #11): every injectable fault over many seeds, each set with its expected outcome.
+# `uamflight campaign sim/scenarios/faults.yaml --jobs 2` once the runner checks `expect:` (see below).
+#
+# Format: the campaign file of uamflight/campaign/spec.py (name, seed, sets of base + set/random overrides,
+# runs = seeds per set) plus one key per set that the runner must compare with each run's summary:
+#
+#   expect:
+#     outcome: landed | aborted          # summary["outcome"]; "failed" is never expected
+#     reason: "" | <reason>              # summary["reason"] ("" when landed)
+#     on_ground: true                    # summary["disarmed"]: every run ends disarmed on the ground
+#     max_abs_incline_error_deg: 3.0     # optional, landed runs only: |summary["incline_error_deg"]|
+#     action: continue | re-probe | abort-and-land | abort-and-fly-home   # documentation (docs/reliability.md)
+#
+# A run passes when outcome, reason and on_ground match and the error bound (if given) holds. The faults are
+# the `faults:` section of sim/scenario.py (all off by default); every fault set uses the paper's 20.6 deg
+# roof (downhill east) with the paper campaign's model mismatch. The servo-bus rates are per transaction
+# attempt; with 2 retries a cycle fails with rate^3, and one failed cycle latches the servo as lost (as
+# FeetechArms does): 0.005 gives P(loss in a 140 s mission) ~ 0.2 %, 0.3 loses a servo within a second.
+name: faults
+description: "fault injection: servo bus, dead servo, gyro spikes and bias, gusts, false contacts, roof, battery"
+seed: 1111
+sets:
+  - name: servo-bus-low
+    description: "0.5 % timeouts + 0.5 % corrupted replies per attempt: the bus retries absorb them"
+    base: &roof20 {roof: {incline_deg: 20.6, heading_deg: 90.0, center_ned_m: [2.0, 0.0, -0.8]}}
+    runs: 16
+    seed: 11000
+    set:
+      faults.servo_bus.timeout_rate: 0.005
+      faults.servo_bus.corrupt_rate: 0.005
+    random: &mismatch
+      mismatch.thrust_scale: {uniform: [0.95, 1.05]}
+      mismatch.inertia_scale: {uniform: [0.90, 1.10]}
+    expect: {outcome: landed, reason: "", on_ground: true, max_abs_incline_error_deg: 3.0, action: continue}
+
+  - name: servo-bus-high
+    description: "30 % timeouts per attempt: a servo is lost within a second of take-off"
+    base: *roof20
+    runs: 16
+    seed: 12000
+    set:
+      faults.servo_bus.timeout_rate: 0.3
+    random: *mismatch
+    expect: {outcome: aborted, reason: servo_lost, on_ground: true, action: abort-and-land}
+
+  - name: dead-servo
+    description: "the right elbow servo (ID 13) dies at 60 s, during probing: hold, then land in place"
+    base: *roof20
+    runs: 16
+    seed: 13000
+    set:
+      faults.servo_bus.dead_servo_id: 13
+      faults.servo_bus.dead_at_s: 60.0
+    random: *mismatch
+    expect: {outcome: aborted, reason: servo_lost, on_ground: true, action: abort-and-land}
+
+  - name: gyro-spikes
+    description: "one-sample gyro spikes, 2 Hz, 3 rad/s on a random axis"
+    base: *roof20
+    runs: 16
+    seed: 14000
+    set:
+      faults.gyro.spike_rate_hz: 2.0
+      faults.gyro.spike_rad_s: 3.0
+    random: *mismatch
+    expect: {outcome: landed, reason: "", on_ground: true, max_abs_incline_error_deg: 3.0, action: continue}
+
+  - name: gyro-spikes-big
+    description: "5 Hz, 10 rad/s spikes: false contacts; expected: rejected (open: see docs/reliability.md)"
+    base: *roof20
+    runs: 16
+    seed: 15000
+    set:
+      faults.gyro.spike_rate_hz: 5.0
+      faults.gyro.spike_rad_s: 10.0
+    random: *mismatch
+    expect: {outcome: landed, reason: "", on_ground: true, max_abs_incline_error_deg: 3.0, action: re-probe}
+
+  - name: gyro-bias-jump
+    description: "a 1 rad/s roll-rate bias step during the second stroke (68 s)"
+    base: *roof20
+    runs: 16
+    seed: 16000
+    set:
+      faults.gyro.bias_jump_at_s: 68.0
+      faults.gyro.bias_jump_rad_s: [1.0, 0.0, 0.0]
+    random: *mismatch
+    expect: {outcome: landed, reason: "", on_ground: true, max_abs_incline_error_deg: 3.0, action: continue}
+
+  - name: gust
+    description: "an 8 N eastward gust for 2 s during the first stroke, at 35..45 s"
+    base: {roof: {incline_deg: 20.6, heading_deg: 90.0, center_ned_m: [2.0, 0.0, -0.8]},
+           faults: {gusts: [{at_s: 40.0, force_ned_n: [0.0, 8.0, 0.0], duration_s: 2.0}]}}
+    runs: 16
+    seed: 17000
+    random:
+      <<: *mismatch
+      faults.gusts.0.at_s: {uniform: [35.0, 45.0]}
+    expect: {outcome: landed, reason: "", on_ground: true, max_abs_incline_error_deg: 3.0, action: continue}
+
+  - name: false-contact-inactive
+    description: "a +1 N m roll impulse (0.15 s) 15 s after the first touch: it points at the idle arm"
+    base: {roof: {incline_deg: 20.6, heading_deg: 90.0, center_ned_m: [2.0, 0.0, -0.8]},
+           faults: {false_contact: {after_first_contact_s: 15.0, torque_body_nm: [1.0, 0.0, 0.0], duration_s: 0.15}}}
+    runs: 16
+    seed: 18000
+    random: *mismatch
+    expect: {outcome: landed, reason: "", on_ground: true, max_abs_incline_error_deg: 3.0, action: continue}
+
+  - name: false-contact-active
+    description: "a -1 N m roll impulse 15 s after the first touch: it points at the probing arm"
+    base: {roof: {incline_deg: 20.6, heading_deg: 90.0, center_ned_m: [2.0, 0.0, -0.8]},
+           faults: {false_contact: {after_first_contact_s: 15.0, torque_body_nm: [-1.0, 0.0, 0.0], duration_s: 0.15}}}
+    runs: 16
+    seed: 19000
+    random: *mismatch
+    expect: {outcome: landed, reason: "", on_ground: true, max_abs_incline_error_deg: 3.0, action: re-probe}
+
+  - name: roof-missing
+    description: "no roof where the mission expects one: the search gives up and flies home"
+    base: *roof20
+    runs: 16
+    seed: 20000
+    set:
+      faults.roof.missing: true
+    random: *mismatch
+    expect: {outcome: aborted, reason: no_roof, on_ground: true, action: abort-and-fly-home}
+
+  - name: roof-offset-east
+    description: "the roof 0.5 m east (downhill) of its configured place"
+    base: *roof20
+    runs: 16
+    seed: 21000
+    set:
+      faults.roof.offset_ned_m: [0.0, 0.5, 0.0]
+    random: *mismatch
+    expect: {outcome: landed, reason: "", on_ground: true, max_abs_incline_error_deg: 3.0, action: continue}
+
+  - name: roof-offset-north
+    description: "the roof 0.5 m north of its configured place (along the ridge)"
+    base: *roof20
+    runs: 16
+    seed: 22000
+    set:
+      faults.roof.offset_ned_m: [0.5, 0.0, 0.0]
+    random: *mismatch
+    expect: {outcome: landed, reason: "", on_ground: true, max_abs_incline_error_deg: 3.0, action: continue}
+
+  - name: low-battery
+    description: "the battery drains 1 %/s from 30 s: below 20 % at 110 s, during probing"
+    base: *roof20
+    runs: 16
+    seed: 23000
+    set:
+      faults.battery.drain_start_s: 30.0
+      faults.battery.drain_per_s: 0.01
+    random: *mismatch
+    expect: {outcome: aborted, reason: low_battery, on_ground: true, action: abort-and-fly-home}

@@ -1,0 +1,224 @@
+"""Every Flight operation of MavsdkFlight, through real MAVSDK, against the MAVLink bridge (real time).
+
+The bridge's autopilot is the simulator's PX4-like one; its status (mode, every COMMAND_LONG, setpoint
+counts) is what PX4 would have seen, so the assertions are on the autopilot's side where they matter.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import itertools
+import math
+from collections.abc import AsyncIterator, Callable
+from typing import Any, TypeVar
+
+import pytest
+
+from sim.bridge_client import BridgeProcess
+from uamflight.backends.mavsdk import MavsdkFlight
+from uamflight.errors import FlightError
+
+pytestmark = [pytest.mark.sitl, pytest.mark.slow]
+
+MAV_CMD_ARM_DISARM, MAV_CMD_DO_SET_MODE, MAV_CMD_SET_MESSAGE_INTERVAL = 400, 176, 511
+TAKEOFF_M = 1.0
+T = TypeVar("T")
+
+
+async def until(pred: Callable[[], bool], timeout_s: float, what: str) -> None:
+    try:
+        async with asyncio.timeout(timeout_s):
+            while not pred():  # noqa: ASYNC110 (state that other processes change)
+                await asyncio.sleep(0.02)
+    except TimeoutError:
+        raise AssertionError(f"not within {timeout_s} s: {what}") from None
+
+
+async def bridge_until(
+    bridge: BridgeProcess, pred: Callable[[dict[str, Any]], bool], timeout_s: float, what: str
+) -> dict[str, Any]:
+    async with asyncio.timeout(timeout_s):
+        while True:
+            st = await bridge.status()
+            if pred(st):
+                return st
+            await asyncio.sleep(0.1)
+    raise AssertionError(what)
+
+
+@contextlib.asynccontextmanager
+async def streaming(flight: MavsdkFlight, pos: tuple[float, float, float]) -> AsyncIterator[list[object]]:
+    """What the mission's guidance does: a setpoint every 50 ms while this block runs."""
+    target: list[object] = [pos]
+
+    async def stream() -> None:
+        while True:
+            flight.set_position_ned(target[0], 0.0)  # type: ignore[arg-type]
+            await asyncio.sleep(0.05)
+
+    task = asyncio.create_task(stream())
+    try:
+        yield target
+    finally:
+        task.cancel()
+        with contextlib.suppress(asyncio.CancelledError):
+            await task
+
+
+async def airborne(flight: MavsdkFlight) -> tuple[float, float, float]:
+    home = flight.state().pos_ned_m
+    await flight.arm()
+    await flight.takeoff(TAKEOFF_M)
+    await until(lambda: flight.state().pos_ned_m[2] < home[2] - TAKEOFF_M + 0.1, 15.0, "take-off altitude")
+    return home
+
+
+async def test_connect_health_and_sample_rates(flight: MavsdkFlight, bridge: BridgeProcess) -> None:
+    st = flight.state()
+    assert st.healthy and st.landed and not st.armed and st.mode == "disarmed"
+    gyro: list[float] = []
+    motors: list[tuple[float, tuple[float, ...]]] = []
+
+    async def read_gyro() -> None:
+        async for s in flight.gyro():
+            gyro.append(s.t_s)
+
+    async def read_motors() -> None:
+        async for m in flight.motors():
+            motors.append((m.t_s, m.u))
+
+    tasks = [asyncio.create_task(read_gyro()), asyncio.create_task(read_motors())]
+    await asyncio.sleep(4.0)
+    for t in tasks:
+        t.cancel()
+    gyro_hz = (len(gyro) - 1) / (gyro[-1] - gyro[0])
+    motor_hz = (len(motors) - 1) / (motors[-1][0] - motors[0][0])
+    print(f"received through MAVSDK: body rates {gyro_hz:.1f} Hz, motor commands {motor_hz:.1f} Hz")
+    assert gyro_hz == pytest.approx(flight.cfg.imu_rate_hz, rel=0.05)
+    assert motor_hz == pytest.approx(flight.cfg.motor_rate_hz, rel=0.05)
+    assert all(b > a for a, b in itertools.pairwise(gyro))  # every sample, in order
+    assert all(u == (0.0, 0.0, 0.0, 0.0) for _, u in motors)  # disarmed: PWM_DISARMED reads as 0
+    now = asyncio.get_running_loop().time()
+    assert gyro[-1] <= now  # mapped onto the app clock, never in the future
+    bst = await bridge.status()
+    assert bst["intervals_us"]["105"] == pytest.approx(1e6 / flight.cfg.imu_rate_hz)  # HIGHRES_IMU
+    assert bst["intervals_us"]["375"] == pytest.approx(
+        1e6 / flight.cfg.motor_rate_hz
+    )  # ACTUATOR_OUTPUT_STATUS
+
+
+async def test_arm_takeoff_offboard_position_velocity_land_disarm(
+    flight: MavsdkFlight, bridge: BridgeProcess
+) -> None:
+    home = await airborne(flight)
+    assert flight.state().armed and not flight.state().landed
+    hover = (home[0], home[1], home[2] - TAKEOFF_M)
+    async with streaming(flight, hover) as target:
+        await asyncio.sleep(0.3)
+        await flight.start_offboard()
+        assert flight.state().mode == "offboard"
+        await bridge_until(bridge, lambda s: s["mode"] == "offboard", 2.0, "autopilot in offboard")
+        target[0] = (home[0] + 0.5, home[1], hover[2])
+        await until(
+            lambda: abs(flight.state().pos_ned_m[0] - home[0] - 0.5) < 0.05, 10.0, "position setpoint"
+        )
+        assert flight.state().mode == "offboard"
+        motors = [m async for m in _take(flight.motors(), 20)]
+        assert all(0.3 < u < 0.7 for m in motors for u in m.u)  # hovering: u ~ MPC_THR_HOVER 0.5
+    # velocity setpoints: climb 0.3 m/s for 1 s
+    z0 = flight.state().pos_ned_m[2]
+    for _ in range(20):
+        flight.set_velocity_ned((0.0, 0.0, -0.3), 0.0)
+        await asyncio.sleep(0.05)
+    assert flight.state().pos_ned_m[2] < z0 - 0.15
+    async with streaming(flight, flight.state().pos_ned_m):
+        await flight.hold()
+        assert flight.state().mode == "hold"
+        with pytest.raises(FlightError, match="disarm refused"):
+            await flight.disarm()  # PX4 refuses to disarm in the air
+        await flight.land()
+        assert flight.state().mode == "land"
+    await until(lambda: flight.state().landed, 20.0, "landed")
+    if flight.state().armed:
+        with contextlib.suppress(FlightError):  # PX4 may auto-disarm first (COM_DISARM_LAND)
+            await flight.disarm()
+    await until(lambda: not flight.state().armed, 5.0, "disarmed")
+    st = await bridge.status()
+    assert not st["armed"] and st["landed"]
+    arm_cmds = [c for c in st["commands"] if c[1] == MAV_CMD_ARM_DISARM]
+    assert arm_cmds and all(c[2][1] != 21196 for c in arm_cmds)  # never forced (arm_force = kill)
+
+
+async def _take(it: AsyncIterator[T], n: int) -> AsyncIterator[T]:
+    k = 0
+    async for x in it:
+        yield x
+        k += 1
+        if k >= n:
+            return
+
+
+async def test_offboard_refused_without_setpoints(flight: MavsdkFlight, bridge: BridgeProcess) -> None:
+    await airborne(flight)
+    with pytest.raises(FlightError, match="offboard"):
+        await flight.start_offboard()
+    st = await bridge.status()
+    assert st["mode"] != "offboard" and st["setpoints"] == 0
+    assert any(c[1] == MAV_CMD_DO_SET_MODE and c[2][1] == 6 for c in st["commands"])  # PX4 said no, not us
+    assert flight.state().mode in ("takeoff", "hold")
+    await flight.land()
+
+
+async def test_stalled_setpoints_stop_on_the_wire_and_px4_fails_safe(
+    flight: MavsdkFlight, bridge: BridgeProcess
+) -> None:
+    home = await airborne(flight)
+    async with streaming(flight, (home[0], home[1], home[2] - TAKEOFF_M)):
+        await asyncio.sleep(0.3)
+        await flight.start_offboard()
+        await asyncio.sleep(1.0)
+    # the mission stalled: no set_* call any more. MAVSDK must not keep offboard alive for it.
+    stalled = await bridge.status()
+    st = await bridge_until(
+        bridge,
+        lambda s: s["mode"] == "failsafe" or s["failsafe_latched"],
+        2.0,
+        "autopilot offboard-loss failsafe",
+    )
+    assert st["setpoints"] <= stalled["setpoints"] + 1  # nothing re-sent behind the mission's back
+    await until(lambda: flight.state().mode == "failsafe", 2.0, "backend reports the failsafe")
+    await asyncio.sleep(1.0)
+    assert (await bridge.status())["setpoints"] == st["setpoints"]
+    # PX4's failsafe: hold, then land, then disarm, all without us
+    await until(lambda: flight.state().landed and not flight.state().armed, 25.0, "failsafe landing")
+
+
+async def test_stale_setpoint_is_not_forwarded(flight: MavsdkFlight, bridge: BridgeProcess) -> None:
+    before = (await bridge.status())["setpoints"]
+    flight.set_position_ned((0.0, 0.0, -1.0), 0.0)
+    await until(lambda: flight.stats.setpoints_sent == 1, 2.0, "one setpoint sent")
+    await bridge_until(bridge, lambda s: s["setpoints"] == before + 1, 2.0, "one setpoint arrived")
+    with pytest.raises(FlightError):
+        flight.set_position_ned((math.nan, 0.0, -1.0), 0.0)
+    # An event loop that froze for 0.6 s after the call: that setpoint is stale by the time it could go
+    flight.set_position_ned((0.0, 0.0, -1.0), 0.0)
+    import time
+
+    time.sleep(0.6)  # noqa: ASYNC251 (on purpose: the stall)
+    await asyncio.sleep(0.3)
+    assert flight.stats.setpoints_stale == 1 and flight.stats.setpoints_sent == 1
+
+
+async def test_link_loss_reports_unhealthy_and_commands_fail_typed(
+    flight: MavsdkFlight, bridge: BridgeProcess
+) -> None:
+    assert flight.state().healthy
+    await bridge.set_link(False)
+    await until(lambda: not flight.state().healthy, 2.0, "link loss seen")
+    assert flight.state().mode == "unknown" and flight.stats.link_losses == 1
+    with pytest.raises(FlightError):
+        await flight.arm()
+    await bridge.set_link(True)
+    await until(lambda: flight.state().healthy, 3.0, "link back")
+    assert flight.state().mode == "disarmed"

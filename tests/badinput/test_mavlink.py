@@ -1,0 +1,175 @@
+"""MAVLink garbage on the sim bridge's port: `sim.px4_mavlink.Px4Link.receive`, the bridge's datagram handler.
+
+Random bytes, mutated valid frames and well-formed messages with hostile fields (NaN, inf, out-of-range
+indices, unknown commands) are dropped or answered (COMMAND_ACK with a refusal); the handler never raises,
+the autopilot state stays finite, and the link keeps working for a valid command afterwards.
+"""
+
+from __future__ import annotations
+
+import math
+import socket
+from collections.abc import Iterator
+from types import SimpleNamespace
+
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+pytest.importorskip("pymavlink")
+from pymavlink.dialects.v20 import common as mav
+
+from sim.autopilot import Autopilot
+from sim.px4_mavlink import Px4Link
+from uamflight.config import load_vehicle
+
+VEHICLE = load_vehicle()
+
+
+class _Sink:
+    def write(self, buf: bytes) -> None:
+        pass
+
+
+def _gcs() -> mav.MAVLink:
+    return mav.MAVLink(_Sink(), srcSystem=245, srcComponent=190)
+
+
+SOCK = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+
+
+def _new_link() -> Px4Link:
+    # The link only needs the autopilot and the sim time to receive; replies go to the discard port.
+    core = SimpleNamespace(ap=Autopilot(VEHICLE, 1000), t_s=0.0)
+    return Px4Link(core, SOCK, ("127.0.0.1", 9))  # type: ignore[arg-type]
+
+
+@pytest.fixture
+def link() -> Iterator[Px4Link]:
+    yield _new_link()
+
+
+def _finite_state(link: Px4Link) -> None:
+    ap = link.ap
+    assert all(math.isfinite(v) for v in (*ap.sp_pos, ap.sp_yaw)) if hasattr(ap, "sp_pos") else True
+
+
+def _works_afterwards(link: Px4Link) -> None:
+    before = link.rec.received
+    link.receive(
+        _gcs().command_long_encode(1, 1, mav.MAV_CMD_REQUEST_MESSAGE, 0, 148, 0, 0, 0, 0, 0, 0).pack(_gcs())
+    )
+    assert link.rec.received == before + 1
+
+
+@settings(max_examples=400, deadline=None)
+@given(data=st.binary(max_size=600))
+def test_random_bytes_are_dropped(data: bytes) -> None:
+    link = _new_link()
+    link.receive(data)
+    _works_afterwards(link)
+
+
+def _valid_frames() -> list[bytes]:
+    g = _gcs()
+    return [
+        g.heartbeat_encode(mav.MAV_TYPE_GCS, mav.MAV_AUTOPILOT_INVALID, 0, 0, 0).pack(g),
+        g.command_long_encode(1, 1, mav.MAV_CMD_COMPONENT_ARM_DISARM, 0, 1, 0, 0, 0, 0, 0, 0).pack(g),
+        g.set_position_target_local_ned_encode(
+            0, 1, 1, mav.MAV_FRAME_LOCAL_NED, 0b110111111000, 1, 2, -3, 0, 0, 0, 0, 0, 0, 0, 0
+        ).pack(g),
+        g.param_request_read_encode(1, 1, b"COM_OF_LOSS_T", -1).pack(g),
+    ]
+
+
+@settings(max_examples=400, deadline=None)
+@given(
+    which=st.integers(0, 3),
+    flips=st.lists(st.tuples(st.integers(0, 200), st.integers(1, 255)), max_size=6),
+    cut=st.integers(0, 80),
+)
+def test_mutated_frames_are_dropped_or_handled(which: int, flips: list[tuple[int, int]], cut: int) -> None:
+    link = _new_link()
+    raw = bytearray(_valid_frames()[which])
+    for i, x in flips:
+        raw[i % len(raw)] ^= x
+    link.receive(bytes(raw[: len(raw) - cut % len(raw)] if cut else raw))
+    _works_afterwards(link)
+
+
+HOSTILE = [math.nan, math.inf, -math.inf, 1e38, -1e38, 0.0, -1.0, 2.0**31, 1e-45]
+COMMANDS = [
+    mav.MAV_CMD_COMPONENT_ARM_DISARM,
+    mav.MAV_CMD_NAV_TAKEOFF,
+    mav.MAV_CMD_NAV_LAND,
+    mav.MAV_CMD_DO_SET_MODE,
+    mav.MAV_CMD_SET_MESSAGE_INTERVAL,
+    mav.MAV_CMD_REQUEST_MESSAGE,
+    mav.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES,
+    31000,  # a command nobody implements
+]
+
+
+@pytest.mark.parametrize("cmd", COMMANDS)
+@pytest.mark.parametrize("value", HOSTILE, ids=[repr(v) for v in HOSTILE])
+@pytest.mark.parametrize("armed", [False, True])
+def test_command_long_with_hostile_params(link: Px4Link, cmd: int, value: float, armed: bool) -> None:
+    if armed:
+        link.ap.arm(0.0)
+        link.ap.landed = False  # in the air: the refusals that depend on it (disarm, takeoff) are exercised
+    g = _gcs()
+    for slot in range(7):
+        params = [0.0] * 7
+        params[slot] = value
+        link.receive(g.command_long_encode(1, 1, cmd, 0, *params).pack(g))
+    _works_afterwards(link)
+
+
+@pytest.mark.parametrize("value", HOSTILE, ids=[repr(v) for v in HOSTILE])
+@pytest.mark.parametrize("mask", [0b110111111000, 0b110111000111, 0b110000111111, 0, 0xFFFF])
+def test_setpoints_with_hostile_values_never_reach_the_autopilot_as_non_finite(
+    link: Px4Link, value: float, mask: int
+) -> None:
+    link.ap.arm(0.0)
+    g = _gcs()
+    link.receive(
+        g.set_position_target_local_ned_encode(
+            0,
+            1,
+            1,
+            mav.MAV_FRAME_LOCAL_NED,
+            mask,
+            value,
+            value,
+            value,
+            value,
+            value,
+            value,
+            0,
+            0,
+            0,
+            value,
+            value,
+        ).pack(g)
+    )
+    sp = getattr(link.ap, "sp", None)
+    if isinstance(sp, tuple):
+        assert all(math.isfinite(v) for v in sp)
+    assert math.isfinite(link.ap.sp_yaw)
+    _works_afterwards(link)
+
+
+PARAM_NAMES = [b"", b"COM_OF_LOSS_T", b"NOPE", b"\xff\xfe\xfd", b"A" * 16, b"\x00COM"]
+
+
+@pytest.mark.parametrize("name", PARAM_NAMES, ids=[n[:6].hex() or "empty" for n in PARAM_NAMES])
+@pytest.mark.parametrize("value", HOSTILE, ids=[repr(v) for v in HOSTILE])
+def test_param_messages_with_hostile_fields(link: Px4Link, name: bytes, value: float) -> None:
+    g = _gcs()
+    link.receive(g.param_set_encode(1, 1, name, value, mav.MAV_PARAM_TYPE_REAL32).pack(g))
+    for index in (-1, 0, 5, 32767, -32768):
+        link.receive(g.param_request_read_encode(1, 1, name, index).pack(g))
+    link.receive(g.param_request_list_encode(1, 1).pack(g))
+    assert all(math.isfinite(v) for v in link.params.values())
+    assert math.isfinite(link.ap.prm.offboard_timeout_s)
+    _works_afterwards(link)

@@ -1,0 +1,195 @@
+"""The latest-value store of `MavsdkFlight`: one handler per telemetry stream, the link watchdog, and the
+gyro/motor fan-out (a mixin: the stream handlers and the commands share one state, split for size).
+
+Each handler runs in its own subscriber task (see `MavsdkFlight.run`) and only replaces fields of an
+immutable `VehicleState`, so a reader never sees half an update.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import json
+import logging
+import math
+from collections.abc import AsyncIterator, Callable
+from dataclasses import dataclass, field, replace
+from typing import Any
+
+from mavsdk import logging as mavsdk_logging
+from mavsdk.asyncio.plugins.mavlink_direct import MavlinkMessage
+from mavsdk.asyncio.plugins.telemetry import LandedState
+
+from uamflight.backends.mavsdk.streams import (
+    MAV_MODE_FLAG_SAFETY_ARMED,
+    AutopilotTime,
+    MotorMapping,
+    Topic,
+    px4_mode,
+)
+from uamflight.ports import Clock, FlightMode, GyroSample, MotorSample, VehicleState
+
+log = logging.getLogger("uamflight.backends.mavsdk")
+READY_NEEDS = frozenset({"heartbeat", "position", "attitude", "landed", "health", "rates"})
+
+#: A heartbeat older than a commanded mode change may still be on its way: believe the ACK this long.
+MODE_ACK_GRACE_S = 0.3
+
+
+@dataclass
+class Rates:
+    """Stream rates asked of the autopilot [Hz] (PX4 applies them to the link they arrive on)."""
+
+    position_hz: float = 50.0
+    attitude_hz: float = 50.0
+    landed_hz: float = 10.0
+    heartbeat_hz: float = 5.0  # faster mode feedback: a failsafe is seen within 0.2 s
+
+
+@dataclass
+class Stats:
+    gyro_samples: int = 0
+    motor_samples: int = 0
+    setpoints_sent: int = 0
+    setpoints_stale: int = 0
+    setpoint_errors: int = 0
+    bad_messages: int = 0
+    link_losses: int = 0
+    rate_errors: list[str] = field(default_factory=list)
+
+
+_LOG_LEVELS = {0: logging.DEBUG, 1: logging.INFO, 2: logging.WARNING, 3: logging.ERROR}
+
+
+def route_mavsdk_log() -> None:
+    """MAVSDK's C++ core prints to stdout by default (it would corrupt `--json`): into `logging` instead."""
+    mavsdk_log = logging.getLogger("mavsdk")
+
+    def _cb(level: int, message: str, file: str | None, line: int) -> bool:
+        mavsdk_log.log(_LOG_LEVELS.get(int(level), logging.INFO), "%s", message)
+        return True  # True: no default print
+
+    mavsdk_logging.log_subscribe(_cb)
+
+
+class TelemetryStore:
+    _clock: Clock
+    _n_rotors: int
+    motor_map: MotorMapping
+    link_timeout_s: float
+    time_map: AutopilotTime
+    stats: Stats
+    _gyro: Topic[GyroSample]
+    _motors: Topic[MotorSample]
+    _ready: asyncio.Event
+    _seen: set[str]
+    _state: VehicleState
+    _local_ok: bool
+    _home_ok: bool
+    _link_ok: bool
+    _last_rx_s: float
+    _mode_ack_s: float
+    _last_gyro_t: float
+    _last_motor_t: float
+
+    async def _subscribe(self, name: str, gen: AsyncIterator[Any], fn: Callable[[Any], None]) -> None:
+        async for item in gen:
+            try:
+                fn(item)
+            except (ValueError, KeyError, TypeError, IndexError) as exc:
+                self.stats.bad_messages += 1  # MAVLink garbage: counted, never a crash of the loop
+                log.debug("bad %s message: %s", name, exc)
+                continue
+            self._last_rx_s = self._clock.now()
+            if name not in self._seen:
+                self._seen.add(name)
+                self._maybe_ready()
+
+    def _maybe_ready(self) -> None:
+        if self._seen >= READY_NEEDS:
+            self._link_ok = True
+            self._update(healthy=self._healthy())
+            self._ready.set()
+
+    # --- telemetry into the store ---------------------------------------------------------------------
+    def _update(self, **kw: Any) -> None:
+        self._state = replace(self._state, **kw)
+
+    def _healthy(self) -> bool:
+        return self._link_ok and self._local_ok and self._home_ok
+
+    def _on_heartbeat(self, msg: MavlinkMessage) -> None:
+        if msg.component_id != 1:
+            return  # a camera, a gimbal: not the autopilot
+        f = json.loads(msg.fields_json)
+        armed = bool(int(f["base_mode"]) & MAV_MODE_FLAG_SAFETY_ARMED)
+        mode = px4_mode(int(f["custom_mode"]), armed, int(f["system_status"]))
+        if self._clock.now() - self._mode_ack_s < MODE_ACK_GRACE_S:
+            return  # possibly sent before the mode change we just had acknowledged
+        self._update(armed=armed, mode=mode)
+        if not self._link_ok and self._ready.is_set():
+            self._link_ok = True  # back, and we know the mode again: the first heartbeat says so
+            log.warning("autopilot link back")
+            self._update(healthy=self._healthy())
+
+    def _on_position(self, pv: Any) -> None:
+        p, v = pv.position, pv.velocity
+        self._update(
+            t_s=self._clock.now(),
+            pos_ned_m=(p.north_m, p.east_m, p.down_m),
+            vel_ned_m_s=(v.north_m_s, v.east_m_s, v.down_m_s),
+        )
+
+    def _on_attitude(self, q: Any) -> None:
+        self._update(q_wxyz=(q.w, q.x, q.y, q.z))
+
+    def _on_landed(self, ls: Any) -> None:
+        self._update(landed=ls == LandedState.ON_GROUND)
+
+    def _on_health(self, h: Any) -> None:
+        # Indoor mocap: local position and home, never health_all_ok (it needs GPS).
+        self._local_ok, self._home_ok = bool(h.is_local_position_ok), bool(h.is_home_position_ok)
+        self._update(healthy=self._healthy())
+
+    def _on_battery(self, b: Any) -> None:
+        rem = b.remaining_percent
+        self._update(
+            battery_v=float(b.voltage_v),
+            battery_remaining=float(rem) / 100.0 if math.isfinite(rem) else self._state.battery_remaining,
+        )
+
+    def _on_imu(self, imu: Any) -> None:
+        w = imu.angular_velocity_frd
+        t = self.time_map.to_app(imu.timestamp_us * 1e-6, self._clock.now())
+        t = max(t, self._last_gyro_t + 1e-6)  # in order, strictly increasing
+        self._last_gyro_t = t
+        self.stats.gyro_samples += 1
+        self._gyro.publish(GyroSample(t, w.forward_rad_s, w.right_rad_s, w.down_rad_s))
+
+    def _on_motors(self, msg: MavlinkMessage) -> None:
+        f = json.loads(msg.fields_json)
+        u = self.motor_map.normalize(f["actuator"][: int(f["active"])], self._n_rotors)
+        t = self.time_map.to_app(int(f["time_usec"]) * 1e-6, self._clock.now())
+        t = max(t, self._last_motor_t + 1e-6)
+        self._last_motor_t = t
+        self.stats.motor_samples += 1
+        self._motors.publish(MotorSample(t, u))
+
+    async def _watch_link(self) -> None:
+        while True:
+            await self._clock.sleep(0.05)
+            lost = self._clock.now() - self._last_rx_s > self.link_timeout_s
+            if lost and self._link_ok:
+                # After a stall of this loop the samples may be queued, not missing: let them in first.
+                for _ in range(3):
+                    await asyncio.sleep(0)
+                lost = self._clock.now() - self._last_rx_s > self.link_timeout_s
+            if lost and self._link_ok:
+                self.stats.link_losses += 1
+                log.error("autopilot link lost: nothing for %.2f s", self.link_timeout_s)
+                self._link_ok = False
+                self._update(healthy=False, mode="unknown")  # we no longer know what PX4 flies
+
+    def _commanded(self, mode: FlightMode, armed: bool) -> None:
+        """An acknowledged command: the mode is what PX4 just accepted, before its next heartbeat says so."""
+        self._mode_ack_s = self._clock.now()
+        self._update(mode=mode, armed=armed)
