@@ -43,8 +43,8 @@ def add_parser(sub: Any) -> None:
     p.add_argument(
         "--wire",
         action="store_true",
-        help="wire-level SITL in real time: the world serves MAVLink on UDP and the servo bus on a pty, the app "
-        "flies it with the mavsdk + feetech backends (the drone's code path)",
+        help="wire-level SITL in real time: the world serves MAVLink on UDP and the servo bus on a pty, "
+        "the app flies it with the mavsdk + feetech backends (the drone's code path)",
     )
     p.add_argument("--port", type=int, metavar="N", help="--wire: the MAVLink UDP port (default: a free one)")
     p.add_argument("--max-wall-s", type=float, default=600.0, help="give up after this much wall time [s]")
