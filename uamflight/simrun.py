@@ -33,6 +33,8 @@ from uamflight.taps import MissionTap
 
 TRUTH_PERIOD_S = 0.005  # ground-truth contact sampling for detection latencies
 PATH_DECIMATION = 4  # the true path is kept at 50 Hz
+# A registered contact counts as true when its arm touched the roof at most this long before.
+LATENCY_WINDOW_S = 10.0
 # Default probing start above the roof's top-surface centre: high enough that the arms' probing pose
 # clears a 45 deg roof on the uphill side (0.52 m at the end-effector); the search pattern comes down.
 PROBE_HEIGHT_ABOVE_ROOF_M = 0.8
@@ -54,7 +56,7 @@ class ContactEpisodes:
 
     def latency(self, side: str, t_s: float) -> float | None:
         before = [t for t in self.onsets.get(side, []) if t <= t_s + 1e-9]
-        if not before or t_s - before[-1] > 3.0:
+        if not before or t_s - before[-1] > LATENCY_WINDOW_S:
             return None
         return t_s - before[-1]
 
@@ -300,6 +302,7 @@ def summarize(
                 "point_world_m": list(c.point_world_m),
                 "detection_latency_s": lat,
                 "angle_deg": c.angle_deg,
+                "method": c.method,
                 "tau_nm": list(c.tau_nm),
             }
         )

@@ -109,6 +109,12 @@ class ProbingConfig(Strict):
         default=0.02, ge=0.0, le=0.5, description="stop this short of reach [m]"
     )
     first_arm: Literal["right", "left", "auto"] = Field(default="auto", description="which arm probes first")
+    # Second contact channel: the end-effector (FK of the measured joints, placed with the pose) stops
+    # advancing in the world while the stroke goes on, because the roof holds it and the arm pushes
+    # the vehicle away. It catches touches whose force line passes near the CoM (the uphill arm on a
+    # steep roof gives almost no roll torque). Above hover position noise (~1 cm). 0 switches it off.
+    blocked_lag_m: float = Field(default=0.04, ge=0.0, le=0.5, description="commanded - actual advance [m]")
+    blocked_hold_s: float = Field(default=0.3, ge=0.0, le=5.0, description="lag held this long [s]")
 
     @model_validator(mode="after")
     def _dir(self) -> Self:

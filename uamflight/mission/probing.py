@@ -10,6 +10,7 @@ after shifting the vehicle along its body x axis, so the roof heading is measure
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -80,6 +81,7 @@ async def stroke(ctx: Ctx, active: list[ArmSide]) -> ContactRecord | None:
     dirs = {s: ctx.probe_direction(s) for s in active}
     moving = list(active)
     ended_at: float | None = None
+    progress = {s: _start_progress(ctx, s, dirs[s]) for s in active}
     ctx.pipeline.arm_detector()
     try:
         while True:
@@ -88,6 +90,11 @@ async def stroke(ctx: Ctx, active: list[ArmSide]) -> ContactRecord | None:
                 if rec is not None:
                     _hold_arms(ctx, active)
                     return rec
+            for s in moving:
+                blocked = _blocked(ctx, s, progress[s])
+                if blocked is not None:
+                    _hold_arms(ctx, active)
+                    return blocked
             for s in list(moving):
                 nxt = _add(targets[s], dirs[s], speed * TICK_S)
                 pivot = ctx.vehicle.arms[s].pivot_body_m
@@ -96,6 +103,7 @@ async def stroke(ctx: Ctx, active: list[ArmSide]) -> ContactRecord | None:
                     moving.remove(s)
                     continue
                 targets[s] = nxt
+                progress[s].commanded_m += speed * TICK_S
                 ctx.command(s, q)
             if not moving:
                 ended_at = ctx.clock.now() if ended_at is None else ended_at
@@ -104,6 +112,63 @@ async def stroke(ctx: Ctx, active: list[ArmSide]) -> ContactRecord | None:
             await ctx.tick()
     finally:
         ctx.pipeline.disarm_detector()
+
+
+@dataclass
+class _Progress:
+    """World-frame progress of one arm's stroke: the roof stops the end-effector, not the body."""
+
+    origin_w: Vec3
+    dir_w: Vec3
+    commanded_m: float = 0.0
+    lag_since_s: float | None = None
+
+
+def _ee_world(ctx: Ctx, side: ArmSide) -> Vec3:
+    st = ctx.flight.state()
+    p = contact_point_world(st.pos_ned_m, quat_to_matrix(st.q_wxyz), ctx.ee_body(side))
+    return (float(p[0]), float(p[1]), float(p[2]))
+
+
+def _start_progress(ctx: Ctx, side: ArmSide, dir_body: Vec3) -> _Progress:
+    R = quat_to_matrix(ctx.flight.state().q_wxyz)
+    d = R @ np.asarray(dir_body)
+    return _Progress(_ee_world(ctx, side), (float(d[0]), float(d[1]), float(d[2])))
+
+
+def _blocked(ctx: Ctx, side: ArmSide, prog: _Progress) -> ContactRecord | None:
+    """A contact on the joint side: the end-effector stops advancing in the world while commanded on.
+
+    The arm pushes the vehicle away instead (the body moves, the end-effector does not): that is
+    what a touch looks like when its force line passes near the CoM and the roll torque stays small.
+    """
+    lag_max = ctx.cfg.probing.blocked_lag_m
+    if lag_max <= 0.0:
+        return None
+    now = ctx.clock.now()
+    p_w = _ee_world(ctx, side)
+    o, d = prog.origin_w, prog.dir_w
+    advanced = (p_w[0] - o[0]) * d[0] + (p_w[1] - o[1]) * d[1] + (p_w[2] - o[2]) * d[2]
+    if prog.commanded_m - advanced < lag_max:
+        prog.lag_since_s = None
+        return None
+    if prog.lag_since_s is None:
+        prog.lag_since_s = now
+    if now - prog.lag_since_s < ctx.cfg.probing.blocked_hold_s:
+        return None
+    sep = ctx.cfg.localization.min_point_separation_m
+    if any(math.dist(c.point_world_m, p_w) < sep for c in ctx.result.contacts):
+        return None
+    return ContactRecord(
+        arm=side,
+        t_s=now,
+        onset_t_s=prog.lag_since_s,
+        point_world_m=p_w,
+        p_e_body_m=ctx.ee_body(side),
+        tau_nm=ctx.pipeline.tau_nm,
+        angle_deg=-1.0,  # not localized by torque: the blocked arm is the one that touched
+        method="blocked",
+    )
 
 
 async def _move_ee(ctx: Ctx, side: ArmSide, p_body_m: Vec3, timeout_s: float) -> None:

@@ -29,6 +29,7 @@ class ContactRecord:
     p_e_body_m: tuple[float, float, float]
     tau_nm: tuple[float, float, float]
     angle_deg: float
+    method: str = "torque"  # "torque" (observer) or "blocked" (servo lag behind the stroke target)
 
 
 @dataclass
