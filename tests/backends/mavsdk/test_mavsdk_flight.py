@@ -221,4 +221,5 @@ async def test_link_loss_reports_unhealthy_and_commands_fail_typed(
         await flight.arm()
     await bridge.set_link(True)
     await until(lambda: flight.state().healthy, 3.0, "link back")
-    assert flight.state().mode == "disarmed"
+    # Any stream restores `healthy`; the mode comes with the next 1 Hz HEARTBEAT.
+    await until(lambda: flight.state().mode == "disarmed", 3.0, "mode back from the heartbeat")

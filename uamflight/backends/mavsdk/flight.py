@@ -39,6 +39,7 @@ from mavsdk.asyncio.plugins.action import ActionAsync, ActionError
 from mavsdk.asyncio.plugins.mavlink_direct import MavlinkDirectAsync, MavlinkDirectError, MavlinkMessage
 from mavsdk.asyncio.plugins.telemetry import TelemetryAsync, TelemetryError
 
+from uamflight.backends.mavsdk.executor import install_on_running_loop
 from uamflight.backends.mavsdk.streams import (
     MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
     MAV_MODE_FLAG_SAFETY_ARMED,
@@ -117,6 +118,7 @@ class MavsdkFlight(TelemetryStore):
     async def open(self) -> None:
         route_mavsdk_log()
         cfg = Configuration.create_with_component_type(ComponentType.COMPANION_COMPUTER)
+        install_on_running_loop()  # MAVSDK calls that never return must not hang the loop's shutdown
         self._mavsdk = Mavsdk(cfg)
         try:
             async with asyncio.timeout(self.cfg.connect_timeout_s):
