@@ -23,5 +23,6 @@ def emulator() -> Iterator[FeetechEmulator]:
 @pytest.fixture
 async def bus(emulator: FeetechEmulator) -> AsyncIterator[FeetechBus]:
     # a generous margin: these tests are about data, not deadlines (those tests build their own bus)
-    async with FeetechBus(emulator.path, retries=2, margin_s=0.02) as b:
+    # 0.5 s: a loaded CI machine stalls a process for 20-370 ms (measured), longer than 20 ms.
+    async with FeetechBus(emulator.path, retries=2, margin_s=0.5) as b:
         yield b
