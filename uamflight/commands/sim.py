@@ -108,8 +108,12 @@ def _outputs(args: argparse.Namespace, outputs_cls: Any) -> Any:
 
     tel = None
     if args.telemetry:
+        # Faster than real time the streams arrive ~15x faster per wall second than on the drone, while
+        # the publisher's worker thread competes with the physics for the GIL: a deep hand-off keeps the
+        # samples (they go out a little later) instead of dropping the oldest.
         tel = TelemetryConfig(
             enabled=True,
+            queue_depth=65536,
             listen=(args.zenoh_listen,),
             ground_stations_file=None if args.ground_stations is None else str(args.ground_stations),
         )
