@@ -7,56 +7,14 @@ the app runs. Samples are uamflight.ports dataclasses, stamped with sim time.
 from __future__ import annotations
 
 import asyncio
-from collections.abc import AsyncIterator
-from typing import Any
 
 from sim.core import SimCore
 from uamflight.clock import SimClock
 from uamflight.ports import ArmSide, ArmsSample, GyroSample, JointState, MotorSample
+from uamflight.streams import Topic
 
-#: Per-subscriber queue bound; at 250 Hz this is 40 s of samples before one is dropped.
-QUEUE_SIZE = 10_000
 #: Longest run of physics steps without a yield to the event loop (I/O polling latency, sim time [ms]).
 MAX_STEPS_WITHOUT_YIELD = 4
-_END = object()
-
-
-class Topic:
-    """Fan-out of one sample stream to bounded per-subscriber queues (drops counted, never blocks)."""
-
-    def __init__(self) -> None:
-        self.queues: list[asyncio.Queue[Any]] = []
-        self.dropped = 0
-        self.closed = False
-
-    def publish(self, item: Any) -> None:
-        for q in self.queues:
-            if q.full():
-                self.dropped += 1
-            else:
-                q.put_nowait(item)
-
-    def close(self) -> None:
-        self.closed = True
-        for q in self.queues:
-            if q.full():
-                q.get_nowait()
-                self.dropped += 1
-            q.put_nowait(_END)
-
-    async def subscribe(self) -> AsyncIterator[Any]:
-        q: asyncio.Queue[Any] = asyncio.Queue(QUEUE_SIZE)
-        if self.closed:
-            return
-        self.queues.append(q)
-        try:
-            while True:
-                item = await q.get()
-                if item is _END:
-                    return
-                yield item
-        finally:
-            self.queues.remove(q)
 
 
 def arms_sample(t: float, q: list[float], qd: list[float], cur: list[float]) -> ArmsSample:
@@ -78,9 +36,9 @@ class Lockstep:
     def __init__(self, core: SimCore, clock: SimClock) -> None:
         self.core = core
         self.clock = clock
-        self.gyro = Topic()
-        self.motors = Topic()
-        self.arms = Topic()
+        self.gyro: Topic[GyroSample] = Topic()
+        self.motors: Topic[MotorSample] = Topic()
+        self.arms: Topic[ArmsSample] = Topic()
         self.latest_arms: ArmsSample = arms_sample(0.0, core.servos.target, [0.0] * 6, [0.0] * 6)
         self._stop = False
 

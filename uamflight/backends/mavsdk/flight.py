@@ -46,13 +46,13 @@ from uamflight.backends.mavsdk.streams import (
     PX4_MAIN_OFFBOARD,
     AutopilotTime,
     MotorMapping,
-    Topic,
 )
 from uamflight.backends.mavsdk.telemetry import READY_NEEDS, Rates, Stats, TelemetryStore, route_mavsdk_log
 from uamflight.config.app import MavsdkFlightBackend
 from uamflight.config.vehicle import VehicleConfig
 from uamflight.errors import FlightError
 from uamflight.ports import Clock, GyroSample, MotorSample, Vec3, VehicleState
+from uamflight.streams import Topic
 
 if TYPE_CHECKING:
     from uamflight.ports import Flight

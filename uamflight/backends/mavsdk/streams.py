@@ -4,18 +4,13 @@ the PWM -> normalized motor mapping. No MAVSDK import here, so all of it is unit
 
 from __future__ import annotations
 
-import asyncio
 import math
-from collections.abc import AsyncIterator, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Generic, TypeVar
 
 from uamflight.ports import FlightMode
 
-T = TypeVar("T")
 #: Per-subscriber queue bound: 40 s of 250 Hz samples before one is dropped (counted).
-QUEUE_SIZE = 10_000
-_END = object()
 
 # PX4 custom_mode = main << 16 | sub << 24 (px4_custom_mode.h); MAVSDK's core/px4_custom_mode.hpp.
 PX4_MAIN_AUTO, PX4_MAIN_OFFBOARD = 4, 6
@@ -96,42 +91,3 @@ class AutopilotTime:
     def to_autopilot(self, t_app_s: float) -> float:
         """The inverse, for reports (ground truth is on the autopilot's clock in SITL)."""
         return t_app_s - (self.offset_s or 0.0)
-
-
-class Topic(Generic[T]):
-    """Fan-out of one sample stream to bounded per-subscriber queues; never blocks the producer."""
-
-    def __init__(self) -> None:
-        self._queues: list[asyncio.Queue[object]] = []
-        self.dropped = 0
-        self.published = 0
-        self.closed = False
-
-    def publish(self, item: T) -> None:
-        self.published += 1
-        for q in self._queues:
-            if q.full():
-                self.dropped += 1
-            else:
-                q.put_nowait(item)
-
-    def close(self) -> None:
-        self.closed = True
-        for q in self._queues:
-            if q.full():
-                q.get_nowait()
-            q.put_nowait(_END)
-
-    async def subscribe(self) -> AsyncIterator[T]:
-        if self.closed:
-            return
-        q: asyncio.Queue[object] = asyncio.Queue(QUEUE_SIZE)
-        self._queues.append(q)
-        try:
-            while True:
-                item = await q.get()
-                if item is _END:
-                    return
-                yield item  # type: ignore[misc]
-        finally:
-            self._queues.remove(q)

@@ -23,10 +23,10 @@ from uamflight.backends.mavsdk.streams import (
     MAV_MODE_FLAG_SAFETY_ARMED,
     AutopilotTime,
     MotorMapping,
-    Topic,
     px4_mode,
 )
 from uamflight.ports import Clock, FlightMode, GyroSample, MotorSample, VehicleState
+from uamflight.streams import Topic
 
 log = logging.getLogger("uamflight.backends.mavsdk")
 READY_NEEDS = frozenset({"heartbeat", "position", "attitude", "landed", "health", "rates"})
