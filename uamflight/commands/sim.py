@@ -90,17 +90,7 @@ def run(args: argparse.Namespace) -> int:
         live=None if args.json else _print_phase,
         outputs=_outputs(args, Outputs),
     )
-    if args.log is not None:
-        from uamflight.simrun import write_run_dir
-
-        write_run_dir(args.log, report)
-    if args.json:
-        print(json.dumps(report.summary))
-    else:
-        print(human_summary(report.summary))
-    if report.summary["reason"] == "shutdown_signal":  # stopped by SIGTERM/SIGINT: 0 once safely down
-        return 0 if report.summary["disarmed"] else 1
-    return 0 if report.summary["landed"] else 1
+    return _finish(args, report)
 
 
 def _outputs(args: argparse.Namespace, outputs_cls: Any) -> Any:
@@ -146,6 +136,11 @@ def _run_wire(args: argparse.Namespace) -> int:
         live=None if args.json else _print_phase,
         port=args.port,
     )
+    return _finish(args, report)
+
+
+def _finish(args: argparse.Namespace, report: Any) -> int:
+    """Write the run directory, print the summary, and give the exit code (the same for --wire)."""
     if args.log is not None:
         from uamflight.simrun import write_run_dir
 
@@ -154,6 +149,8 @@ def _run_wire(args: argparse.Namespace) -> int:
         print(json.dumps(report.summary))
     else:
         print(human_summary(report.summary))
+    if report.summary["reason"] == "shutdown_signal":  # stopped by SIGTERM/SIGINT: 0 once safely down
+        return 0 if report.summary["disarmed"] else 1
     return 0 if report.summary["landed"] else 1
 
 
