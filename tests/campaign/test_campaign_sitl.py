@@ -57,6 +57,9 @@ def test_mini_campaign_table_matches_results(tmp_path: Path, capsys: pytest.Capt
         d = out / "runs" / rid
         for name in ("summary.json", "trace.json", "scenario.json", "torque_time.png", "path_yz.png"):
             assert (d / name).stat().st_size > 0, d / name
+        assert not (d / "flight.mcap").exists()  # no expect: no flight log, as before
+    assert all(r["expect"] is None and r["as_expected"] is None and r["log_complete"] is None for r in recs)
+    assert "## Faults" not in table and summary["fault_sets"] == [] and summary["logs_checked"] == 0
     assert (out / "incline_scatter.png").stat().st_size > 20_000
 
 

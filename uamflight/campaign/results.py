@@ -1,7 +1,10 @@
 """Campaign results: results.jsonl records, the summary statistics and the paper's table (table.md).
 
-A record is one run_sim summary plus `set`, `run_id`, `digest` and `params`. Errors are real - estimated
-(the paper's sign: positive means the estimate is too low), as in the summary's `incline_error_deg`.
+A record is one run_sim summary plus `set`, `run_id`, `digest`, `params` and the checks of
+`uamflight.campaign.runner.record_for` (`faults`, `expect`, `as_expected`, `mismatch`, `crashed`,
+`unsafe_ending`, `log_complete`, `log_problems`). Errors are real - estimated (the paper's sign: positive
+means the estimate is too low), as in the summary's `incline_error_deg`. Campaigns with fault sets
+(`expect:`) get the fault table of `uamflight.campaign.report` too.
 """
 
 from __future__ import annotations
@@ -12,6 +15,9 @@ import re
 from collections.abc import Iterable
 from pathlib import Path
 from typing import Any, TextIO
+
+from uamflight.campaign.expect import counts
+from uamflight.campaign.report import fault_rows, fault_table_md, problems
 
 PAPER_TABLE_MAX_RUNS = 10  # wider sets get one row per run instead of one column per run
 
@@ -55,6 +61,7 @@ def _stats(recs: list[dict[str, Any]]) -> dict[str, Any]:
         "mean_abs_heading_error_deg": sum(herrs) / len(herrs) if herrs else None,
         "false_contacts": sum(int(r.get("false_contacts") or 0) for r in recs),
         "mean_wall_time_s": sum(r.get("wall_time_s", 0.0) for r in recs) / len(recs) if recs else None,
+        **counts(recs),
     }
 
 
@@ -87,6 +94,8 @@ def summarize(
         "sets": {k: _stats(v) for k, v in sets.items()},
         "not_landed": not_landed,
         "false_contact_runs": [r["run_id"] for r in records if r.get("false_contacts")],
+        "fault_sets": fault_rows(records),
+        "not_as_expected": problems(records),
     }
 
 
@@ -147,7 +156,8 @@ def table_md(records: list[dict[str, Any]], title: str = "campaign") -> str:
         f"Landings: {total['landed']}/{total['runs']}. False contacts: {total['false_contacts']}. "
         f"Max abs. error: {_deg(total['max_abs_error_deg'])}.",
     ]
-    return "\n".join(lines) + "\n"
+    faults = fault_table_md(records)
+    return "\n".join(lines) + "\n" + ("\n" + faults if faults else "")
 
 
 _NUM = re.compile(r"^(-?\d+\.\d+)°")
@@ -157,6 +167,8 @@ def parse_table_errors(text: str) -> dict[str, list[float | None]]:
     """Per-set error cells of a paper-format table.md (the test that the table matches results.jsonl)."""
     out: dict[str, list[float | None]] = {}
     for line in text.splitlines():
+        if line.startswith("## "):  # the fault table follows: not the paper's format
+            break
         cells = [c.strip() for c in line.strip().strip("|").split("|")]
         if len(cells) < 3 or cells[0] in ("Set", "") or cells[0].startswith("---"):
             continue

@@ -61,6 +61,32 @@ class Dist(Strict):
 
 
 Overrides = dict[str, Value | list[Value]]
+# What the mission does about a fault (docs/reliability.md): documentation only, never compared with a run.
+Action = Literal["continue", "retry", "re-probe", "hold", "abort-and-land", "abort-and-fly-home"]
+
+
+class Expect(Strict):
+    """A set's expected ending, checked against every run's summary (`uamflight.campaign.expect`)."""
+
+    outcome: Literal["landed", "aborted"] = Field(description="summary outcome; 'failed' is never expected")
+    reason: str = Field(
+        default="", pattern=r"^[a-z0-9_]{0,64}$", description="summary reason, e.g. servo_lost ('' landed)"
+    )
+    on_ground: bool = Field(default=True, description="the run ends disarmed (summary 'disarmed')")
+    max_abs_incline_error_deg: float | None = Field(
+        default=None, gt=0.0, le=90.0, description="landed runs: bound on |incline_error_deg| [deg]"
+    )
+    action: Action = Field(description="what the mission is meant to do (documentation)")
+
+    @model_validator(mode="after")
+    def _consistent(self) -> Self:
+        if self.outcome == "landed" and self.reason:
+            raise ValueError('a landed run has no reason: give reason: "" with outcome: landed')
+        if self.outcome == "aborted" and not self.reason:
+            raise ValueError("outcome: aborted needs the reason the summary gives (e.g. servo_lost)")
+        if self.max_abs_incline_error_deg is not None and self.outcome != "landed":
+            raise ValueError("max_abs_incline_error_deg applies to outcome: landed only")
+        return self
 
 
 class RunSet(Strict):
@@ -75,6 +101,7 @@ class RunSet(Strict):
     set: Overrides = Field(default_factory=dict, description="fixed overrides, dotted keys")
     variations: list[Overrides] = Field(default_factory=list, max_length=1000)
     random: dict[str, Dist] = Field(default_factory=dict, description="dotted key -> distribution")
+    expect: Expect | None = Field(default=None, description="expected ending of every run (fault sets)")
 
     @model_validator(mode="after")
     def _keys(self) -> Self:
@@ -118,6 +145,7 @@ class RunSpec:
     scenario: Scenario
     mode_3d: Mode3D | None
     overrides: dict[str, Any] = field(default_factory=dict)
+    expect: Expect | None = None  # not part of the digest: what a run flies does not depend on it
 
     @property
     def digest(self) -> str:
@@ -273,7 +301,7 @@ def expand(campaign: Campaign, campaign_dir: Path = Path(), seeds: int | None = 
                     problems.append(f"set '{rs.name}' run {k}: {exc}")
                     break
                 var = None if variation is None else v
-                specs.append(RunSpec(run_id, rs.name, k, var, sc, rs.mode_3d, overrides))
+                specs.append(RunSpec(run_id, rs.name, k, var, sc, rs.mode_3d, overrides, rs.expect))
             else:
                 continue
             break  # one message per bad set is enough: the others would repeat it

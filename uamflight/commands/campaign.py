@@ -1,7 +1,7 @@
 """`uamflight campaign FILE`: many SITL runs in parallel -> results.jsonl, summary, paper table, figures.
 
-Exit 0 every run landed, 1 some did not (the table says which and why), 2 bad input, 130 interrupted (the
-finished runs are kept; `--resume` flies only the rest).
+Sets with `expect:` (fault sets, sim/scenarios/faults.yaml) are checked run by run against it and keep
+each run's flight log; table.md then has a fault table too. Exit codes: see `EPILOG`.
 """
 
 from __future__ import annotations
@@ -13,11 +13,27 @@ import sys
 from pathlib import Path
 from typing import Any
 
-EXIT_INTERRUPTED = 130
+EXIT_OK, EXIT_NOT_AS_EXPECTED, EXIT_USAGE, EXIT_UNSAFE, EXIT_INTERRUPTED = 0, 1, 2, 3, 130
+EPILOG = """exit codes:
+  0  every run ended as expected: a run of a set with `expect:` matched it (outcome, reason, on the
+     ground, error bound); a run of a set without `expect:` landed on the roof
+  1  some run did not (table.md and the end of the output say which and why)
+  2  bad input (command line or campaign file)
+  3  a run of a set with `expect:` crashed (raised, its process died or timed out), did not end disarmed
+     on the ground, or left an incomplete flight log (runs/<id>/flight.mcap); takes precedence over 1
+  130  interrupted: the finished runs are kept, --resume flies only the rest"""
 
 
 def add_parser(sub: Any) -> None:
-    p = sub.add_parser("campaign", help="run a campaign of SITL runs in parallel; write the paper's table")
+    p = sub.add_parser(
+        "campaign",
+        help="run a campaign of SITL runs in parallel; write the paper's table",
+        description="Run every scenario x seed of a campaign file as parallel SITL runs; write\n"
+        "results.jsonl, summary.json, table.md (printed) and figures into DIR. Sets with `expect:`\n"
+        "are fault sets: each run is checked against it and keeps its flight log (runs/<id>/).",
+        epilog=EPILOG,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     p.add_argument(
         "file", type=Path, metavar="SCENARIOS.yaml", help="campaign file (e.g. sim/scenarios/paper.yaml)"
     )
@@ -32,14 +48,17 @@ def add_parser(sub: Any) -> None:
     p.add_argument("--scheduler", metavar="ADDRESS", help="submit to a Dask cluster (tcp://host:8786)")
     p.add_argument("--figures-per-run", action="store_true", help="torque and YZ-path figures for every run")
     p.add_argument(
-        "--max-wall-s", type=float, default=600.0, help="give up on one run after this wall time [s]"
+        "--max-wall-s",
+        type=float,
+        default=600.0,
+        help="give up on one run after this wall time [s]; a local run not back 180 s later is killed",
     )
     p.set_defaults(func=run)
 
 
 def _usage_error(msg: str) -> int:
     print(f"uamflight campaign: error: {msg}", file=sys.stderr)
-    return 2
+    return EXIT_USAGE
 
 
 def run(args: argparse.Namespace) -> int:
@@ -87,8 +106,7 @@ def run(args: argparse.Namespace) -> int:
         interrupted = True
         from uamflight.campaign.results import read_records
 
-        ids = set(order)
-        records = [r for r in read_records(out_dir / runner.RESULTS_FILE) if r["run_id"] in ids]
+        records = runner.refresh(read_records(out_dir / runner.RESULTS_FILE), specs)
     _write_outputs(campaign.name, records, order, out_dir, len(specs), args.figures_per_run, campaign_figures)
     if interrupted:
         print(
@@ -97,7 +115,18 @@ def run(args: argparse.Namespace) -> int:
             file=sys.stderr,
         )
         return EXIT_INTERRUPTED
-    return 0 if all(r.get("landed") for r in records) else 1
+    return exit_code(records)
+
+
+def exit_code(records: list[dict[str, Any]]) -> int:
+    """See `EPILOG`: sets without `expect:` keep the old rule (landed or 1)."""
+    fault = [r for r in records if r.get("expect") is not None]
+    if any(r.get("crashed") or r.get("unsafe_ending") or r.get("log_complete") is False for r in fault):
+        return EXIT_UNSAFE
+    others_landed = all(r.get("landed") for r in records if r.get("expect") is None)
+    if not others_landed or any(r.get("as_expected") is not True for r in fault):
+        return EXIT_NOT_AS_EXPECTED
+    return EXIT_OK
 
 
 def _write_outputs(
@@ -132,9 +161,18 @@ def _write_outputs(
         f"runs {summary['runs']}/{planned}, landed {summary['landed']} ({rate}), mean abs error {mean}, "
         f"false contacts {summary['false_contacts']}"
     )
+    fault_ids = {r["run_id"] for r in recs if r.get("expect") is not None}
     for miss in summary["not_landed"]:
+        if miss["run_id"] in fault_ids:
+            continue  # an abort may be what a fault set expects: the fault table lists what was not
         why = f"{miss['outcome']}: {miss['reason']} {miss['message'] or ''}".rstrip()
         print(f"  not landed: {miss['run_id']}: {why}")
+    if fault_ids:
+        print(
+            f"fault runs {len(fault_ids)}: outcome as expected {summary['outcome_as_expected']}, crashes "
+            f"{summary['crashes']}, unsafe endings {summary['unsafe_endings']}, logs incomplete "
+            f"{summary['logs_incomplete']} ({summary['logs_checked']} checked)"
+        )
     print(f"wrote {out_dir}/results.jsonl, summary.json, table.md and {len(paths)} figures", file=sys.stderr)
 
 
@@ -170,12 +208,20 @@ class _Progress:
         errs = [abs(r["incline_error_deg"]) for r in self._records if r.get("incline_error_deg") is not None]
         landed = sum(bool(r.get("landed")) for r in self._records)
         mean = f"{sum(errs) / len(errs):.2f}°" if errs else "n/a"
-        return f"mean |err| {mean}  landed {landed}/{len(self._records)}"
+        fault = [r for r in self._records if r.get("expect") is not None]
+        ok = sum(r.get("as_expected") is True for r in fault)
+        extra = f"  as expected {ok}/{len(fault)}" if fault else ""
+        return f"mean |err| {mean}  landed {landed}/{len(self._records)}{extra}"
 
     def update(self, rec: dict[str, Any]) -> None:
         self._records.append(rec)
         err = rec.get("incline_error_deg")
         what = "landed" if rec.get("landed") else f"NOT landed ({rec.get('outcome')}: {rec.get('reason')})"
+        if rec.get("expect") is not None:
+            ok = rec.get("as_expected") and rec.get("log_complete") is not False
+            why = "; ".join(rec["mismatch"] + rec["log_problems"])
+            what = f"{rec.get('outcome')}/{rec.get('reason') or '-'}, "
+            what += "as expected" if ok else f"NOT as expected: {why}"
         self._progress.console.print(
             f"{rec['run_id']}: {what}, error {'n/a' if err is None else f'{err:+.2f} deg'}, "
             f"{rec.get('wall_time_s', 0.0):.1f} s"
