@@ -95,6 +95,8 @@ class SimCore:
         self._apply_force = p.applyExternalForce
         self._apply_torque = p.applyExternalTorque
         self._step_sim = p.stepSimulation
+        self._get_pose = p.getBasePositionAndOrientation
+        self._get_velocity = p.getBaseVelocity
         self._tau_d = (0.0, 0.0, 0.0)
         # Initial estimate so that arm() records the resting pose as home.
         self.read_state(full=True)
@@ -110,16 +112,18 @@ class SimCore:
 
     def read_state(self, full: bool) -> None:
         """Read the base state from PyBullet: attitude and body rates, and with `full` position/velocity."""
-        w = self.world
-        pos, q = w.base_pose_pb()
-        lin, ang = w.base_velocity_pb()
+        # Direct PyBullet calls, no wrappers: this runs at the rate-loop rate (500 Hz).
+        pos, q = self._get_pose(self._body, physicsClientId=self._cid)
+        lin, ang = self._get_velocity(self._body, physicsClientId=self._cid)
         self.q_pb = q
-        self.true_q = pf.quat_pb_to_ned(q)
+        x, y, z, w = q
+        # pf.quat_pb_to_ned, inlined: (-x, w, -z, y), canonical with w >= 0.
+        self.true_q = (x, -w, z, -y) if x > 0.0 else (-x, w, -z, y)
         self.true_rates = pf.body_rates(q, ang)
         if full:
-            self.true_pos = w.body_origin_ned(pos, q)
+            self.true_pos = self.world.body_origin_ned(pos, q)
             # Velocity of the body origin: v_com - w x (R c).
-            rx, ry, rz = pf.rotate_pb(q, w.params.com_body_m)
+            rx, ry, rz = pf.rotate_pb(q, self.world.params.com_body_m)
             wx, wy, wz = ang
             v = (lin[0] - (wy * rz - wz * ry), lin[1] - (wz * rx - wx * rz), lin[2] - (wx * ry - wy * rx))
             self.true_vel = pf.pb_to_ned(v)
@@ -181,6 +185,14 @@ class SimCore:
         self._step_sim(physicsClientId=self._cid)
         self.k = k = k + 1
         self.t_s = k * self.dt_s
+
+    def step_until_sample(self, k_limit: int) -> None:
+        """Step until a step produced a sample (an `out_*` list is not empty) or k reaches k_limit."""
+        step, og, om, oa = self.step, self.out_gyro, self.out_motors, self.out_arms
+        while self.k < k_limit:
+            step()
+            if og or om or oa:
+                return
 
     def _update_wrench(self) -> None:
         fx, fy, fz, mx, my, mz = self._wrench

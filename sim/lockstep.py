@@ -7,6 +7,7 @@ the app runs. Samples are uamflight.ports dataclasses, stamped with sim time.
 from __future__ import annotations
 
 import asyncio
+import math
 
 from sim.core import SimCore
 from uamflight.clock import SimClock
@@ -28,6 +29,16 @@ def arms_sample(t: float, q: list[float], qd: list[float], cur: list[float]) -> 
         )
 
     return ArmsSample(t, js("right", 0), js("left", 3))
+
+
+def first_step_at(t_s: float, dt_s: float) -> int:
+    """The first step k whose end time k * dt_s (as SimCore computes it) is at or after t_s."""
+    k = max(0, math.ceil(t_s / dt_s))
+    while k * dt_s < t_s:
+        k += 1
+    while k > 0 and (k - 1) * dt_s >= t_s:
+        k -= 1
+    return k
 
 
 class Lockstep:
@@ -55,41 +66,40 @@ class Lockstep:
         gyro_t, motor_t, arms_t = self.gyro, self.motors, self.arms
         k_max = round(max_sim_time_s / core.dt_s)
         sleep = asyncio.sleep
-        # Yielding to an event loop with nothing ready only polls I/O, and costs ~5 us of a ~33 us step
-        # budget. So yield when this step woke someone (samples, due timers) or the loop has ready
-        # callbacks, and at least every MAX_STEPS_WITHOUT_YIELD steps for I/O. CPython's loop keeps
-        # ready callbacks in `_ready`; on a loop without it, yield every step.
-        ready = getattr(asyncio.get_running_loop(), "_ready", None)
-        skipped = 0
+        # Yielding to an event loop with nothing ready only polls I/O and costs several us of a ~33 us
+        # step budget. So the core steps in batches that end at the first step producing a sample, at
+        # the step a SimClock timer falls due, or after MAX_STEPS_WITHOUT_YIELD + 1 steps (I/O polling,
+        # thread-safe callbacks); the loop yields after each batch. On an event loop that is not
+        # CPython's (no `_ready`), yield every step.
+        every_step = getattr(asyncio.get_running_loop(), "_ready", None) is None
+        batch = 1 if every_step else MAX_STEPS_WITHOUT_YIELD + 1
+        dt = core.dt_s
+        out_gyro, out_motors, out_arms = core.out_gyro, core.out_motors, core.out_arms
         try:
             while not self._stop and core.k < k_max:
-                core.step()
-                woke = bool(core.out_gyro or core.out_motors or core.out_arms)
-                if core.out_gyro:
-                    if gyro_t.queues:
-                        for t, x, y, z in core.out_gyro:
-                            gyro_t.publish(GyroSample(t, x, y, z))
-                    core.out_gyro.clear()
-                if core.out_motors:
-                    if motor_t.queues:
-                        for t, u in core.out_motors:
-                            motor_t.publish(MotorSample(t, u))
-                    core.out_motors.clear()
-                if core.out_arms:
-                    for t, q, qd, cur in core.out_arms:
-                        self.latest_arms = s = arms_sample(t, q, qd, cur)
-                        if arms_t.queues:
-                            arms_t.publish(s)
-                    core.out_arms.clear()
+                k_limit = min(k_max, core.k + batch)
                 deadline = clock.next_deadline()
-                if deadline is not None and deadline <= core.t_s:
-                    woke = True
+                if deadline is not None:
+                    k_limit = min(k_limit, max(core.k + 1, first_step_at(deadline, dt)))
+                core.step_until_sample(k_limit)
+                if out_gyro:
+                    if gyro_t.subscribers:
+                        for t, x, y, z in out_gyro:
+                            gyro_t.publish(GyroSample(t, x, y, z))
+                    out_gyro.clear()
+                if out_motors:
+                    if motor_t.subscribers:
+                        for t, u in out_motors:
+                            motor_t.publish(MotorSample(t, u))
+                    out_motors.clear()
+                if out_arms:
+                    for t, q, qd, cur in out_arms:
+                        self.latest_arms = s = arms_sample(t, q, qd, cur)
+                        if arms_t.subscribers:
+                            arms_t.publish(s)
+                    out_arms.clear()
                 clock.advance_to(core.t_s)
-                if woke or ready is None or ready or skipped >= MAX_STEPS_WITHOUT_YIELD:
-                    skipped = 0
-                    await sleep(0)
-                else:
-                    skipped += 1
+                await sleep(0)
         finally:
             clock.close()
             gyro_t.close()

@@ -8,7 +8,6 @@ Scalar Python per step (four rotors); the wrench matrix is precomputed as tuples
 from __future__ import annotations
 
 import math
-from operator import mul
 
 import numpy as np
 
@@ -42,7 +41,6 @@ class RotorModel:
             tuple(float(N[r, i]) for r in range(6)) for i in range(N.shape[1])
         )
         self.n = len(self.cols)
-        self.rows = tuple(tuple(float(v) for v in N[r, :]) for r in range(6))
         self.state = [0.0] * self.n
         self.thrust_n = [0.0] * self.n
 
@@ -52,21 +50,21 @@ class RotorModel:
 
     def step(self, u: list[float]) -> tuple[float, float, float, float, float, float]:
         """Advance the lag one update toward commands u (clipped to 0..1); return the body wrench."""
-        a = self.alpha
-        st = self.state
-        for i in range(self.n):
+        a, k, quad, st = self.alpha, self.k, self.quadratic, self.state
+        fx = fy = fz = mx = my = mz = 0.0
+        f = []
+        for i, c in enumerate(self.cols):  # one pass per rotor (the rate loop's hot path)
             ui = u[i]
             ui = 0.0 if ui < 0.0 else (1.0 if ui > 1.0 else ui)
-            st[i] += a * (ui - st[i])
-        k = self.k
-        f = [k * s * s for s in st] if self.quadratic else [k * s for s in st]
+            s = st[i] + a * (ui - st[i])
+            st[i] = s
+            fi = k * s * s if quad else k * s
+            f.append(fi)
+            fx += c[0] * fi
+            fy += c[1] * fi
+            fz += c[2] * fi
+            mx += c[3] * fi
+            my += c[4] * fi
+            mz += c[5] * fi
         self.thrust_n = f
-        r = self.rows
-        return (
-            sum(map(mul, r[0], f)),
-            sum(map(mul, r[1], f)),
-            sum(map(mul, r[2], f)),
-            sum(map(mul, r[3], f)),
-            sum(map(mul, r[4], f)),
-            sum(map(mul, r[5], f)),
-        )
+        return (fx, fy, fz, mx, my, mz)

@@ -3,8 +3,9 @@
 Every length is body FRD (x forward, y right, z down), origin at the body origin (the arm pivots'
 reference, where the rotors and feet are given). Link tree:
 
-    body (base: box, mass, inertia about its CoM)
-      foot_i      fixed, a sphere at landing_gear.feet_body_m[i]
+    body (base: box, mass, inertia about its CoM; the feet are spheres of its own collision shape at
+          landing_gear.feet_body_m[i], not links: every link costs stepSimulation time, and contacts on
+          them are told apart by position, sim.world.World._classify)
       <side>_l1   q1 about body x at the arm pivot; the link runs along its -z (q = 0 is straight up)
         <side>_l2 q2 about l1's y at l1's tip
           <side>_l3  q3 about l2's x at l2's tip, with the end-effector sphere at its tip
@@ -21,9 +22,6 @@ from dataclasses import dataclass
 
 from uamflight.config.vehicle import VehicleConfig
 
-#: Mass given to each foot link: PyBullet needs a positive mass on a colliding link; it is taken
-#: off the body so the total stays the configured one.
-FOOT_MASS_KG = 0.002
 #: Radius of the collision capsules of links 2 and 3 [m] (the tubes of the real arm).
 LINK_RADIUS_M = 0.01
 
@@ -103,28 +101,18 @@ def build_urdf(vehicle: VehicleConfig, params: SimVehicleParams) -> str:
     b = vehicle.body
     ixx, iyy, izz = params.inertia_diag_kg_m2
     parts = ['<?xml version="1.0"?>', f'<robot name="{vehicle.name}">']
+    r_foot = vehicle.landing_gear.foot_radius_m
+    feet_xml = "".join(_sphere(p, r_foot) for p in feet)
     parts.append(
         '<link name="body">'
-        + _inertial(params.body_mass_kg - FOOT_MASS_KG * len(feet), params.com_body_m, ixx, iyy, izz)
+        + _inertial(params.body_mass_kg, params.com_body_m, ixx, iyy, izz)
         + f'<collision><geometry><box size="{_f(b.length_m)} {_f(b.width_m)} {_f(b.height_m)}"/></geometry>'
         + "</collision>"
         + f'<visual><geometry><box size="{_f(b.length_m)} {_f(b.width_m)} {_f(b.height_m)}"/>'
         + "</geometry></visual>"
+        + feet_xml
         + "</link>"
     )
-    r_foot = vehicle.landing_gear.foot_radius_m
-    i_foot = 0.4 * FOOT_MASS_KG * r_foot * r_foot
-    for i, p in enumerate(feet):
-        parts.append(
-            f'<link name="foot_{i}">'
-            + _inertial(FOOT_MASS_KG, (0.0, 0.0, 0.0), i_foot, i_foot, i_foot)
-            + _sphere((0.0, 0.0, 0.0), r_foot)
-            + "</link>"
-        )
-        parts.append(
-            f'<joint name="foot_{i}_mount" type="fixed"><parent link="body"/><child link="foot_{i}"/>'
-            f'<origin xyz="{_xyz(p)}" rpy="0 0 0"/></joint>'
-        )
     for side, arm in vehicle.arms.items():
         L1, L2, L3 = arm.link_lengths_m
         m1, m2, m3 = (m * params.link_mass_scale for m in arm.link_masses_kg)

@@ -27,6 +27,8 @@ GRAVITY_M_S2 = 9.81
 VEHICLE_FRICTION = 1.0
 GROUND_FRICTION = 1.0
 SETTLE_S = 0.5
+#: Half the side of the square ground [m]; the mission's geofence is a few metres.
+GROUND_HALF_SIZE_M = 50.0
 
 
 @dataclass(frozen=True, slots=True)
@@ -95,8 +97,13 @@ class World:
             physicsClientId=c,
         )
         p.setGravity(0.0, 0.0, -GRAVITY_M_S2, physicsClientId=c)
-        plane = p.createCollisionShape(p.GEOM_PLANE, physicsClientId=c)
-        self.ground = p.createMultiBody(0.0, plane, physicsClientId=c)
+        # The ground is a wide, thick box rather than a GEOM_PLANE: an infinite plane's bounding box overlaps
+        # every link's, so the narrow phase ran for each link at every step, even in flight (about a
+        # fifth of stepSimulation in hover). The box's top face is z = 0.
+        ground = p.createCollisionShape(
+            p.GEOM_BOX, halfExtents=(GROUND_HALF_SIZE_M, GROUND_HALF_SIZE_M, 0.5), physicsClientId=c
+        )
+        self.ground = p.createMultiBody(0.0, ground, basePosition=(0.0, 0.0, -0.5), physicsClientId=c)
         p.changeDynamics(self.ground, -1, lateralFriction=GROUND_FRICTION, physicsClientId=c)
         self.roof_id = self._make_roof(scenario.roof)
         self.body = self._load_vehicle()
@@ -251,6 +258,17 @@ class World:
         return tuple(cp[3] for cp in pts)
 
     def _classify(self, link: int, point_pb: pf.Vec3) -> str:
+        if link == -1:  # the base: the body box or one of the feet spheres (sim.urdf)
+            pos, q = self.base_pose_pb()
+            cx, cy, cz = self.params.com_body_m
+            bx, by, bz = pf.rotate_pb_inv(
+                q, (point_pb[0] - pos[0], point_pb[1] - pos[1], point_pb[2] - pos[2])
+            )
+            lg = self.vehicle.landing_gear
+            for i, foot in enumerate(lg.feet_body_m):
+                if math.dist((bx + cx, by + cy, bz + cz), foot) < lg.foot_radius_m * 1.5:
+                    return f"foot_{i}"
+            return "body"
         name = self.link_name.get(link, f"link_{link}")
         if name.endswith("_l3"):
             side = name[: -len("_l3")]

@@ -136,15 +136,19 @@ class SimClock:
     def timeout(self, dt_s: float) -> AbstractAsyncContextManager[None]:
         return clock_timeout(self, dt_s)
 
-    def advance_to(self, t_s: float) -> None:
-        """Move time to `t_s` and fire every timer due by then (in deadline order)."""
-        while self._heap and self._heap[0][0] <= t_s:
-            deadline, _, timer = heapq.heappop(self._heap)
+    def advance_to(self, t_s: float) -> bool:
+        """Move time to `t_s` and fire every timer due by then (in deadline order); True if any fired."""
+        heap = self._heap
+        fired = False
+        while heap and heap[0][0] <= t_s:
+            deadline, _, timer = heapq.heappop(heap)
             if timer.cancelled:
                 continue
             self._t = max(self._t, deadline)
             timer.callback()
+            fired = True
         self._t = max(self._t, t_s)
+        return fired
 
     def close(self) -> None:
         """End of the run: wake every sleeper with `SimEnded`."""
