@@ -20,6 +20,11 @@ probing:
     left: [-1.0472, 0.0, -1.6]
   workspace_margin_m: 0.02
   first_arm: auto
+  # Contact confirmation (docs/reliability.md): after a torque event the stroke goes on, the arm presses
+  # on; the residual about the event's axis must keep its sign and 0.5 x threshold for 0.4 s. A real
+  # contact's residual grows meanwhile (the roof pushes back); a false impulse decays with 1/K = 0.1 s.
+  confirm_s: 0.4
+  confirm_fraction: 0.5
 
 search:
   step_down_m: 0.1                    # seed: hover 0.1 m lower and probe again
@@ -43,6 +48,10 @@ observer:
   bias_calibration: {enabled: true, window_s: 1.0}
   max_gap_s: 0.1                      # a longer gyro gap re-references the momentum (no blind integration)
 
+gyro_filter:                          # rate-step filter before the observer: one-sample spikes are dropped
+  max_step_rad_s: 1.0                 # hover sample-to-sample noise 0.02-0.06 rad/s; 0 switches it off
+  rereference_after_samples: 3        # 3 outlying samples that agree with each other: a real step
+
 detector:
   axes: [x]                           # seed: roll axis only
   mode: per_axis
@@ -65,7 +74,10 @@ landing:
   ee_forward_m: 0.18                  # seed: end-effectors at body (0.18, +-0.45, z)
   ee_lateral_m: 0.45
   ee_forward_reach_m: 0.18
-  max_incline_deg: 35.0
+  # Refuse steeper roofs. The arms reach a 48 deg landing pose, and the SITL lands at 36, 38 and 40 deg
+  # (friction 1.0); 38 keeps 3 deg above the claimed 0-35 deg envelope so an estimate a few tenths of a
+  # degree high on a 35 deg roof is not refused, and stays 2 deg under the steepest landing flown.
+  max_incline_deg: 38.0
   min_contacts: 2
   descend_speed_m_s: 0.1              # seed
   # x = 0.18 is out of reach on flat ground with q2 in +-0.6 rad: step back toward the stowed pose.
