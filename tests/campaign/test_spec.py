@@ -38,6 +38,9 @@ def test_randomized_campaign_covers_the_envelope() -> None:
     assert 0.0 <= min(inc) < 5.0 and 30.0 < max(inc) <= 35.0
     assert min(hdg) < 45.0 and max(hdg) > 315.0
     assert all(s.mode_3d == "on" and s.scenario.probe_start_ned_m is not None for s in specs)
+    gusts = [s.scenario.faults.gusts for s in specs]
+    assert all(len(g) == 2 and 30.0 <= g[0].at_s <= g[1].at_s <= 110.0 for g in gusts)
+    assert len({g[0].force_ned_n for g in gusts}) == len(specs)  # drawn per run
 
 
 def test_expansion_is_reproducible_and_prefix_stable() -> None:
