@@ -42,17 +42,18 @@ async def test_streams_deliver_every_sample_in_order_on_sim_time(backend: SimBac
         async for s in backend.arms.samples():
             arms.append(s.t_s)
 
-    async def main() -> float:
+    async def main() -> tuple[float, float]:
         async with asyncio.TaskGroup() as tg:
             tasks = [tg.create_task(c()) for c in (gyro, mot, arm)]
+            start = backend.clock.now()  # the first physics batch has run: a few ms
             await backend.clock.sleep(2.0)
             now = backend.clock.now()
             backend.stop()
         del tasks
-        return now
+        return start, now
 
-    now = await run_until(backend, main())
-    assert now == pytest.approx(2.0, abs=1e-3)
+    start, now = await run_until(backend, main())
+    assert start < 0.01 and now - start == pytest.approx(2.0, abs=1e-9)
     dt = np.diff(got)
     assert len(got) >= 499 and np.allclose(dt, 1 / 250, atol=1e-9)
     assert np.allclose(np.diff(motors), 1 / 250, atol=1e-9) and np.allclose(np.diff(arms), 1 / 100, atol=1e-9)
