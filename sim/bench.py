@@ -4,8 +4,8 @@ Both cases run the lockstep loop the SimBackend runs (sim.lockstep) on an asynci
 physics, with the consumers the app has (gyro, motors and arms streams drained) and an offboard stream:
 - hover: 1.5 m hover, both arms moving sinusoidally (joint commands at 50 Hz);
 - roof: disarmed, resting on the 30.5 deg roof in the landing pose (four contacts).
-RTF = simulated seconds / wall seconds. `cpu_rtf_*` uses process CPU time instead, which is what
-to compare when other jobs share the machine.
+RTF = simulated seconds / wall seconds, the median of REPEATS runs (`*_min`, `*_max`: the spread).
+`cpu_rtf_*` uses process CPU time instead, which is what to compare when other jobs share the machine.
 """
 
 from __future__ import annotations
@@ -108,21 +108,40 @@ def _roof(seconds: float) -> dict[str, float]:
     return {"rtf_roof": seconds / wall, "cpu_rtf_roof": seconds / cpu, "roof_contacts": float(contacts)}
 
 
+#: Each case runs this many times; the median is reported (other jobs and the VM host only slow a run
+#: down, and one slow run should not decide the result), the spread next to it.
+REPEATS = 3
+
+
+def _median_of(runs: list[dict[str, float]], key: str) -> dict[str, float]:
+    vals = sorted(r[key] for r in runs)
+    return {key: vals[len(vals) // 2], f"{key}_min": vals[0], f"{key}_max": vals[-1]}
+
+
 def run_bench(args: argparse.Namespace) -> int:
-    seconds = 5.0 if getattr(args, "quick", False) else 20.0
-    out: dict[str, float | bool] = {"physics_hz": 1000.0, "sim_seconds": seconds}
-    out.update(_hover(seconds))
-    out.update(_roof(seconds))
+    quick = getattr(args, "quick", False)
+    seconds = 5.0 if quick else 20.0
+    repeats = 1 if quick else REPEATS
+    out: dict[str, float | bool] = {"physics_hz": 1000.0, "sim_seconds": seconds, "repeats": repeats}
+    for case in (_hover, _roof):
+        runs = [case(seconds) for _ in range(repeats)]
+        for key in runs[0]:
+            if key.startswith(("rtf_", "cpu_rtf_")):
+                out.update(_median_of(runs, key))
+            else:
+                out[key] = runs[-1][key]
     out["meets_targets"] = bool(out["rtf_hover"] >= TARGET_HOVER and out["rtf_roof"] >= TARGET_ROOF)
     if getattr(args, "json", False):
         print(json.dumps(out))
     else:
-        print(
-            f"hover, arms moving : RTF {out['rtf_hover']:6.1f} x (CPU {out['cpu_rtf_hover']:5.1f} x), "
-            f"target >= {TARGET_HOVER:g}"
-        )
-        print(
-            f"resting on 30.5 deg: RTF {out['rtf_roof']:6.1f} x (CPU {out['cpu_rtf_roof']:5.1f} x), "
-            f"target >= {TARGET_ROOF:g}"
-        )
+        for label, name, target in (
+            ("hover, arms moving ", "hover", TARGET_HOVER),
+            ("resting on 30.5 deg", "roof", TARGET_ROOF),
+        ):
+            print(
+                f"{label}: RTF {out[f'rtf_{name}']:6.1f} x (median of {repeats}, "
+                f"{out[f'rtf_{name}_min']:.1f}-{out[f'rtf_{name}_max']:.1f}; "
+                f"CPU {out[f'cpu_rtf_{name}']:5.1f} x), "
+                f"target >= {target:g}"
+            )
     return 0 if out["meets_targets"] else 1
