@@ -20,11 +20,13 @@ probing:
     left: [-1.0472, 0.0, -1.6]
   workspace_margin_m: 0.02
   first_arm: auto
-  # Contact confirmation (docs/reliability.md): after a torque event the stroke goes on, the arm presses
-  # on; the residual about the event's axis must keep its sign and 0.5 x threshold for 0.4 s. A real
-  # contact's residual grows meanwhile (the roof pushes back); a false impulse decays with 1/K = 0.1 s.
+  # Contact confirmation (docs/reliability.md): after a torque event the stroke goes on for 0.4 s, the arm
+  # presses on; the residual about the event's axis (its sign), averaged over the last 0.1 s, must be at
+  # least 0.4 x threshold and 0.3 x its peak since the event. A real contact's residual stays or grows
+  # (the roof pushes back); a false impulse decays with 1/K = 0.1 s.
   confirm_s: 0.4
-  confirm_fraction: 0.5
+  confirm_fraction: 0.4
+  confirm_peak_ratio: 0.3
 
 search:
   step_down_m: 0.1                    # seed: hover 0.1 m lower and probe again

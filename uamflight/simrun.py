@@ -304,6 +304,8 @@ def summarize(
                 "angle_deg": c.angle_deg,
                 "method": c.method,
                 "tau_nm": list(c.tau_nm),
+                "confirmed_t_s": c.confirmed_t_s,
+                "confirmed_by": c.confirmed_by,
             }
         )
     roll, pitch, _ = matrix_to_euler(quat_to_matrix(gt.q_wxyz))
@@ -326,6 +328,7 @@ def summarize(
         "contacts": contacts,
         "false_contacts": false_contacts,
         "rejected_contacts": [{"t_s": r.t_s, "why": r.why} for r in result.rejected],
+        "pipeline": dict(result.pipeline),
         "phases": [{"name": p.name, "start_s": p.start_s, "end_s": p.end_s} for p in result.phases],
         "bias_nm": list(result.bias_nm),
         "final_pos_ned_m": list(gt.pos_ned_m),

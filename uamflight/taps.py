@@ -204,6 +204,7 @@ class MissionTap:
                 links_ok={"flight": st.healthy, "mission": ctx.guidance.streaming},
                 drops=drops,
                 log_drops=log_drops,
+                gyro_dropped=ctx.pipeline.counters()["gyro_dropped"],
             ),
         )
 

@@ -47,6 +47,8 @@ def _shift_result(result: MissionResult, offset_s: float) -> None:
     for c in result.contacts:
         c.t_s -= offset_s
         c.onset_t_s -= offset_s
+        if c.confirmed_t_s is not None:
+            c.confirmed_t_s -= offset_s
     for r in result.rejected:
         r.t_s -= offset_s
 

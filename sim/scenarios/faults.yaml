@@ -1,17 +1,22 @@
 # The fault campaign (issue #11): every injectable fault over many seeds, each set with its expected outcome.
-# `uamflight campaign sim/scenarios/faults.yaml --jobs 2` once the runner checks `expect:` (see below).
+# Run: `uamflight campaign sim/scenarios/faults.yaml --jobs 2` (208 runs; --seeds K for K per set, --resume to
+# continue an interrupted campaign). Exit 0 all as expected, 1 an outcome not as expected, 3 a crash, an
+# unsafe ending or an incomplete flight log (docs/reliability.md, "Running the fault campaign").
 #
 # Format: the campaign file of uamflight/campaign/spec.py (name, seed, sets of base + set/random overrides,
-# runs = seeds per set) plus one key per set that the runner must compare with each run's summary:
+# runs = seeds per set) plus one key per set that the runner compares with each run's summary
+# (uamflight/campaign/expect.py; validated, unknown keys are errors):
 #
 #   expect:
 #     outcome: landed | aborted          # summary["outcome"]; "failed" is never expected
-#     reason: "" | <reason>              # summary["reason"] ("" when landed)
-#     on_ground: true                    # summary["disarmed"]: every run ends disarmed on the ground
-#     max_abs_incline_error_deg: 3.0     # optional, landed runs only: |summary["incline_error_deg"]|
-#     action: continue | re-probe | abort-and-land | abort-and-fly-home   # documentation (docs/reliability.md)
+#     reason: "" | <reason>              # summary["reason"] ("" when landed, required when aborted)
+#     on_ground: true                    # summary["disarmed"] and outcome != failed: ends disarmed on the ground
+#     max_abs_incline_error_deg: 3.0     # optional, landed only: |summary["incline_error_deg"]| <= it
+#     action: continue | retry | re-probe | hold | abort-and-land | abort-and-fly-home
+#                                        # documentation only (docs/reliability.md), never compared
 #
-# A run passes when outcome, reason and on_ground match and the error bound (if given) holds. The faults are
+# A run passes when outcome, reason and on_ground match, an expected landing is on the roof (summary
+# "landed") and the error bound (if given) holds. The faults are
 # the `faults:` section of sim/scenario.py (all off by default); every fault set uses the paper's 20.6 deg
 # roof (downhill east) with the paper campaign's model mismatch. The servo-bus rates are per transaction
 # attempt; with 2 retries a cycle fails with rate^3, and one failed cycle latches the servo as lost (as
@@ -55,7 +60,7 @@ sets:
     expect: {outcome: aborted, reason: servo_lost, on_ground: true, action: abort-and-land}
 
   - name: gyro-spikes
-    description: "one-sample gyro spikes, 2 Hz, 3 rad/s on a random axis"
+    description: "one-sample gyro spikes, 2 Hz, 3 rad/s on a random axis (the rate-step filter drops them)"
     base: *roof20
     runs: 16
     seed: 14000
@@ -66,7 +71,9 @@ sets:
     expect: {outcome: landed, reason: "", on_ground: true, max_abs_incline_error_deg: 3.0, action: continue}
 
   - name: gyro-spikes-big
-    description: "5 Hz, 10 rad/s spikes: false contacts; expected: rejected (open: see docs/reliability.md)"
+    # Without the pipeline's rate-step filter (gyro_filter, docs/reliability.md) these spikes made false
+    # contacts: a 38-53 deg plane, refused or landed on. The filter drops every spike (~740 samples a run).
+    description: "5 Hz, 10 rad/s one-sample spikes: the rate-step filter drops them, the mission goes on"
     base: *roof20
     runs: 16
     seed: 15000
@@ -74,7 +81,7 @@ sets:
       faults.gyro.spike_rate_hz: 5.0
       faults.gyro.spike_rad_s: 10.0
     random: *mismatch
-    expect: {outcome: landed, reason: "", on_ground: true, max_abs_incline_error_deg: 3.0, action: re-probe}
+    expect: {outcome: landed, reason: "", on_ground: true, max_abs_incline_error_deg: 3.0, action: continue}
 
   - name: gyro-bias-jump
     description: "a 1 rad/s roll-rate bias step during the second stroke (68 s)"
@@ -108,6 +115,8 @@ sets:
     expect: {outcome: landed, reason: "", on_ground: true, max_abs_incline_error_deg: 3.0, action: continue}
 
   - name: false-contact-active
+    # Localized to the probing arm; the contact confirmation (probing.confirm_s) rejects it: its residual
+    # decays while the arm presses on ("unconfirmed"), and the stroke goes on probing.
     description: "a -1 N m roll impulse 15 s after the first touch: it points at the probing arm"
     base: {roof: {incline_deg: 20.6, heading_deg: 90.0, center_ned_m: [2.0, 0.0, -0.8]},
            faults: {false_contact: {after_first_contact_s: 15.0, torque_body_nm: [-1.0, 0.0, 0.0], duration_s: 0.15}}}

@@ -147,7 +147,7 @@ def _reduced_set() -> list[tuple[str, dict[str, Any], dict[str, Any]]]:
         "servo-bus-low",
         "servo-bus-high",
         "dead-servo",
-        "gyro-spikes",
+        "gyro-spikes-big",  # the strong set (10 rad/s at 5 Hz): the rate-step filter's case
         "gyro-bias-jump",
         "gust",
         "false-contact-active",
@@ -163,8 +163,9 @@ def _reduced_set() -> list[tuple[str, dict[str, Any], dict[str, Any]]]:
 
 REDUCED = _reduced_set()
 # Expected outcomes this product does not meet yet (docs/reliability.md, "open"): strict xfail, so a fix
-# turns them into failures that ask for the mark to go.
-OPEN = {"false-contact-active": "a false contact on the probing arm is accepted: no outlier check yet"}
+# turns them into failures that ask for the mark to go. (false-contact-active: fixed by the contact
+# confirmation; gyro-spikes-big: by the rate-step filter.)
+OPEN: dict[str, str] = {}
 
 
 @pytest.mark.slow

@@ -32,3 +32,34 @@ def test_replay_of_a_sitl_log_reproduces_contacts_and_plane(tmp_path: Path) -> N
         update={"detector": load_mission().detector.model_copy(update={"threshold_nm": 5.0})}
     )
     assert replay_exact(mcap, load_vehicle(), stiff)["contacts"] == []
+
+
+@pytest.mark.parametrize("fault_set", ["false-contact-active", "gyro-spikes-big"])
+def test_replay_reproduces_the_confirmation_and_the_spike_filter(fault_set: str, tmp_path: Path) -> None:
+    """The flight's unconfirmed rejection (a false impulse on the probing arm) and its dropped gyro spikes
+    come out of the log the same: the replay runs the same filter and confirmer on the logged samples."""
+    from uamflight.campaign.spec import Campaign, expand
+    from uamflight.config.loader import read_yaml
+
+    faults = Path(__file__).resolve().parents[2] / "sim" / "scenarios" / "faults.yaml"
+    data, _ = read_yaml(faults)
+    for fault in data["sets"]:
+        fault.pop("expect")
+    spec = next(
+        x for x in expand(Campaign.model_validate(data), faults.parent, seeds=1) if x.set_name == fault_set
+    )
+    mcap = tmp_path / "flight.mcap"
+    s = run_sim(scenario=spec.scenario, outputs=Outputs(mcap_path=mcap)).summary
+    assert s["landed"] and s["false_contacts"] == 0, s
+    out = replay_exact(mcap, load_vehicle(), load_mission())
+    assert [(c["arm"], c["t_s"]) for c in out["contacts"]] == [(c["arm"], c["t_s"]) for c in s["contacts"]]
+    # (the replay does not know which arm probed: compare the confirmation's rejections only)
+    assert [r for r in out["rejected_contacts"] if r["why"] == "unconfirmed"] == [
+        r for r in s["rejected_contacts"] if r["why"] == "unconfirmed"
+    ]
+    assert out["gyro_dropped"] == s["pipeline"]["gyro_dropped"]
+    if fault_set == "false-contact-active":
+        assert [r["why"] for r in s["rejected_contacts"]] == ["unconfirmed"]
+    else:
+        assert s["pipeline"]["gyro_dropped"] > 500
+    assert out["surface"]["incline_deg"] == pytest.approx(s["estimated_incline_deg"], abs=1e-9)

@@ -9,7 +9,13 @@ import pytest
 
 from uamflight.config import DetectorConfig, load_mission, load_vehicle
 from uamflight.model.arm import forward_kinematics, jacobian
-from uamflight.model.contact import ContactDetector, contact_point_world, localize
+from uamflight.model.contact import (
+    ContactConfirmer,
+    ContactDetector,
+    ContactEvent,
+    contact_point_world,
+    localize,
+)
 from uamflight.model.frames import euler_to_matrix
 
 VEHICLE = load_vehicle()
@@ -195,3 +201,120 @@ def test_contact_point_world() -> None:
     np.testing.assert_allclose(
         contact_point_world((0, 0, 0), yaw90, (1.0, 0.0, 0.0)), (0.0, 1.0, 0.0), atol=1e-15
     )
+
+
+# --- confirmation: a touch the arm keeps pressing on vs an impulse in free air ---------------------------
+
+K = 10.0  # observer gain [1/s]: the residual is K / (s + K) of the external torque
+
+
+def _residual(ext: np.ndarray, noise_nm: float = 0.0, seed: int = 0) -> np.ndarray:
+    """The observer's first-order response to an external roll torque sampled every DT (exact step)."""
+    a = math.exp(-K * DT)
+    r = np.zeros(len(ext))
+    for i in range(1, len(ext)):
+        r[i] = a * r[i - 1] + (1.0 - a) * ext[i]
+    return r + np.random.default_rng(seed).normal(0.0, noise_nm, len(ext))
+
+
+def _detect_and_confirm(
+    tau_x: np.ndarray, window_s: float = 0.4, fraction: float = 0.4, peak_ratio: float = 0.3
+) -> ContactConfirmer:
+    """Detector and confirmer as the pipeline runs them, on a roll residual stream."""
+    cfg = MISSION.detector
+    det = ContactDetector(cfg)
+    det.arm(0.0)
+    probing = MISSION.probing.model_copy(
+        update={"confirm_s": window_s, "confirm_fraction": fraction, "confirm_peak_ratio": peak_ratio}
+    )
+    conf = ContactConfirmer.from_config(probing, cfg)
+    for i, v in enumerate(tau_x):
+        t, tau = i * DT, (float(v), 0.0, 0.0)
+        ev = det.update(t, tau)
+        if conf.pending:
+            conf.update(t, tau)
+        if ev is not None and conf.event is None:
+            conf.start(ev)
+    return conf
+
+
+T = np.arange(int(3.0 / DT)) * DT
+
+
+def _pulse(start: float, duration: float, nm: float) -> np.ndarray:
+    return np.where((start <= T) & (start + duration > T), nm, 0.0)
+
+
+def test_a_pressing_contact_is_confirmed_at_the_end_of_the_window() -> None:
+    # The SITL's real contacts while the arm presses on: the roof's torque grows as the arm pushes the
+    # vehicle away (0.3 to 0.5 N m within 0.4 s on the left arm, -0.4 to -1.3 on the right), hover noise.
+    for sign in (1.0, -1.0):
+        ext = sign * np.clip((T - 1.0) * 1.5, 0.0, None)
+        conf = _detect_and_confirm(_residual(ext, noise_nm=0.05, seed=int(sign > 0)))
+        assert conf.event is not None and conf.verdict is True
+        assert conf.decided_t_s == pytest.approx(conf.event.t_s + 0.4, abs=DT)
+        assert conf.tail_mean_nm > 0.4
+
+
+def test_a_weak_touch_on_a_plateau_is_confirmed_despite_noisy_dips() -> None:
+    # The uphill arm on the 45 deg roof: the residual creeps up to the threshold over seconds and stays
+    # near 0.25 N m while the arm presses on (SITL: tail means 0.23-0.25 N m); single samples dip below
+    # the level (0.16 N m), the mean does not.
+    ext = np.clip((T - 0.5) * 0.25, 0.0, 0.25) + _pulse(2.0, 0.1, 0.3)
+    r = _residual(ext, noise_nm=0.05, seed=5)
+    conf = _detect_and_confirm(r)
+    assert conf.event is not None and conf.verdict is True
+    assert 0.2 < conf.tail_mean_nm < 0.3
+    window = (conf.event.t_s < T) & (conf.event.t_s + 0.4 >= T)
+    assert np.min(r[window]) < 0.4 * MISSION.detector.threshold_nm
+
+
+def test_a_free_air_impulse_is_rejected() -> None:
+    # faults.yaml false-contact-active: -1 N m for 0.15 s. Detected ~50 ms after its onset, it peaks at
+    # 0.78 N m when it ends; 0.3-0.4 s after the detection it has decayed to ~0.07 N m.
+    conf = _detect_and_confirm(_residual(_pulse(1.0, 0.15, -1.0), noise_nm=0.03))
+    assert conf.event is not None and conf.event.tau_nm[0] < 0.0
+    assert conf.verdict is False and conf.tail_mean_nm < 0.15 and conf.peak_nm > 0.7
+    assert conf.decided_t_s == pytest.approx(conf.event.t_s + 0.4, abs=DT)
+
+
+def test_an_impulse_followed_by_a_swing_of_the_other_sign_is_rejected() -> None:
+    # The autopilot's answer to an impulse (SITL: -0.6 N m, then +0.3 N m at 0.45 s): the sign counts.
+    conf = _detect_and_confirm(_residual(_pulse(1.0, 0.15, -1.0) + _pulse(1.25, 0.35, 0.8)))
+    assert conf.verdict is False and conf.tail_mean_nm < 0.0
+
+
+def test_a_large_impulse_is_rejected_by_its_decay_from_the_peak() -> None:
+    # 3 N m for 0.15 s: 0.3 s after it, the residual is still ~0.29 N m, above the level (0.16), but far
+    # below 0.3 x its 2.3 N m peak: the peak ratio rejects it (without it, it would pass).
+    assert _detect_and_confirm(_residual(_pulse(1.0, 0.15, 3.0))).verdict is False
+    assert _detect_and_confirm(_residual(_pulse(1.0, 0.15, 3.0)), peak_ratio=0.0).verdict is True
+
+
+def test_longer_impulses_pass_the_window_they_outlast() -> None:
+    """What a window separates: an impulse that ends well inside it; one that outlasts it is a contact."""
+    for duration, window, expect in ((0.25, 0.4, False), (0.6, 0.4, True), (0.6, 0.8, False)):
+        conf = _detect_and_confirm(_residual(_pulse(1.0, duration, 1.0)), window_s=window)
+        assert conf.verdict is expect, (duration, window)
+
+
+def test_no_window_confirms_at_once_and_cancel_forgets() -> None:
+    conf = _detect_and_confirm(_residual(np.where(T > 1.0, 0.6, 0.0)), window_s=0.0)
+    assert conf.verdict is True and conf.event is not None and conf.decided_t_s == conf.event.t_s
+    c = ContactConfirmer(0.4, 0.2)
+    c.start(ContactEvent(1.0, 0.99, (0.5, 0.0, 0.0), "x"))
+    assert c.pending
+    c.update(1.1, (0.5, 0.0, 0.0))
+    c.update(1.2, (math.nan, 0.0, 0.0))  # ignored
+    assert c.pending and c.verdict is None
+    c.cancel()
+    assert not c.pending and c.event is None and c.verdict is None
+
+
+@pytest.mark.parametrize(("tail", "expect"), [((-0.2, 0.2, 5.0), True), ((0.1, 0.1, 0.0), False)])
+def test_norm_mode_confirms_on_the_norm(tail: tuple[float, float, float], expect: bool) -> None:
+    c = ContactConfirmer(0.4, 0.2, 0.0, (0, 1))
+    c.start(ContactEvent(0.0, 0.0, (0.3, -0.3, 0.0), "norm"))
+    for k in range(1, 101):  # the sign does not matter, z is not watched: |(-0.2, 0.2)| = 0.28
+        c.update(k * DT, tail if k > 75 else (0.3, 0.3, 0.0))
+    assert c.verdict is expect

@@ -1,4 +1,4 @@
-"""`uamflight bench observer`: per-sample cost of observer + detector, and the replay rate.
+"""`uamflight bench observer`: per-sample cost of spike filter + observer + detector, and the replay rate.
 
 Inputs look like probing in hover: gyro at 250 Hz with the real vehicle's sample noise, motor commands
 and arm states at 100 Hz (held in between), arm compensation and the motor-lag model on, detector armed.
@@ -15,7 +15,8 @@ from typing import Any
 import numpy as np
 
 from uamflight.config import load_mission, load_vehicle
-from uamflight.model.contact import ContactDetector
+from uamflight.model.contact import ContactConfirmer, ContactDetector
+from uamflight.model.gyro_filter import RateStepFilter
 from uamflight.model.observer import MomentumObserver, replay
 
 GYRO_HZ = 250.0
@@ -46,6 +47,10 @@ def _scalar(n: int, repeats: int) -> dict[str, float]:
     d = _inputs(n)
     obs = MomentumObserver.from_config(vehicle, mission.observer)
     det = ContactDetector(mission.detector)
+    # The pipeline's per-sample path: the filter (always on here), the confirmer's pending check.
+    max_gap = mission.observer.max_gap_s
+    flt = RateStepFilter.from_config(mission.gyro_filter, max_gap) or RateStepFilter(1.0, 3, max_gap)
+    conf = ContactConfirmer.from_config(mission.probing, mission.detector)
     t = d["t"].tolist()
     w = [tuple(r) for r in d["w"].tolist()]
     held = d["held"].tolist()
@@ -56,13 +61,14 @@ def _scalar(n: int, repeats: int) -> dict[str, float]:
     starts = [i for i in range(n) if i == 0 or held[i] != held[i - 1]]
     segments = [(s, e, held[s]) for s, e in zip(starts, [*starts[1:], n], strict=True)]
     pc = time.perf_counter
-    best_both = best_det = best_in = math.inf
+    best_both = best_det = best_in = best_flt = math.inf
     taus: list[tuple[float, float, float]] = []
     # Minimum over repeats: the machine is shared, the minimum is the code's cost.
     for _ in range(repeats):
         obs.reset()
+        flt.reset()
         det.arm(0.0)
-        upd, det_upd = obs.update, det.update
+        upd, det_upd, acc = obs.update, det.update, flt.accept
         set_m, set_a = obs.set_motors, obs.set_arms
         a = pc()
         for j in range(n_in):
@@ -77,7 +83,12 @@ def _scalar(n: int, repeats: int) -> dict[str, float]:
             set_a(t[s], q_r[j], qd_r[j], q_l[j], qd_l[j])
             a = pc()
             for i in range(s, e):
-                det_upd(t[i], upd(t[i], *w[i]))
+                ti, (wx, wy, wz) = t[i], w[i]
+                if acc(ti, wx, wy, wz):
+                    tau = upd(ti, wx, wy, wz)
+                    det_upd(ti, tau)
+                    if conf.pending:
+                        conf.update(ti, tau)
             elapsed += pc() - a
         best_both = min(best_both, elapsed / n)
         det.arm(0.0)
@@ -91,11 +102,18 @@ def _scalar(n: int, repeats: int) -> dict[str, float]:
         for i in range(n):
             det_upd(t[i], taus[i])
         best_det = min(best_det, (pc() - a) / n)
-    both_us, det_us, in_us = 1e6 * best_both, 1e6 * best_det, 1e6 * best_in
+        flt.reset()
+        a = pc()
+        for i in range(n):
+            acc(t[i], *w[i])
+        best_flt = min(best_flt, (pc() - a) / n)
+    both_us, det_us, in_us, flt_us = 1e6 * best_both, 1e6 * best_det, 1e6 * best_in, 1e6 * best_flt
     return {
         "us_per_sample": both_us,
-        "observer_us": both_us - det_us,
+        "observer_us": both_us - det_us - flt_us,
         "detector_us": det_us,
+        "gyro_filter_us": flt_us,
+        "gyro_filter_dropped": float(flt.dropped),
         "inputs_us_per_call": in_us,
         "us_per_sample_with_inputs": both_us + in_us * n_in / n,
         "max_abs_tau_hat_nm": float(np.max(np.abs(np.asarray(taus)))),
@@ -136,7 +154,8 @@ def run_bench(args: argparse.Namespace) -> int:
         print(json.dumps(res))
         return 0
     rows = [
-        ("observer.update + detector.update", f"{res['us_per_sample']:.2f} us/sample", "target <= 3"),
+        ("filter + observer + detector", f"{res['us_per_sample']:.2f} us/sample", "target <= 3"),
+        ("  RateStepFilter.accept", f"{res['gyro_filter_us']:.2f} us", ""),
         ("  observer.update", f"{res['observer_us']:.2f} us", ""),
         ("  detector.update", f"{res['detector_us']:.2f} us", ""),
         ("set_motors + set_arms (100 Hz)", f"{res['inputs_us_per_call']:.2f} us/call", ""),

@@ -175,6 +175,9 @@ def human_summary(s: dict[str, Any]) -> str:
         lines.append(f"  {c['arm']:<5} t {c['t_s']:7.2f} s  at ({p}) m NED  detection latency {lat}")
     for r in s.get("rejected_contacts", []):
         lines.append(f"  rejected at {r['t_s']:.2f} s: {r['why']}")
+    dropped = s.get("pipeline", {}).get("gyro_dropped", 0)
+    if dropped:
+        lines.append(f"gyro samples dropped by the spike filter: {dropped}")
     lines.append(
         f"incline: true {_fmt(s['true_incline_deg'])}, estimated {_fmt(s['estimated_incline_deg'])}, "
         f"error {_fmt(s['incline_error_deg'])}"

@@ -21,6 +21,7 @@ from uamflight.config.base import Strict
 from uamflight.config.loader import load_model, read_yaml
 from uamflight.config.mission import (
     DetectorConfig,
+    GyroFilterConfig,
     LandingConfig,
     LocalizationConfig,
     MissionConfig,
@@ -64,6 +65,7 @@ __all__ = [
     "ArmSide",
     "DetectorConfig",
     "FeetechArmsBackend",
+    "GyroFilterConfig",
     "JointLimit",
     "LandingConfig",
     "LandingGearConfig",

@@ -60,6 +60,22 @@ class DetectorConfig(Strict):
         return self
 
 
+class GyroFilterConfig(Strict):
+    """Rate-step filter on the gyro samples the observer sees: one-sample spikes are dropped.
+
+    The real hover log's sample-to-sample noise is 0.02-0.06 rad/s; 1 rad/s per 4 ms sample is 250 rad/s^2,
+    beyond what this vehicle's rotors can do. Outlying samples that agree with each other are a real step
+    (a bias jump): the last of them becomes the new reference.
+    """
+
+    max_step_rad_s: float = Field(
+        default=1.0, ge=0.0, le=50.0, description="drop a sample further off the last kept one [rad/s]; 0 off"
+    )
+    rereference_after_samples: int = Field(
+        default=3, ge=2, le=100, description="this many agreeing outlying samples are a real step [samples]"
+    )
+
+
 class LocalizationConfig(Strict):
     angle_gate_deg: float = Field(default=45.0, gt=0.0, le=180.0, description="max angle torque vs arm [deg]")
     still_speed_m_s: float = Field(default=0.005, ge=0.0, le=1.0, description="below: use probing direction")
@@ -115,6 +131,19 @@ class ProbingConfig(Strict):
     # steep roof gives almost no roll torque). Above hover position noise (~1 cm). 0 switches it off.
     blocked_lag_m: float = Field(default=0.04, ge=0.0, le=0.5, description="commanded - actual advance [m]")
     blocked_hold_s: float = Field(default=0.3, ge=0.0, le=5.0, description="lag held this long [s]")
+    # Confirmation of a torque contact: the stroke goes on (the arm keeps pressing) for confirm_s; the
+    # residual about the detection axis, with its sign, averaged over the window's last quarter, must be
+    # at least confirm_fraction x the threshold and confirm_peak_ratio x its peak since the detection.
+    # The roof keeps pushing back on a pressing arm; an impulse in free air decays with the observer's 1/K.
+    confirm_s: float = Field(
+        default=0.4, ge=0.0, le=2.0, description="press and watch the residual this long [s]; 0 = off"
+    )
+    confirm_fraction: float = Field(
+        default=0.4, gt=0.0, le=1.0, description="residual kept at the end, of detector.threshold_nm [-]"
+    )
+    confirm_peak_ratio: float = Field(
+        default=0.3, ge=0.0, le=1.0, description="residual kept at the end, of its peak in the window [-]"
+    )
 
     @model_validator(mode="after")
     def _dir(self) -> Self:
@@ -197,6 +226,7 @@ class MissionConfig(Strict):
     after_contact: AfterContactConfig = AfterContactConfig()
     mode_3d: Mode3DConfig = Mode3DConfig()
     observer: ObserverConfig = ObserverConfig()
+    gyro_filter: GyroFilterConfig = GyroFilterConfig()
     detector: DetectorConfig = DetectorConfig()
     localization: LocalizationConfig = LocalizationConfig()
     surface: SurfaceConfig = SurfaceConfig()
@@ -206,3 +236,10 @@ class MissionConfig(Strict):
     failsafe: FailsafeConfig = FailsafeConfig()
     battery: BatteryConfig = BatteryConfig()
     require_confirmation: bool = Field(default=False, description="operator gate before landing")
+
+    @model_validator(mode="after")
+    def _confirm_within_refractory(self) -> Self:
+        # The pipeline confirms one event at a time: the detector must stay deaf for the whole window.
+        if self.probing.confirm_s > self.detector.refractory_s:
+            raise ValueError("probing.confirm_s must not exceed detector.refractory_s")
+        return self

@@ -1,7 +1,9 @@
 """The observer -> detector pipeline as tasks: one owner per input stream.
 
-Motor commands and arm joints only update the observer's inputs; every gyro sample runs the observer
-and the detector (scalar hot path) and queues a contact event when the detector fires while armed.
+Motor commands and arm joints only update the observer's inputs; every gyro sample passes the rate-step
+filter (one-sample spikes are dropped), then runs the observer and the detector (scalar hot path) and
+queues a contact event when the detector fires while armed. The confirmer judges each event on the
+residual samples that follow it; the mission waits for its verdict before it accepts a contact.
 """
 
 from __future__ import annotations
@@ -11,7 +13,8 @@ from collections.abc import Awaitable, Callable
 from dataclasses import dataclass, field
 
 from uamflight.config import MissionConfig, VehicleConfig
-from uamflight.model.contact import ContactDetector, ContactEvent
+from uamflight.model.contact import ContactConfirmer, ContactDetector, ContactEvent
+from uamflight.model.gyro_filter import RateStepFilter
 from uamflight.model.observer import MomentumObserver
 from uamflight.ports import Arms, ArmsSample, Clock, Flight, VehicleState
 
@@ -54,6 +57,8 @@ class Pipeline:
         self._clock = clock
         self.observer = MomentumObserver.from_config(vehicle, cfg.observer)
         self.detector = ContactDetector(cfg.detector)
+        self.gyro_filter = RateStepFilter.from_config(cfg.gyro_filter, cfg.observer.max_gap_s)
+        self.confirmer = ContactConfirmer.from_config(cfg.probing, cfg.detector)
         self.events: asyncio.Queue[DetectedContact] = asyncio.Queue(maxsize=64)
         self.tau_nm: tuple[float, float, float] = (0.0, 0.0, 0.0)
         self.last_arms: ArmsSample | None = None
@@ -70,12 +75,31 @@ class Pipeline:
             self.events.get_nowait()
         t = self._clock.now()
         self.detector.arm(t)
+        self.confirmer.cancel()
         self._mark(DetectorMarker(t, "arm"))
 
     def disarm_detector(self) -> None:
         if self.detector.armed:
             self._mark(DetectorMarker(self._clock.now(), "disarm"))
         self.detector.disarm()
+        self.confirmer.cancel()
+
+    def verdict(self, event: ContactEvent) -> bool | None:
+        """The confirmer's verdict on this event: None while it is judged, False if it never will be."""
+        c = self.confirmer
+        if c.event is not event:
+            return False
+        return c.verdict
+
+    def counters(self) -> dict[str, int]:
+        """For the run summary: samples seen, withheld by the spike filter, real steps, lost events."""
+        f = self.gyro_filter
+        return {
+            "gyro_samples": self.gyro_samples,
+            "gyro_dropped": 0 if f is None else f.dropped,
+            "gyro_rereferenced": 0 if f is None else f.rereferenced,
+            "events_dropped": self.dropped_events,
+        }
 
     def _mark(self, marker: DetectorMarker) -> None:
         for tap in self.taps:
@@ -96,22 +120,30 @@ class Pipeline:
         return bias
 
     async def run_gyro(self) -> None:
-        obs, det = self.observer, self.detector
+        obs, det, flt, conf = self.observer, self.detector, self.gyro_filter, self.confirmer
         async for s in self._flight.gyro():
-            tau = obs.update(s.t_s, s.wx_rad_s, s.wy_rad_s, s.wz_rad_s)
+            t, wx, wy, wz = s.t_s, s.wx_rad_s, s.wy_rad_s, s.wz_rad_s
+            keep = flt is None or flt.accept(t, wx, wy, wz)
+            if keep:
+                tau = obs.update(t, wx, wy, wz)
             for tap in self.taps:
                 tap(s)
-            self.tau_nm = tau
             self.gyro_samples += 1
-            ev = det.update(s.t_s, tau)
+            if not keep:
+                continue  # a spike: nothing new for the observer, the detector or the confirmer
+            self.tau_nm = tau
+            ev = det.update(t, tau)
+            if conf.pending:
+                conf.update(t, tau)
             if ev is not None:
+                conf.start(ev)
                 if self.events.full():
                     self.dropped_events += 1
                 else:
                     self.events.put_nowait(DetectedContact(ev, self.last_arms, self._flight.state()))
-            if s.t_s >= self._next_trace_s:
-                self._next_trace_s = s.t_s + TRACE_PERIOD_S
-                self.trace.t_s.append(s.t_s)
+            if t >= self._next_trace_s:
+                self._next_trace_s = t + TRACE_PERIOD_S
+                self.trace.t_s.append(t)
                 self.trace.tau_nm.append(tau)
                 self.trace.armed.append(det.armed)
 

@@ -1,10 +1,11 @@
 """Probing: strokes along the probing direction, raise-arm after a contact, the search pattern, 3-D mode.
 
 A stroke advances one arm's end-effector along its probing direction with the detector armed; the
-first localized contact ends it. The contacted arm is lifted out of the way (climb, raise, return)
-and the other arm probes on. A stroke that reaches the workspace end without contact descends one
-search step and probes again, down to the configured depth. In 3-D mode a third contact is taken
-after shifting the vehicle along its body x axis, so the roof heading is measured, not assumed.
+first localized contact that the pressing arm confirms ends it. The contacted arm is lifted out of the
+way (climb, raise, return) and the other arm probes on. A stroke that reaches the workspace end without
+contact descends one search step and probes again, down to the configured depth. In 3-D mode a third
+contact is taken after shifting the vehicle along its body x axis, so the roof heading is measured, not
+assumed.
 """
 
 from __future__ import annotations
@@ -74,27 +75,62 @@ def _hold_arms(ctx: Ctx, sides: list[ArmSide]) -> None:
         ctx.command(s, ctx.arms.state(s).q_rad)
 
 
+def _next_contact(ctx: Ctx, active: list[ArmSide]) -> tuple[ContactRecord, DetectedContact] | None:
+    """The first queued event that localizes to an active arm (the others are rejected on the way)."""
+    while not ctx.pipeline.events.empty():
+        detected = ctx.pipeline.events.get_nowait()
+        rec = _register(ctx, detected, active)
+        if rec is not None:
+            return rec, detected
+    return None
+
+
+def _confirmed(ctx: Ctx, rec: ContactRecord, by: str) -> ContactRecord:
+    t = ctx.pipeline.confirmer.decided_t_s if by == "residual" else None
+    rec.confirmed_t_s = ctx.clock.now() if t is None else t
+    rec.confirmed_by = by
+    return rec
+
+
 async def stroke(ctx: Ctx, active: list[ArmSide]) -> ContactRecord | None:
-    """Advance the active end-effectors until a localized contact (returned) or the workspace end."""
+    """Advance the active end-effectors until a confirmed, localized contact (returned) or the workspace end.
+
+    A torque contact is not taken at once: the stroke goes on, so the arm keeps pressing on what it
+    touched, while the pipeline's confirmer watches the residual for probing.confirm_s (or the arm stops
+    advancing: the blocked channel confirms it). An impulse in free air decays meanwhile: that event is
+    rejected ("unconfirmed"), the detector re-armed, and the stroke goes on listening.
+    """
     speed = ctx.cfg.probing.speed_m_s
+    confirm = ctx.cfg.probing.confirm_s > 0.0
     targets: dict[ArmSide, Vec3] = {s: ctx.ee_body(s) for s in active}
     dirs = {s: ctx.probe_direction(s) for s in active}
     moving = list(active)
     ended_at: float | None = None
     progress = {s: _start_progress(ctx, s, dirs[s]) for s in active}
+    pending: tuple[ContactRecord, DetectedContact] | None = None
     ctx.pipeline.arm_detector()
     try:
         while True:
-            while not ctx.pipeline.events.empty():
-                rec = _register(ctx, ctx.pipeline.events.get_nowait(), active)
-                if rec is not None:
+            if pending is None:
+                pending = _next_contact(ctx, active)
+                if pending is not None and not confirm:
                     _hold_arms(ctx, active)
-                    return rec
+                    return pending[0]
+            if pending is not None:
+                verdict = ctx.pipeline.verdict(pending[1].event)
+                if verdict:
+                    _hold_arms(ctx, active)
+                    return _confirmed(ctx, pending[0], "residual")
+                if verdict is not None:
+                    rec = pending[0]
+                    ctx.result.rejected.append(RejectedContact(rec.t_s, "unconfirmed", rec.tau_nm))
+                    pending = None
+                    ctx.pipeline.arm_detector()  # not latched on the impulse: the next touch counts
             for s in moving:
                 blocked = _blocked(ctx, s, progress[s])
                 if blocked is not None:
                     _hold_arms(ctx, active)
-                    return blocked
+                    return blocked if pending is None else _confirmed(ctx, pending[0], "blocked")
             for s in list(moving):
                 nxt = _add(targets[s], dirs[s], speed * TICK_S)
                 pivot = ctx.vehicle.arms[s].pivot_body_m
@@ -105,7 +141,7 @@ async def stroke(ctx: Ctx, active: list[ArmSide]) -> ContactRecord | None:
                 targets[s] = nxt
                 progress[s].commanded_m += speed * TICK_S
                 ctx.command(s, q)
-            if not moving:
+            if not moving and pending is None:
                 ended_at = ctx.clock.now() if ended_at is None else ended_at
                 if ctx.clock.now() - ended_at > LATE_EVENT_WAIT_S:
                     return None

@@ -30,6 +30,10 @@ class ContactRecord:
     tau_nm: tuple[float, float, float]
     angle_deg: float
     method: str = "torque"  # "torque" (observer) or "blocked" (servo lag behind the stroke target)
+    # When the pressing arm confirmed a torque contact, and how: "residual" (it stayed for probing.confirm_s)
+    # or "blocked" (the end-effector stopped meanwhile); None / "" when not confirmed (off, blocked contacts).
+    confirmed_t_s: float | None = None
+    confirmed_by: str = ""
 
 
 @dataclass
@@ -51,6 +55,7 @@ class MissionResult:
     plan: LandingPlan | None = None
     mode_3d: bool = False
     bias_nm: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    pipeline: dict[str, int] = field(default_factory=dict)  # the pipeline's counters at the end of the run
     landed: bool = False
     disarmed: bool = False
 

@@ -178,6 +178,7 @@ class Mission:
                 await self._main()
             finally:
                 ctx.result.end_open_phase(ctx.clock.now())
+                ctx.result.pipeline = ctx.pipeline.counters()
                 for t in helpers:
                     t.cancel()
         return ctx.result

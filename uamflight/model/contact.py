@@ -1,9 +1,11 @@
-"""Contact detection on the observer residual, and which arm touched (the paper's virtual-moment test).
+"""Contact detection on the observer residual, its confirmation, and which arm touched (the paper's
+virtual-moment test).
 
 The detector only listens while armed (probing): the residual also rises in manoeuvres and transients,
 so outside probing a crossing is not a contact (paper; notes A5). After a contact it stays deaf for the
 refractory time and until the residual has dropped below the release level, so one touch that keeps
-pressing, or bounces, gives one event.
+pressing, or bounces, gives one event. The confirmer then tells a touch (the residual stays while the
+arm presses on) from an impulse (it decays).
 """
 
 from __future__ import annotations
@@ -20,7 +22,7 @@ from uamflight.model.frames import FloatArray
 if TYPE_CHECKING:
     from collections.abc import Mapping
 
-    from uamflight.config.mission import DetectorConfig, LocalizationConfig
+    from uamflight.config.mission import DetectorConfig, LocalizationConfig, ProbingConfig
     from uamflight.config.vehicle import ArmSide, VehicleConfig
 
 Vec3f = tuple[float, float, float]
@@ -115,6 +117,91 @@ class ContactDetector:
         self._deaf_until = t_s + self._refractory
         axis: Literal["x", "y", "z", "norm"] = "norm" if axis_i < 0 else _AXIS_NAMES[axis_i]
         return ContactEvent(t_s=t_s, onset_t_s=self._onset, tau_nm=(tau[0], tau[1], tau[2]), axis=axis)
+
+
+class ContactConfirmer:
+    """Persistence test of one detected contact, fed the residual samples after its event.
+
+    While the window runs the mission keeps the arm pressing along its stroke. The roof pushes back on a
+    pressing end-effector, so a real contact's residual stays (it grows as the arm pushes the vehicle
+    away); a torque impulse in free air decays with the observer's time constant 1/K once it ends. The
+    residual about the event's axis, with the event's sign (the norm in norm mode), is averaged over the
+    last quarter of the window (a mean: single noisy samples do not decide). At the window's end the
+    verdict is True when that mean is at least `level_nm` and at least `peak_ratio` times the highest
+    residual seen since the event (an impulse large enough to stay above the level has still decayed
+    far from its peak). `window_s` = 0 confirms every event at once (no confirmation).
+    """
+
+    __slots__ = (
+        "_axes", "_axis", "_level", "_n", "_ratio", "_sign", "_sum", "_t_end", "_t_tail", "_window",
+        "decided_t_s", "event", "peak_nm", "pending", "tail_mean_nm", "verdict",
+    )  # fmt: skip
+
+    def __init__(
+        self, window_s: float, level_nm: float, peak_ratio: float = 0.0, axes: tuple[int, ...] = (0, 1, 2)
+    ) -> None:
+        self._window = window_s
+        self._level = level_nm
+        self._ratio = peak_ratio
+        self._axes = axes
+        self._axis = 0
+        self._sign = 1.0
+        self._t_end = self._t_tail = 0.0
+        self._sum = 0.0
+        self._n = 0
+        self.event: ContactEvent | None = None  # the event being (or last) judged
+        self.verdict: bool | None = None
+        self.decided_t_s: float | None = None
+        self.peak_nm = 0.0  # the highest (sign-aligned) residual since the event [N m]
+        self.tail_mean_nm = math.nan  # its mean over the window's last quarter, once decided [N m]
+        self.pending = False  # an event waits for its verdict (an attribute: read on every gyro sample)
+
+    @classmethod
+    def from_config(cls, probing: ProbingConfig, det: DetectorConfig) -> ContactConfirmer:
+        level = probing.confirm_fraction * det.threshold_nm
+        axes = tuple(_AXIS_INDEX[a] for a in det.axes)
+        return cls(probing.confirm_s, level, probing.confirm_peak_ratio, axes)
+
+    def _aligned(self, tau: Vec3f) -> float:
+        if self._axis >= 0:
+            return self._sign * tau[self._axis]
+        return math.sqrt(sum(tau[i] * tau[i] for i in self._axes))
+
+    def start(self, ev: ContactEvent) -> None:
+        self.event = ev
+        self.tail_mean_nm = math.nan
+        if self._window <= 0.0:
+            self.verdict, self.decided_t_s, self.pending = True, ev.t_s, False
+            return
+        self.verdict = self.decided_t_s = None
+        self.pending = True
+        self._axis = -1 if ev.axis == "norm" else _AXIS_INDEX[ev.axis]
+        self._sign = 1.0 if self._axis < 0 or ev.tau_nm[self._axis] >= 0.0 else -1.0
+        self._t_end = ev.t_s + self._window
+        self._t_tail = ev.t_s + 0.75 * self._window
+        self._sum, self._n = 0.0, 0
+        self.peak_nm = self._aligned(ev.tau_nm)
+
+    def cancel(self) -> None:
+        """The mission stopped listening (disarmed, re-armed): the pending event gets no verdict."""
+        if self.pending:
+            self.event = None
+            self.pending = False
+
+    def update(self, t_s: float, tau: Vec3f) -> None:
+        """One residual sample [N m] after the event (call only while `pending`)."""
+        v = self._aligned(tau)
+        if not math.isfinite(v):
+            return
+        self.peak_nm = max(self.peak_nm, v)
+        if t_s >= self._t_tail:
+            self._sum += v
+            self._n += 1
+        if t_s >= self._t_end:
+            mean = self._sum / self._n
+            self.tail_mean_nm = mean
+            self.verdict = mean >= self._level and mean >= self._ratio * self.peak_nm
+            self.decided_t_s, self.pending = t_s, False
 
 
 @dataclass(frozen=True)

@@ -127,6 +127,7 @@ class HealthMsg(Msg):
     drops: dict[str, int] = Field(default_factory=dict, description="telemetry hand-off drops per topic")
     commands_refused: int = 0
     log_drops: int = 0
+    gyro_dropped: int = Field(default=0, description="gyro samples the rate-step filter withheld (spikes)")
 
 
 LogLevel = Literal["debug", "info", "warning", "error"]

@@ -1,9 +1,11 @@
 """Exact replay of our own flight logs: the flight's scalar pipeline, fed the logged samples in order.
 
 The MCAP holds every raw input in the order the pipeline consumed it, plus when the detector was armed
-and when the bias was calibrated (`raw/detector`). Feeding the same scalar observer and detector the
-same calls in the same order reproduces the flight's contacts and plane bit for bit with unchanged
-parameters, and shows what changed parameters would have done in the same flight.
+and when the bias was calibrated (`raw/detector`). Feeding the same spike filter, scalar observer,
+detector and confirmer the same calls in the same order reproduces the flight's contacts and plane bit
+for bit with unchanged parameters, and shows what changed parameters would have done in the same flight.
+Not reproduced: which arm was probing (an event on the idle arm counts here), and the servo-lag channel
+(blocked contacts, and torque contacts it confirmed before the residual did).
 """
 
 from __future__ import annotations
@@ -16,8 +18,15 @@ import numpy as np
 
 from uamflight.config import MissionConfig, VehicleConfig
 from uamflight.errors import ModelError
-from uamflight.model.contact import ContactDetector, ContactEvent, contact_point_world, localize
+from uamflight.model.contact import (
+    ContactConfirmer,
+    ContactDetector,
+    ContactEvent,
+    contact_point_world,
+    localize,
+)
 from uamflight.model.frames import quat_to_matrix
+from uamflight.model.gyro_filter import RateStepFilter
 from uamflight.model.observer import MomentumObserver
 from uamflight.model.surface import Plane, fit_plane, plane_from_two_points_and_axis
 from uamflight.telemetry.log import read_log
@@ -37,11 +46,19 @@ def _dir(cfg: MissionConfig, side: str) -> Vec3:
     return (dx / n, dy / n, dz / n)
 
 
+def _contact(side: str, ev: ContactEvent, point: Vec3) -> dict[str, Any]:
+    return {"arm": side, "t_s": ev.t_s, "point_world_m": list(point), "tau_nm": list(ev.tau_nm)}
+
+
 def replay_exact(path: str | Path, vehicle: VehicleConfig, cfg: MissionConfig) -> dict[str, Any]:
     """Re-run observer, detector, localization and plane fit on a flight log, in the logged order."""
     contents = read_log(path)
     obs = MomentumObserver.from_config(vehicle, cfg.observer)
     det = ContactDetector(cfg.detector)
+    flt = RateStepFilter.from_config(cfg.gyro_filter, cfg.observer.max_gap_s)
+    conf = ContactConfirmer.from_config(cfg.probing, cfg.detector)
+    # A localized contact waiting for the confirmer's verdict on its event: (event, arm, point).
+    awaiting: tuple[ContactEvent, str, Vec3] | None = None
     dirs = {s: _dir(cfg, s) for s in ("right", "left")}
     arms: dict[str, Any] | None = None
     pending: tuple[ContactEvent, dict[str, Any] | None] | None = None
@@ -67,10 +84,23 @@ def replay_exact(path: str | Path, vehicle: VehicleConfig, cfg: MissionConfig) -
         elif m.topic == "raw/gyro":
             samples += 1
             w = d["w_body_rad_s"]
+            if flt is not None and not flt.accept(d["t_s"], w[0], w[1], w[2]):
+                continue
             tau = obs.update(d["t_s"], w[0], w[1], w[2])
             ev = det.update(d["t_s"], tau)
+            if conf.pending:
+                conf.update(d["t_s"], tau)
             if ev is not None:
+                conf.start(ev)
                 pending = (ev, arms)  # localized with the pose logged right after this sample
+            if awaiting is not None and conf.event is awaiting[0] and conf.verdict is not None:
+                ev_a, side, point = awaiting
+                awaiting = None
+                if conf.verdict:
+                    points.append(point)
+                    contacts.append(_contact(side, ev_a, point))
+                else:
+                    rejected.append({"t_s": ev_a.t_s, "why": "unconfirmed"})
         elif m.topic == "raw/pose" and pending is not None:
             ev, a = pending
             pending = None
@@ -88,12 +118,16 @@ def replay_exact(path: str | Path, vehicle: VehicleConfig, cfg: MissionConfig) -
             if any(math.dist(q, point) < cfg.localization.min_point_separation_m for q in points):
                 rejected.append({"t_s": ev.t_s, "why": "too_close_to_previous"})
                 continue
-            points.append(point)
-            contacts.append(
-                {"arm": loc.side, "t_s": ev.t_s, "point_world_m": list(point), "tau_nm": list(ev.tau_nm)}
-            )
+            awaiting = (ev, loc.side, point)
+            if conf.event is ev and conf.verdict is not None:  # no confirmation (confirm_s = 0)
+                awaiting = None
+                points.append(point)
+                contacts.append(_contact(loc.side, ev, point))
         elif m.topic == "raw/detector":
             kind = d["event"]
+            if kind in ("arm", "disarm"):
+                conf.cancel()  # as the pipeline: a verdict still pending is never given
+                awaiting = None
             if kind == "arm":
                 det.arm(d["t_s"])
             elif kind == "disarm":
@@ -118,6 +152,7 @@ def replay_exact(path: str | Path, vehicle: VehicleConfig, cfg: MissionConfig) -
         "source": "mcap",
         "mode": "exact",
         "samples": samples,
+        "gyro_dropped": 0 if flt is None else flt.dropped,
         "truncated_log": contents.truncated,
         "bias_nm": list(obs.bias),
         "contacts": contacts,
