@@ -129,8 +129,18 @@ class ProbingConfig(Strict):
     # advancing in the world while the stroke goes on, because the roof holds it and the arm pushes
     # the vehicle away. It catches touches whose force line passes near the CoM (the uphill arm on a
     # steep roof gives almost no roll torque). Above hover position noise (~1 cm). 0 switches it off.
-    blocked_lag_m: float = Field(default=0.04, ge=0.0, le=0.5, description="commanded - actual advance [m]")
-    blocked_hold_s: float = Field(default=0.3, ge=0.0, le=5.0, description="lag held this long [s]")
+    blocked_lag_m: float = Field(
+        default=0.04, ge=0.0, le=0.5, description="arm extension while the end-effector stands still [m]"
+    )
+    blocked_hold_s: float = Field(
+        default=0.3, ge=0.0, le=5.0, description="end-effector still at least this long [s]"
+    )
+    blocked_still_m: float = Field(
+        default=0.015,
+        gt=0.0,
+        le=0.2,
+        description="end-effector world motion that still counts as standing [m]",
+    )
     # Confirmation of a torque contact: the stroke goes on (the arm keeps pressing) for confirm_s; the
     # residual about the detection axis, with its sign, averaged over the window's last quarter, must be
     # at least confirm_fraction x the threshold and confirm_peak_ratio x its peak since the detection.

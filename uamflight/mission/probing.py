@@ -139,7 +139,6 @@ async def stroke(ctx: Ctx, active: list[ArmSide]) -> ContactRecord | None:
                     moving.remove(s)
                     continue
                 targets[s] = nxt
-                progress[s].commanded_m += speed * TICK_S
                 ctx.command(s, q)
             if not moving and pending is None:
                 ended_at = ctx.clock.now() if ended_at is None else ended_at
@@ -152,12 +151,14 @@ async def stroke(ctx: Ctx, active: list[ArmSide]) -> ContactRecord | None:
 
 @dataclass
 class _Progress:
-    """World-frame progress of one arm's stroke: the roof stops the end-effector, not the body."""
+    """One arm's stroke as the blocked channel sees it: the arm's extension and where the end-effector
+    has been standing still since when."""
 
-    origin_w: Vec3
-    dir_w: Vec3
-    commanded_m: float = 0.0
-    lag_since_s: float | None = None
+    origin_b: Vec3  # the end-effector in the body frame at the stroke start (measured joints)
+    dir_b: Vec3  # the stroke direction, body frame
+    still_since_s: float | None = None
+    still_at_w: Vec3 = (0.0, 0.0, 0.0)  # the end-effector in the world when it stopped
+    extension_at_still_m: float = 0.0
 
 
 def _ee_world(ctx: Ctx, side: ArmSide) -> Vec3:
@@ -167,30 +168,33 @@ def _ee_world(ctx: Ctx, side: ArmSide) -> Vec3:
 
 
 def _start_progress(ctx: Ctx, side: ArmSide, dir_body: Vec3) -> _Progress:
-    R = quat_to_matrix(ctx.flight.state().q_wxyz)
-    d = R @ np.asarray(dir_body)
-    return _Progress(_ee_world(ctx, side), (float(d[0]), float(d[1]), float(d[2])))
+    return _Progress(ctx.ee_body(side), dir_body)
 
 
 def _blocked(ctx: Ctx, side: ArmSide, prog: _Progress) -> ContactRecord | None:
-    """A contact on the joint side: the end-effector stops advancing in the world while commanded on.
+    """A contact on the joint side: the arm extends, the end-effector stays put in the world.
 
-    The arm pushes the vehicle away instead (the body moves, the end-effector does not): that is
-    what a touch looks like when its force line passes near the CoM and the roll torque stays small.
+    The arm pushes the vehicle away instead of advancing (the body moves, the end-effector does not):
+    that is what a touch looks like when its force line passes near the CoM and the roll torque stays
+    small. So: since the end-effector last stood still in the world (within `blocked_still_m`), for at
+    least `blocked_hold_s`, the arm has extended along the stroke by `blocked_lag_m` (measured joints).
+    Measured from when it stopped, not from the stroke start: a gust or a drift that displaced the
+    vehicle earlier in the stroke leaves a lag behind but no end-effector standing still while the arm
+    extends (campaign runs with gusts had such false contacts); an arm lagging its own command (a servo
+    at its speed limit) does not extend.
     """
-    lag_max = ctx.cfg.probing.blocked_lag_m
+    pc = ctx.cfg.probing
+    lag_max = pc.blocked_lag_m
     if lag_max <= 0.0:
         return None
     now = ctx.clock.now()
     p_w = _ee_world(ctx, side)
-    o, d = prog.origin_w, prog.dir_w
-    advanced = (p_w[0] - o[0]) * d[0] + (p_w[1] - o[1]) * d[1] + (p_w[2] - o[2]) * d[2]
-    if prog.commanded_m - advanced < lag_max:
-        prog.lag_since_s = None
+    p_b, ob, db = ctx.ee_body(side), prog.origin_b, prog.dir_b
+    extended = (p_b[0] - ob[0]) * db[0] + (p_b[1] - ob[1]) * db[1] + (p_b[2] - ob[2]) * db[2]
+    if prog.still_since_s is None or math.dist(p_w, prog.still_at_w) > pc.blocked_still_m:
+        prog.still_since_s, prog.still_at_w, prog.extension_at_still_m = now, p_w, extended
         return None
-    if prog.lag_since_s is None:
-        prog.lag_since_s = now
-    if now - prog.lag_since_s < ctx.cfg.probing.blocked_hold_s:
+    if extended - prog.extension_at_still_m < lag_max or now - prog.still_since_s < pc.blocked_hold_s:
         return None
     sep = ctx.cfg.localization.min_point_separation_m
     if any(math.dist(c.point_world_m, p_w) < sep for c in ctx.result.contacts):
@@ -198,7 +202,7 @@ def _blocked(ctx: Ctx, side: ArmSide, prog: _Progress) -> ContactRecord | None:
     return ContactRecord(
         arm=side,
         t_s=now,
-        onset_t_s=prog.lag_since_s,
+        onset_t_s=prog.still_since_s,
         point_world_m=p_w,
         p_e_body_m=ctx.ee_body(side),
         tau_nm=ctx.pipeline.tau_nm,
