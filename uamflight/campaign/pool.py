@@ -6,6 +6,8 @@ each of `jobs` slots is a spawned process that serves runs over a pipe. The pare
 slot's pipe and process at once, with a hard deadline per run: a slot whose process dies (`worker_died`)
 or overruns its deadline (`worker_timeout`, then killed) is recorded for that run alone and replaced by a
 fresh process. Workers ignore SIGINT: Ctrl-C is the parent's, which stops exactly its own children.
+The deadlines are wall time (time.monotonic) on purpose: they bound how long a host process may hang,
+which a run's sim clock cannot tell (a stuck run's clock stops too).
 """
 
 from __future__ import annotations
