@@ -29,6 +29,7 @@ from uamflight.config import AppConfig, load_app, load_mission, load_vehicle
 from uamflight.errors import ConfigError, UamError
 from uamflight.mission.runner import Mission, PhaseHook
 from uamflight.ports import Arms, Clock, Flight
+from uamflight.reasons import Reason
 from uamflight.sdnotify import SdNotify, watchdog_loop
 
 logger = logging.getLogger(__name__)
@@ -97,7 +98,7 @@ class Lifecycle:
             logger.warning("%s in the air (%s): aborting, the vehicle flies home and lands", name, self.phase)
             self.notify.stopping(f"{name}: flying home to land, then exit")
             if self._mission is not None:
-                self._mission.abort("shutdown_signal", f"{name} in flight: flew home and landed")
+                self._mission.abort(Reason.SHUTDOWN_SIGNAL, f"{name} in flight: flew home and landed")
 
     async def fly(self, mission: Mission) -> None:
         """Run the mission; a ground stop cancels it and leaves torque off and the vehicle disarmed."""
@@ -115,7 +116,7 @@ class Lifecycle:
                 return
         res = mission.result
         res.end_open_phase(mission.ctx.clock.now())
-        res.outcome, res.reason = "aborted", "shutdown_signal"
+        res.outcome, res.reason = "aborted", Reason.SHUTDOWN_SIGNAL
         res.message = f"{self.stop_signal} on the ground: stopped before take-off"
         ctx = mission.ctx
         res.disarmed = await stop_on_ground(ctx.flight, ctx.arms, ctx.clock)

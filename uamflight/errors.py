@@ -1,10 +1,15 @@
 """The small typed error hierarchy of the application.
 
 Every error a user or a wire can cause derives from `UamError`, so the CLI can turn it into a clear
-message and an exit code instead of a traceback.
+message and an exit code instead of a traceback. An error the mission ends on carries its `reason`
+(`uamflight.reasons.Reason`): a class attribute for the link and model errors, per instance for
+`LandingRefused` and `MissionAborted`. A class's reason is part of the `--json` interface: a subclass
+names its own, so renaming a class changes no reason.
 """
 
 from __future__ import annotations
+
+from uamflight.reasons import Reason
 
 
 class UamError(Exception):
@@ -25,19 +30,27 @@ class ConfigError(UamError):
 class ModelError(UamError):
     """Root of the pure-math errors (kinematics, surface fit, landing plan)."""
 
+    reason: Reason = Reason.MODEL_ERROR
+
 
 class UnreachableError(ModelError):
     """An end-effector target is outside the arm's reach or its joint limits."""
+
+    reason: Reason = Reason.UNREACHABLE_ERROR
 
 
 class DegenerateGeometryError(ModelError):
     """Points or axes do not define a plane (coincident, collinear, parallel)."""
 
+    reason: Reason = Reason.DEGENERATE_GEOMETRY_ERROR
+
 
 class LandingRefused(ModelError):
     """The landing planner refuses: `reason` is a short machine-readable code, the message says why."""
 
-    def __init__(self, reason: str, message: str) -> None:
+    reason: Reason = Reason.LANDING_REFUSED
+
+    def __init__(self, reason: Reason, message: str) -> None:
         super().__init__(message)
         self.reason = reason
 
@@ -45,23 +58,31 @@ class LandingRefused(ModelError):
 class LinkError(UamError):
     """The autopilot link or the servo bus failed in a way the mission must handle."""
 
+    reason: Reason = Reason.LINK_ERROR
+
 
 class FlightError(LinkError):
     """The autopilot refused or did not acknowledge a command in time."""
+
+    reason: Reason = Reason.FLIGHT_ERROR
 
 
 class ArmsError(LinkError):
     """The arms refused a command (limits, pivot rule) or a servo stopped answering."""
 
+    reason: Reason = Reason.ARMS_ERROR
+
 
 class JointLimitError(ArmsError):
     """A joint command is outside the joint limits or violates the pivot-separation rule."""
+
+    reason: Reason = Reason.JOINT_LIMIT_ERROR
 
 
 class MissionAborted(UamError):
     """The mission ended on purpose before landing on the roof; `reason` says why."""
 
-    def __init__(self, reason: str, message: str) -> None:
+    def __init__(self, reason: Reason, message: str) -> None:
         super().__init__(message)
         self.reason = reason
 
@@ -72,9 +93,13 @@ class MissionAborted(UamError):
 class ServoError(ArmsError):
     """Root of the servo-bus errors: the wire, a servo's reply, or the port itself."""
 
+    reason: Reason = Reason.SERVO_ERROR
+
 
 class ServoBusError(ServoError):
     """The serial port cannot be opened or failed while in use (unplugged adapter, bad path)."""
+
+    reason: Reason = Reason.SERVO_BUS_ERROR
 
 
 class ServoTimeout(ServoError):
@@ -83,6 +108,8 @@ class ServoTimeout(ServoError):
     `servo_id` is the first silent servo, `servo_ids` all of them; `received` holds the replies that did
     arrive in a group read (id -> (error byte, data)), so a caller can keep the servos that answered.
     """
+
+    reason: Reason = Reason.SERVO_TIMEOUT
 
     def __init__(
         self,
@@ -101,6 +128,8 @@ class ServoTimeout(ServoError):
 class ServoChecksumError(ServoError):
     """A frame on the bus had a bad checksum. `servo_id` is the ID byte of that frame (may be corrupt too)."""
 
+    reason: Reason = Reason.SERVO_CHECKSUM_ERROR
+
     def __init__(self, servo_id: int | None, message: str = "") -> None:
         super().__init__(message or f"servo {servo_id}: corrupted reply (bad checksum)")
         self.servo_id = servo_id
@@ -109,6 +138,8 @@ class ServoChecksumError(ServoError):
 class ServoProtocolError(ServoError):
     """A well-formed frame that is not the reply we asked for (wrong ID, wrong length)."""
 
+    reason: Reason = Reason.SERVO_PROTOCOL_ERROR
+
     def __init__(self, servo_id: int | None, message: str) -> None:
         super().__init__(message)
         self.servo_id = servo_id
@@ -116,6 +147,8 @@ class ServoProtocolError(ServoError):
 
 class ServoFault(ServoError):
     """A servo replied with error bits set (voltage, angle, overheat, overcurrent, overload)."""
+
+    reason: Reason = Reason.SERVO_FAULT
 
     def __init__(self, servo_id: int, flags: int, names: tuple[str, ...] = ()) -> None:
         what = ", ".join(names) if names else f"0x{flags:02x}"
@@ -127,6 +160,8 @@ class ServoFault(ServoError):
 
 class ServoLost(ServoError):
     """Servo(s) stopped answering during flight; the arms went to their configured safe state."""
+
+    reason: Reason = Reason.SERVO_LOST
 
     def __init__(self, servo_ids: tuple[int, ...], action: str) -> None:
         ids = ", ".join(str(i) for i in servo_ids)

@@ -33,9 +33,25 @@ class MotorSample:
     u: tuple[float, ...]
 
 
+# --- JointState.fault_flags: one int of bits per joint ------------------------------------------------------
+# Bits 0-7 are the servo's own error byte, in the Feetech STS layout (its status packet and register 65);
+# a backend for another servo maps its faults onto them. The mission acts on FAULT_LOST only.
+FAULT_VOLTAGE = 0x01  # input voltage outside the servo's limits
+FAULT_ANGLE = 0x02  # the goal is outside the servo's angle limits
+FAULT_OVERHEAT = 0x04
+FAULT_OVERCURRENT = 0x08
+FAULT_OVERLOAD = 0x20  # load above the servo's overload torque for too long
+# Set by the backend: the servo did not answer (that cycle, or ever since it was latched lost); the joint's
+# q_rad is then its last known angle (NaN before the first) and qdot_rad_s 0.
+FAULT_LOST = 0x100
+
+
 @dataclass(frozen=True, slots=True)
 class JointState:
-    """One arm's three joints (q1 pivot, q2 out of plane, q3 elbow) from one bus cycle."""
+    """One arm's three joints (q1 pivot, q2 out of plane, q3 elbow) from one bus cycle.
+
+    `fault_flags` holds the FAULT_* bits of each joint (above).
+    """
 
     side: ArmSide
     t_s: float

@@ -29,6 +29,7 @@ from uamflight.mission.result import MissionResult
 from uamflight.mission.runner import Mission, PhaseHook
 from uamflight.model.frames import matrix_to_euler, quat_to_matrix, wrap_pi
 from uamflight.ports import Clock, Flight
+from uamflight.reasons import Reason
 from uamflight.taps import MissionTap
 
 TRUTH_PERIOD_S = 0.005  # ground-truth contact sampling for detection latencies
@@ -219,9 +220,9 @@ async def _fly(
                 if life is not None:
                     life.notify.stopping(f"mission {mission.result.outcome} {mission.result.reason}".strip())
     except* SimEnded:
-        error = "sim_time_exceeded"
+        error = Reason.SIM_TIME_EXCEEDED
     except* TimeoutError:
-        error = "wall_time_exceeded"
+        error = Reason.WALL_TIME_EXCEEDED
     return mission, episodes, path, error
 
 
@@ -314,7 +315,7 @@ def summarize(
         "schema_version": 1,
         "scenario": sc.name,
         "seed": sc.seed,
-        "landed": bool(on_roof and result.landed),
+        "landed": bool(on_roof and result.touched_down),
         "outcome": result.outcome,
         "reason": result.reason,
         "message": result.message,

@@ -30,6 +30,7 @@ from uamflight.config.app import FeetechArmsBackend, MavsdkFlightBackend
 from uamflight.errors import UamError
 from uamflight.mission.result import MissionResult
 from uamflight.mission.runner import Mission, PhaseHook
+from uamflight.reasons import Reason
 from uamflight.simrun import ContactEpisodes, SimReport, build_scenario, mission_for, summarize
 
 # The servos are a Python thread in a busy child process, not a servo 1 m of cable away, and on a loaded
@@ -89,7 +90,7 @@ async def _fly_wire(
             for t in backends:
                 t.cancel()
     except* TimeoutError:
-        error = "wall_time_exceeded"
+        error = Reason.WALL_TIME_EXCEEDED
     except* UamError as eg:
         error = type(eg.exceptions[0]).__name__
     return mission, flight, offset(), error

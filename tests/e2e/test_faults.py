@@ -20,8 +20,8 @@ from sim.scenario import BatteryFaults, FaultsConfig, Scenario, ServoBusFaults
 from uamflight.config import MissionConfig
 from uamflight.config.loader import read_yaml
 from uamflight.errors import MissionAborted
-from uamflight.mission.context import SERVO_LOST_FLAG, Ctx
-from uamflight.ports import ArmsSample, JointState
+from uamflight.mission.context import Ctx
+from uamflight.ports import FAULT_LOST, ArmsSample, JointState
 
 FAULTS_YAML = Path(__file__).resolve().parents[2] / "sim" / "scenarios" / "faults.yaml"
 IDS = (11, 32, 13, 1, 2, 3)
@@ -117,7 +117,7 @@ def test_battery_check_can_be_switched_off() -> None:
 
 def test_a_lost_servo_aborts_into_the_failsafe() -> None:
     with pytest.raises(MissionAborted) as info:
-        _ctx(1.0, flags=(0, 0, SERVO_LOST_FLAG))._check_health()
+        _ctx(1.0, flags=(0, 0, FAULT_LOST))._check_health()
     assert info.value.reason == "servo_lost" and "right q3" in str(info.value)
     _ctx(1.0, flags=(0x20, 0, 0))._check_health()  # an overload bit alone is not a lost servo
 

@@ -19,12 +19,20 @@ from sim.faults import BusFaults, battery
 from sim.lockstep import Lockstep
 from sim.scenario import Scenario
 from sim.world import Contact, RoofPlane
-from uamflight.backends.feetech.arms import FAULT_LOST
 from uamflight.clock import SimClock
 from uamflight.config.vehicle import VehicleConfig
 from uamflight.errors import FlightError, JointLimitError, ServoLost
 from uamflight.model.arm import pivots_separated, within_limits
-from uamflight.ports import ArmSide, ArmsSample, GyroSample, JointState, MotorSample, Vec3, VehicleState
+from uamflight.ports import (
+    FAULT_LOST,
+    ArmSide,
+    ArmsSample,
+    GyroSample,
+    JointState,
+    MotorSample,
+    Vec3,
+    VehicleState,
+)
 
 T = TypeVar("T")
 #: PX4 refuses to enter offboard unless a setpoint arrived within this time (COM_OF_LOSS_T).

@@ -15,12 +15,10 @@ from uamflight.mission.pipeline import Pipeline
 from uamflight.mission.result import MissionResult
 from uamflight.model import arm as kin
 from uamflight.model.frames import matrix_to_euler, quat_to_matrix
-from uamflight.ports import Arms, Clock, Flight, Vec3
+from uamflight.ports import FAULT_LOST, Arms, Clock, Flight, Vec3
+from uamflight.reasons import Reason
 
 TICK_S = 0.02  # 50 Hz: the mission's control tick (probing advance, waits)
-# JointState.fault_flags bit a backend sets for a servo that stopped answering (FeetechArms.FAULT_LOST; the
-# sim backend emulates it). Here, not imported: the mission reaches the backends only through the ports.
-SERVO_LOST_FLAG = 0x100
 
 
 @dataclass
@@ -52,7 +50,7 @@ class Ctx:
     async def tick(self) -> None:
         """One tick: heartbeat, honour an operator abort, watch the mode, sleep on the mission clock."""
         if self.abort_request.is_set():
-            raise MissionAborted("operator_abort", "abort requested by the operator")
+            raise MissionAborted(Reason.OPERATOR_ABORT, "abort requested by the operator")
         if self.health_checks:
             self._check_health()
         if self.expect_offboard:
@@ -70,15 +68,15 @@ class Ctx:
         remaining = st.battery_remaining
         if low > 0.0 and math.isfinite(remaining) and 0.0 <= remaining < low:  # NaN / -1: not reported
             raise MissionAborted(
-                "low_battery",
+                Reason.LOW_BATTERY,
                 f"battery at {remaining:.0%} ({st.battery_v:.1f} V), below {low:.0%}: flying home",
             )
         arms = self.pipeline.last_arms
         if arms is not None:
             lost = [f"{js.side} q{k + 1}" for js in (arms.right, arms.left) for k in range(3)
-                    if js.fault_flags[k] & SERVO_LOST_FLAG]  # fmt: skip
+                    if js.fault_flags[k] & FAULT_LOST]  # fmt: skip
             if lost:  # the same reason as a command refused with ServoLost: the configured failsafe
-                raise MissionAborted("servo_lost", f"servo bus: {', '.join(lost)} not answering")
+                raise MissionAborted(Reason.SERVO_LOST, f"servo bus: {', '.join(lost)} not answering")
 
     async def goto(
         self,

@@ -15,6 +15,7 @@ from uamflight.config.mission import GeofenceConfig
 from uamflight.errors import MissionAborted
 from uamflight.model.frames import wrap_pi
 from uamflight.ports import Clock, Flight, Vec3
+from uamflight.reasons import Reason
 
 HEARTBEAT_STALE_S = 0.5  # like PX4's TRAJECTORY_STREAM_TIMEOUT_US: older means the mission is stuck
 
@@ -75,7 +76,7 @@ class Guidance:
 
     def set_goal(self, pos_ned_m: Vec3, yaw_rad: float | None = None, speed_m_s: float | None = None) -> None:
         if not all(math.isfinite(v) for v in pos_ned_m):
-            raise MissionAborted("bad_setpoint", f"non-finite setpoint {pos_ned_m}")
+            raise MissionAborted(Reason.BAD_SETPOINT, f"non-finite setpoint {pos_ned_m}")
         self._goal = self.clamp(pos_ned_m)
         if yaw_rad is not None:
             self._goal_yaw = wrap_pi(yaw_rad)
@@ -85,7 +86,7 @@ class Guidance:
     @property
     def goal(self) -> Vec3:
         if self._goal is None:
-            raise MissionAborted("no_setpoint", "guidance has no goal yet")
+            raise MissionAborted(Reason.NO_SETPOINT, "guidance has no goal yet")
         return self._goal
 
     @property

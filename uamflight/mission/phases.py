@@ -12,6 +12,7 @@ from uamflight.model.frames import quat_to_matrix
 from uamflight.model.landing import LandingPlan, plan_landing
 from uamflight.model.surface import Plane, fit_plane, plane_from_two_points_and_axis
 from uamflight.ports import Vec3
+from uamflight.reasons import Reason
 
 TOUCHDOWN_HOLD_S = 0.4  # supported this long -> on the roof
 TOUCHDOWN_GAP_M = 0.04  # the vehicle stays this far above a still-descending setpoint: it is supported
@@ -30,7 +31,9 @@ async def preflight(ctx: Ctx) -> None:
             await ctx.tick()
         st = ctx.flight.state()
         if st.armed or not st.landed:
-            raise MissionAborted("not_on_ground", "preflight needs the vehicle on the ground and disarmed")
+            raise MissionAborted(
+                Reason.NOT_ON_GROUND, "preflight needs the vehicle on the ground and disarmed"
+            )
         await ctx.arms.enable()
         ctx.home_ned_m = st.pos_ned_m
         await ctx.move_joints(stowed(ctx), timeout_s=t.preflight_s)
@@ -73,7 +76,7 @@ async def approach(ctx: Ctx) -> None:
             q = ctx.ik(s, ctx.cfg.probing.start_body_m[s])
             if q is None:
                 raise MissionAborted(
-                    "probe_start_unreachable", f"{s} probing start point is outside the workspace"
+                    Reason.PROBE_START_UNREACHABLE, f"{s} probing start point is outside the workspace"
                 )
             starts[s] = q
         await ctx.move_joints(starts, timeout_s=t.approach_s)
@@ -87,7 +90,9 @@ async def approach(ctx: Ctx) -> None:
 def estimate_plane(ctx: Ctx) -> Plane:
     pts = [c.point_world_m for c in ctx.result.contacts]
     if len(pts) < ctx.cfg.landing.min_contacts:
-        raise MissionAborted("too_few_contacts", f"{len(pts)} contacts, need {ctx.cfg.landing.min_contacts}")
+        raise MissionAborted(
+            Reason.TOO_FEW_CONTACTS, f"{len(pts)} contacts, need {ctx.cfg.landing.min_contacts}"
+        )
     try:
         if len(pts) >= 3:
             ctx.result.mode_3d = True
@@ -98,7 +103,7 @@ def estimate_plane(ctx: Ctx) -> Plane:
             axis = (float(R[0, 0]), float(R[1, 0]), 0.0)
             plane = plane_from_two_points_and_axis(pts[0], pts[1], axis)
     except DegenerateGeometryError as exc:
-        raise MissionAborted("degenerate_contacts", f"contacts do not define a plane: {exc}") from exc
+        raise MissionAborted(Reason.DEGENERATE_CONTACTS, f"contacts do not define a plane: {exc}") from exc
     # The points are end-effector sphere centres; the roof is one radius further along -normal. The
     # slope is unaffected, the height is not (it sets the touchdown point).
     r = sum(ctx.vehicle.arms[c.arm].end_effector_radius_m for c in ctx.result.contacts) / len(pts)
@@ -170,7 +175,7 @@ async def descend_and_touch_down(
             await ctx.tick()
         if ctx.flight.state().armed:
             await ctx.flight.disarm()
-    ctx.result.landed = True
+    ctx.result.touched_down = True
     ctx.result.disarmed = not ctx.flight.state().armed
 
 

@@ -11,6 +11,7 @@ from __future__ import annotations
 import asyncio
 from collections.abc import Awaitable, Callable
 from dataclasses import dataclass, field
+from typing import Literal
 
 from uamflight.config import MissionConfig, VehicleConfig
 from uamflight.model.contact import ContactConfirmer, ContactDetector, ContactEvent
@@ -35,7 +36,7 @@ class DetectorMarker:
     """Arming and bias calibration, for the flight log: replay re-runs the flight with them exactly."""
 
     t_s: float
-    kind: str  # "arm" | "disarm" | "bias_begin" | "bias_end"
+    kind: Literal["arm", "disarm", "bias_begin", "bias_end"]
     bias_nm: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
 

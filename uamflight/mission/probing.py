@@ -19,10 +19,11 @@ from uamflight.config import ARM_SIDES, ArmSide
 from uamflight.errors import MissionAborted
 from uamflight.mission.context import TICK_S, Ctx
 from uamflight.mission.pipeline import DetectedContact
-from uamflight.mission.result import ContactRecord, RejectedContact
+from uamflight.mission.result import ConfirmedBy, ContactRecord, RejectedContact
 from uamflight.model.contact import contact_point_world, localize
 from uamflight.model.frames import quat_to_matrix
 from uamflight.ports import Vec3
+from uamflight.reasons import Reason
 
 LATE_EVENT_WAIT_S = 0.3  # after the workspace end, a contact may still be on its way through the observer
 _LOWEST_CLEARANCE_M = 0.05  # a raised arm stays at least this high above the roof it touched
@@ -85,7 +86,7 @@ def _next_contact(ctx: Ctx, active: list[ArmSide]) -> tuple[ContactRecord, Detec
     return None
 
 
-def _confirmed(ctx: Ctx, rec: ContactRecord, by: str) -> ContactRecord:
+def _confirmed(ctx: Ctx, rec: ContactRecord, by: ConfirmedBy) -> ContactRecord:
     t = ctx.pipeline.confirmer.decided_t_s if by == "residual" else None
     rec.confirmed_t_s = ctx.clock.now() if t is None else t
     rec.confirmed_by = by
@@ -214,7 +215,7 @@ def _blocked(ctx: Ctx, side: ArmSide, prog: _Progress) -> ContactRecord | None:
 async def _move_ee(ctx: Ctx, side: ArmSide, p_body_m: Vec3, timeout_s: float) -> None:
     q = ctx.ik(side, p_body_m)
     if q is None:
-        raise MissionAborted("arm_unreachable", f"{side} end-effector target {p_body_m} is unreachable")
+        raise MissionAborted(Reason.ARM_UNREACHABLE, f"{side} end-effector target {p_body_m} is unreachable")
     await ctx.move_joints({side: q}, timeout_s)
 
 
@@ -238,7 +239,7 @@ async def _lift_clear(ctx: Ctx, rec: ContactRecord, base: Vec3, yaw: float) -> f
     raised_z = ctx.ee_body(rec.arm)[2]
     clearance = rec.p_e_body_m[2] - raised_z
     if clearance < ac.raise_arm_m - 1e-3:
-        raise MissionAborted("raise_arm_failed", f"{rec.arm} arm raised only {clearance:.2f} m")
+        raise MissionAborted(Reason.RAISE_ARM_FAILED, f"{rec.arm} arm raised only {clearance:.2f} m")
     await ctx.goto(base, yaw, tol, t.probe_s)
     return clearance
 
@@ -274,7 +275,7 @@ async def probe(ctx: Ctx) -> None:
                     if len(ctx.result.contacts) >= 2 and ctx.cfg.mode_3d.enabled == "auto":
                         return  # fall back to the paper's heading-aligned 2-point plane
                     raise MissionAborted(
-                        "no_roof",
+                        Reason.NO_ROOF,
                         f"no contact within the search depth ({depth:.2f} of {search.max_depth_m} m)",
                     )
                 base = (base[0], base[1], base[2] + search.step_down_m)

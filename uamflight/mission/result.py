@@ -8,13 +8,25 @@ from typing import Literal
 from uamflight.model.landing import LandingPlan
 from uamflight.model.surface import Plane
 from uamflight.ports import ArmSide
+from uamflight.reasons import Reason
 
+# "landed" is on the roof (a flight home that touched down there is "aborted", with `touched_down`).
 Outcome = Literal["landed", "aborted", "failed"]
+PhaseName = Literal[
+    "preflight", "takeoff", "approach", "probe", "plan", "confirm", "align", "set_arms", "land",
+    "failsafe", "done",
+]  # fmt: skip
+# How a contact was detected: "torque" (the observer's residual) or "blocked" (the end-effector stood
+# still in the world while its stroke target went on).
+ContactMethod = Literal["torque", "blocked"]
+# How the pressing arm confirmed a torque contact: "residual" (it stayed for probing.confirm_s) or
+# "blocked" (the end-effector stopped meanwhile).
+ConfirmedBy = Literal["residual", "blocked"]
 
 
 @dataclass
 class PhaseRecord:
-    name: str
+    name: PhaseName
     start_s: float
     end_s: float | None = None
     note: str = ""
@@ -29,11 +41,11 @@ class ContactRecord:
     p_e_body_m: tuple[float, float, float]
     tau_nm: tuple[float, float, float]
     angle_deg: float
-    method: str = "torque"  # "torque" (observer) or "blocked" (servo lag behind the stroke target)
-    # When the pressing arm confirmed a torque contact, and how: "residual" (it stayed for probing.confirm_s)
-    # or "blocked" (the end-effector stopped meanwhile); None / "" when not confirmed (off, blocked contacts).
+    method: ContactMethod = "torque"
+    # When and how the pressing arm confirmed a torque contact; None / "" when not confirmed (confirmation
+    # off, blocked contacts).
     confirmed_t_s: float | None = None
-    confirmed_by: str = ""
+    confirmed_by: ConfirmedBy | Literal[""] = ""
 
 
 @dataclass
@@ -46,7 +58,9 @@ class RejectedContact:
 @dataclass
 class MissionResult:
     outcome: Outcome = "failed"
-    reason: str = ""
+    # A Reason; a plain str only where wirerun reports the class name of an exception that escaped the run
+    # (kept as it is: the --json reason is an interface).
+    reason: Reason | str = Reason.NONE
     message: str = ""
     phases: list[PhaseRecord] = field(default_factory=list)
     contacts: list[ContactRecord] = field(default_factory=list)
@@ -56,10 +70,12 @@ class MissionResult:
     mode_3d: bool = False
     bias_nm: tuple[float, float, float] = (0.0, 0.0, 0.0)
     pipeline: dict[str, int] = field(default_factory=dict)  # the pipeline's counters at the end of the run
-    landed: bool = False
+    touched_down: bool = (
+        False  # the mission's touchdown rule held: on the roof, or at home after a flight back
+    )
     disarmed: bool = False
 
-    def begin(self, name: str, t_s: float) -> PhaseRecord:
+    def begin(self, name: PhaseName, t_s: float) -> PhaseRecord:
         if self.phases and self.phases[-1].end_s is None:
             self.phases[-1].end_s = t_s
         rec = PhaseRecord(name, t_s)

@@ -8,7 +8,6 @@ point; a fault or timeout runs the configured failsafe (hold, then land in place
 from __future__ import annotations
 
 import asyncio
-import re
 from collections.abc import Awaitable, Callable
 
 from uamflight.config import MissionConfig, VehicleConfig
@@ -18,29 +17,53 @@ from uamflight.mission.context import Ctx
 from uamflight.mission.guidance import Guidance, GuidanceLimits
 from uamflight.mission.pipeline import Pipeline
 from uamflight.mission.probing import probe
-from uamflight.mission.result import MissionResult
+from uamflight.mission.result import MissionResult, PhaseName
 from uamflight.ports import Arms, Clock, Flight
+from uamflight.reasons import Reason
 
-# Reasons that are the mission's own decision, not a fault: the vehicle flies home and lands there.
-_GO_HOME_REASONS = (
-    "no_roof",
-    "incline_too_steep",
-    "residual_too_high",
-    "too_few_contacts",
-    "unreachable",
-    "degenerate_contacts",
-    "operator_abort",
-    "probe_start_unreachable",
-    "shutdown_signal",  # SIGTERM/SIGINT in the air (the app's Lifecycle): home is the flat ground we know
-    "low_battery",  # home is ~2 m away: shorter and safer than an autopilot landing on the roof's edge
+# The mission's own decisions and its timeouts: not a fault of a link, so the vehicle flies home (the only
+# ground known to be flat) and lands there. Every other reason runs the configured failsafe.
+GO_HOME: frozenset[Reason] = frozenset(
+    {
+        Reason.NO_ROOF,
+        Reason.INCLINE_TOO_STEEP,
+        Reason.RESIDUAL_TOO_HIGH,
+        Reason.TOO_FEW_CONTACTS,
+        Reason.UNREACHABLE,
+        Reason.DEGENERATE_CONTACTS,
+        Reason.OPERATOR_ABORT,
+        Reason.PROBE_START_UNREACHABLE,
+        Reason.SHUTDOWN_SIGNAL,  # SIGTERM/SIGINT in the air (the app's Lifecycle)
+        Reason.LOW_BATTERY,  # home is ~2 m away: safer than an autopilot landing on the roof's edge
+        # A phase ran out of time on the mission clock.
+        Reason.PREFLIGHT_TIMEOUT,
+        Reason.TAKEOFF_TIMEOUT,
+        Reason.APPROACH_TIMEOUT,
+        Reason.PROBE_TIMEOUT,
+        Reason.PLAN_TIMEOUT,
+        Reason.CONFIRM_TIMEOUT,
+        Reason.ALIGN_TIMEOUT,
+        Reason.SET_ARMS_TIMEOUT,
+        Reason.LAND_TIMEOUT,
+        # A servo transaction's deadline: it flew home by the former "*_timeout" suffix rule, and still does.
+        Reason.SERVO_TIMEOUT,
+    }
 )
 
+# The reason a phase ends with when its time on the mission clock runs out.
+TIMED_OUT: dict[PhaseName, Reason] = {
+    "preflight": Reason.PREFLIGHT_TIMEOUT,
+    "takeoff": Reason.TAKEOFF_TIMEOUT,
+    "approach": Reason.APPROACH_TIMEOUT,
+    "probe": Reason.PROBE_TIMEOUT,
+    "plan": Reason.PLAN_TIMEOUT,
+    "confirm": Reason.CONFIRM_TIMEOUT,
+    "align": Reason.ALIGN_TIMEOUT,
+    "set_arms": Reason.SET_ARMS_TIMEOUT,
+    "land": Reason.LAND_TIMEOUT,
+}
+
 PhaseHook = Callable[[str, float], None]
-
-
-def _snake(name: str) -> str:
-    """`JointLimitError` -> `joint_limit_error`: error classes as machine-readable reasons."""
-    return re.sub(r"(?<!^)(?=[A-Z])", "_", name).lower()
 
 
 class Mission:
@@ -57,14 +80,16 @@ class Mission:
         pipeline = Pipeline(flight, arms, clock, vehicle, cfg)
         self.ctx = Ctx(flight, arms, clock, vehicle, cfg, guidance, pipeline, MissionResult())
         self._on_phase = on_phase
-        self._abort_why: tuple[str, str] | None = None
+        self._abort_why: tuple[Reason, str] | None = None
         self._ending = False
 
     @property
     def result(self) -> MissionResult:
         return self.ctx.result
 
-    def abort(self, reason: str = "operator_abort", message: str = "abort requested by the operator") -> None:
+    def abort(
+        self, reason: Reason = Reason.OPERATOR_ABORT, message: str = "abort requested by the operator"
+    ) -> None:
         """Operator abort (telemetry command, signal): the running phase stops at its next tick.
 
         Ignored once the safe ending runs: it is already bringing the vehicle down, and an abort raised
@@ -79,18 +104,18 @@ class Mission:
     def confirm(self) -> None:
         self.ctx.confirm.set()
 
-    def _begin(self, name: str) -> None:
+    def _begin(self, name: PhaseName) -> None:
         now = self.ctx.clock.now()
         self.ctx.result.begin(name, now)
         if self._on_phase is not None:
             self._on_phase(name, now)
 
-    async def _phase(self, name: str, coro: Awaitable[object]) -> object:
+    async def _phase(self, name: PhaseName, coro: Awaitable[object]) -> object:
         self._begin(name)
         try:
             return await coro
         except TimeoutError as exc:
-            raise MissionAborted(f"{name}_timeout", f"phase '{name}' timed out") from exc
+            raise MissionAborted(TIMED_OUT[name], f"phase '{name}' timed out") from exc
 
     async def _sequence(self) -> None:
         ctx = self.ctx
@@ -107,7 +132,7 @@ class Mission:
         self._begin("done")
         ctx.result.outcome = "landed"
 
-    async def _safe_ending(self, reason: str) -> None:
+    async def _safe_ending(self, reason: Reason) -> None:
         ctx = self.ctx
         self._ending = True
         ctx.health_checks = False
@@ -124,8 +149,7 @@ class Mission:
             ctx.guidance.hold_here()
         # Over a roof, the take-off point is the only ground known to be flat: the mission's own
         # decisions and timeouts fly home; a lost or refusing link follows the configured failsafe.
-        own = reason in _GO_HOME_REASONS or reason.endswith("_timeout")
-        go_home = own or ctx.cfg.failsafe.action == "return_and_land"
+        go_home = reason in GO_HOME or ctx.cfg.failsafe.action == "return_and_land"
         if not go_home:
             hold_until = ctx.clock.now() + ctx.cfg.failsafe.hold_s
             while ctx.clock.now() < hold_until:
@@ -149,15 +173,16 @@ class Mission:
         try:
             await self._sequence()
         except MissionAborted as exc:
-            res.outcome, res.reason, res.message = "aborted", exc.reason, str(exc)
-            if exc.reason == "operator_abort" and self._abort_why is not None:
-                res.reason, res.message = self._abort_why
+            reason, message = exc.reason, str(exc)
+            if reason == Reason.OPERATOR_ABORT and self._abort_why is not None:
+                reason, message = self._abort_why
         except (LinkError, ModelError) as exc:
-            res.outcome, res.reason, res.message = "aborted", _snake(type(exc).__name__), str(exc)
+            reason, message = exc.reason, str(exc)
         else:
             return
+        res.outcome, res.reason, res.message = "aborted", reason, message
         try:
-            await self._safe_ending(res.reason)
+            await self._safe_ending(reason)
             self._begin("done")
         except (UamError, TimeoutError) as exc:
             res.outcome = "failed"

@@ -17,6 +17,7 @@ import numpy as np
 from uamflight.errors import LandingRefused, UnreachableError
 from uamflight.model.arm import inverse_kinematics, pivots_separated
 from uamflight.model.frames import rot_z, wrap_pi
+from uamflight.reasons import Reason
 
 if TYPE_CHECKING:
     from uamflight.config.mission import LandingConfig, SurfaceConfig
@@ -68,18 +69,19 @@ def plan_landing(
     """
     if n_contacts < cfg.min_contacts:
         raise LandingRefused(
-            "too_few_contacts",
+            Reason.TOO_FEW_CONTACTS,
             f"{n_contacts} contact(s), at least {cfg.min_contacts} needed to trust the plane",
         )
     if not plane.residual_rms_m <= surface_cfg.max_residual_m:
         raise LandingRefused(
-            "residual_too_high",
+            Reason.RESIDUAL_TOO_HIGH,
             f"plane fit residual {plane.residual_rms_m * 1000:.1f} mm exceeds "
             f"{surface_cfg.max_residual_m * 1000:.1f} mm",
         )
     if not plane.incline_deg <= cfg.max_incline_deg + 1e-9:  # 1e-9: a fitted 35.0 may read 35.0000000001
         raise LandingRefused(
-            "incline_too_steep", f"incline {plane.incline_deg:.1f} deg exceeds {cfg.max_incline_deg:.1f} deg"
+            Reason.INCLINE_TOO_STEEP,
+            f"incline {plane.incline_deg:.1f} deg exceeds {cfg.max_incline_deg:.1f} deg",
         )
     heading = (
         plane.downhill_heading_deg
@@ -108,7 +110,7 @@ def plan_landing(
         break
     if found is None:
         raise LandingRefused(
-            "unreachable",
+            Reason.UNREACHABLE,
             f"no end-effector pose reaches a {plane.incline_deg:.1f} deg roof ({'; '.join(tried)})",
         )
     x_used, targets, q = found

@@ -55,7 +55,7 @@ async def test_link_lost_in_flight_mission_fails_over_and_px4_lands(
         assert res.outcome in ("aborted", "failed") and res.reason.replace("_", "").lower() == "linkerror", (
             res
         )
-        assert not res.landed
+        assert not res.touched_down
         # The autopilot, with no setpoints and no link, lands and disarms on its own failsafe.
         async with asyncio.timeout(30.0):
             while True:

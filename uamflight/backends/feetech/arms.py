@@ -42,7 +42,7 @@ from uamflight.errors import (
     ServoTimeout,
 )
 from uamflight.model.arm import pivots_separated, within_limits
-from uamflight.ports import ArmSide, ArmsSample, Clock, JointState, Vec3
+from uamflight.ports import FAULT_LOST, ArmSide, ArmsSample, Clock, JointState, Vec3
 
 if TYPE_CHECKING:
     from uamflight.ports import Arms
@@ -51,7 +51,6 @@ log = logging.getLogger(__name__)
 
 RAD_PER_STEP = 2.0 * math.pi / regs.STEPS_PER_REV
 MAX_GOAL_STEPS = (1 << 15) - 1
-FAULT_LOST = 0x100  # in JointState.fault_flags: the servo did not answer (values are the last known)
 _SAMPLE_QUEUE = 256
 
 
