@@ -3,9 +3,10 @@
 Loops (as PX4 schedules them): position 50 Hz, attitude 250 Hz, rate 500 Hz (PX4: 400 Hz; 500 divides
 the 1 kHz physics), allocation with every rate update. The control law is sim.px4control.
 
-Modes (ports.FlightMode names): disarmed; takeoff (climb at `takeoff_speed` to the altitude above home,
-then hold); hold (position and yaw held where the mode began); offboard (position+yaw or velocity+yaw,
-refused unless a setpoint is younger than 0.5 s); failsafe (offboard setpoint older than 0.5 s: hold
+Modes (`Mode`, the simulated PX4's own; the in-process adapter maps them to ports.FlightMode):
+disarmed; takeoff (climb at `takeoff_speed` to the altitude above home, then hold); hold (position
+and yaw held where the mode began); offboard (position+yaw or velocity+yaw, refused unless a setpoint
+is younger than 0.5 s); failsafe (offboard setpoint older than 0.5 s: hold
 for `failsafe_hold_s`, then land); land (descend at `land_speed` until the land detector says landed,
 then disarm after `disarm_after_land_s`, PX4's COM_DISARM_LAND).
 
@@ -19,7 +20,8 @@ PX4's landing so the detector can confirm. Auto-disarm after landing in any mode
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
+from typing import Any, Literal
 
 from sim.px4control import (
     Allocator,
@@ -31,10 +33,11 @@ from sim.px4control import (
     thrust_to_attitude,
 )
 from uamflight.config.vehicle import VehicleConfig
-from uamflight.ports import FlightMode
 
 Vec3 = tuple[float, float, float]
 NAN = float("nan")
+#: The modes of the simulated PX4 ("failsafe" is COM_OBL_RC_ACT's hold-then-land after an offboard loss).
+Mode = Literal["disarmed", "takeoff", "hold", "offboard", "failsafe", "land"]
 
 
 @dataclass(frozen=True)
@@ -55,18 +58,18 @@ class Autopilot:
     def __init__(
         self, vehicle: VehicleConfig, physics_hz: int, params: AutopilotParams | None = None
     ) -> None:
-        self.prm = params or AutopilotParams()
-        px4 = self.prm.px4
-        self.div_pos = max(1, round(physics_hz / self.prm.pos_hz))
-        self.div_att = max(1, round(physics_hz / self.prm.att_hz))
-        self.div_rate = max(1, round(physics_hz / self.prm.rate_hz))
+        self.params = params or AutopilotParams()
+        px4 = self.params.px4
+        self.div_pos = max(1, round(physics_hz / self.params.pos_hz))
+        self.div_att = max(1, round(physics_hz / self.params.att_hz))
+        self.div_rate = max(1, round(physics_hz / self.params.rate_hz))
         self.dt_pos = self.div_pos / physics_hz
         self.alloc = Allocator(vehicle)
         self.pos_ctl = PositionControl(px4)
         self.att_ctl = AttitudeControl(px4)
         self.rate_ctl = RateControl(px4, self.div_rate / physics_hz)
         self.n_motors = self.alloc.n
-        self.mode: FlightMode = "disarmed"
+        self.mode: Mode = "disarmed"
         self.armed = False
         self.landed = True
         self.airborne_since_arm = False
@@ -130,10 +133,14 @@ class Autopilot:
     def start_offboard(self, t: float) -> None:
         self._enter("offboard", t)
 
+    def update_params(self, **changes: Any) -> None:
+        """A parameter set (PX4's PARAM_SET): the named AutopilotParams fields take the new values."""
+        self.params = replace(self.params, **changes)
+
     def set_setpoint(self, t: float, kind: str, vec: Vec3, yaw: float) -> None:
         self.sp_kind, self.sp_vec, self.sp_yaw, self.sp_t = kind, vec, yaw, t
 
-    def _enter(self, mode: FlightMode, t: float) -> None:
+    def _enter(self, mode: Mode, t: float) -> None:
         self.mode = mode
         self.mode_t = t
         self.hold_pos = self.pos
@@ -150,12 +157,12 @@ class Autopilot:
         self._vel_prev = self.vel
         if not self.armed:
             return
-        if self.mode == "offboard" and t - self.sp_t > self.prm.offboard_timeout_s:
+        if self.mode == "offboard" and t - self.sp_t > self.params.offboard_timeout_s:
             self._enter("failsafe", t)
-        if self.mode == "failsafe" and t - self.mode_t >= self.prm.failsafe_hold_s:
+        if self.mode == "failsafe" and t - self.mode_t >= self.params.failsafe_hold_s:
             self._enter("land", t)
         pos_sp, vel_ff, yaw_sp = self._setpoint(t)
-        px4 = self.prm.px4
+        px4 = self.params.px4
         if self.landed:
             wants_up = (
                 pos_sp is not None and not math.isnan(pos_sp[2]) and pos_sp[2] < self.pos[2] - 0.1
@@ -190,23 +197,23 @@ class Autopilot:
             return None, self.sp_vec, self.sp_yaw
         if m == "takeoff":
             # Position setpoint at the take-off altitude, climb rate limited (PX4: MPC_TKO_SPEED).
-            self.pos_ctl.vz_up_max = self.prm.takeoff_speed_m_s
+            self.pos_ctl.vz_up_max = self.params.takeoff_speed_m_s
             target = (self.home[0], self.home[1], self.takeoff_z)
             if abs(self.pos[2] - self.takeoff_z) < 0.03:
                 self._enter("hold", t)
                 self.hold_pos = target
-                self.pos_ctl.vz_up_max = self.prm.px4.z_vel_max_up
+                self.pos_ctl.vz_up_max = self.params.px4.z_vel_max_up
             return target, (0.0, 0.0, 0.0), self.hold_yaw
         if m == "land":
             return (
                 (self.hold_pos[0], self.hold_pos[1], NAN),
-                (0.0, 0.0, self.prm.land_speed_m_s),
+                (0.0, 0.0, self.params.land_speed_m_s),
                 self.hold_yaw,
             )
         return self.hold_pos, (0.0, 0.0, 0.0), self.hold_yaw  # hold, failsafe
 
     def _detect_landing(self, t: float, vel_ff: Vec3) -> None:
-        px4 = self.prm.px4
+        px4 = self.params.px4
         dt = self.dt_pos
         vx, vy, vz = self.vel
         commanding_down = (
@@ -218,7 +225,7 @@ class Autopilot:
         still = math.hypot(vx, vy) < 0.25 and abs(vz) < 0.1
         maybe = self._contact_s > 0.2 and low_thrust and still
         self._maybe_s = self._maybe_s + dt if maybe else 0.0
-        if self._maybe_s >= self.prm.landed_time_s:
+        if self._maybe_s >= self.params.landed_time_s:
             self.landed = True
             self._landed_s = 0.0
         if self.pos[2] < self.home[2] - 0.3:
@@ -226,7 +233,7 @@ class Autopilot:
 
     def _auto_disarm(self, t: float) -> None:
         self._landed_s += self.dt_pos
-        if self.airborne_since_arm and self._landed_s >= self.prm.disarm_after_land_s:
+        if self.airborne_since_arm and self._landed_s >= self.params.disarm_after_land_s:
             self.disarm()
 
     def attitude_step(self) -> None:
@@ -242,4 +249,4 @@ class Autopilot:
         return self.u
 
     def hover_thrust_n(self) -> float:
-        return float(self.prm.px4.thr_hover * self.alloc.thrust_scale_n / G)
+        return float(self.params.px4.thr_hover * self.alloc.thrust_scale_n / G)

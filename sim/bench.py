@@ -22,11 +22,14 @@ from sim.core import SimCore
 from sim.lockstep import Lockstep
 from sim.poses import landing_joints, rest_on_roof
 from sim.scenario import Scenario, load_scenario
+from sim.servos import ARM_OFFSET
 from uamflight.clock import SimClock
 from uamflight.config import load_vehicle
+from uamflight.config.vehicle import ArmSide
 
 TARGET_HOVER = 30.0
 TARGET_ROOF = 8.0
+ARM_SIGN: tuple[tuple[ArmSide, float], ...] = (("right", 1.0), ("left", -1.0))  # mirrored arms
 
 
 async def _drain(it: AsyncIterator[Any]) -> None:
@@ -73,7 +76,8 @@ def _hover(seconds: float) -> dict[str, float]:
                 ap.set_setpoint(t, "position", (0.0, 0.0, -1.6), 0.0)
                 if ap.mode == "hold":
                     ap.start_offboard(t)
-            for first, s in ((0, 1.0), (3, -1.0)):  # both arms, sinusoids within the joint limits
+            for side, s in ARM_SIGN:  # both arms, sinusoids within the joint limits
+                first = ARM_OFFSET[side]
                 q = (
                     s * (math.pi / 3 + 0.3 * math.sin(t)),
                     0.2 * math.sin(1.3 * t),

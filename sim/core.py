@@ -12,22 +12,22 @@ from __future__ import annotations
 import math
 
 import numpy as np
-import pybullet as p
+import pybullet as pb
 
 from sim import pbframes as pf
 from sim.autopilot import Autopilot, AutopilotParams
-from sim.faults import injector_for, world_scenario
+from sim.faults import NO_EFFECTS, FaultEffects, injector_for, world_scenario
 from sim.motors import RotorModel
 from sim.scenario import Scenario
 from sim.sensors import Disturbance, Estimate, Gyro, VectorStream
-from sim.servos import Servos
+from sim.servos import ARM_OFFSET, Servos
 from sim.world import World
 from uamflight.config.vehicle import ARM_SIDES, VehicleConfig
 
 Vec3 = tuple[float, float, float]
 
 _ORIGIN = (0.0, 0.0, 0.0)
-_LINK_FRAME = p.LINK_FRAME
+_LINK_FRAME = pb.LINK_FRAME
 #: The disturbance torque is refreshed at this divisor of the physics rate (its spectrum is slow).
 DISTURBANCE_DIV = 4
 
@@ -61,7 +61,7 @@ class SimCore:
         )
         self._wrench = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
         self.gyro = Gyro(scenario.noise, scenario.gyro_rate_hz, self.rng)
-        self.ap_gyro = Gyro(scenario.noise, self.ap.prm.rate_hz, self.rng, bias=False)
+        self.ap_gyro = Gyro(scenario.noise, self.ap.params.rate_hz, self.rng, bias=False)
         self.est = Estimate(scenario.noise, self.rng)
         self.dist = Disturbance(scenario.noise, self.dt_s * DISTURBANCE_DIV, self.rng)
         w = self.world
@@ -92,17 +92,19 @@ class SimCore:
         self._force = (0.0, 0.0, 0.0)
         self._torque = (0.0, 0.0, 0.0)
         self._body, self._cid = w.body, w.cid
-        self._apply_force = p.applyExternalForce
-        self._apply_torque = p.applyExternalTorque
-        self._step_sim = p.stepSimulation
-        self._get_pose = p.getBasePositionAndOrientation
-        self._get_velocity = p.getBaseVelocity
+        self._apply_force = pb.applyExternalForce
+        self._apply_torque = pb.applyExternalTorque
+        self._step_sim = pb.stepSimulation
+        self._get_pose = pb.getBasePositionAndOrientation
+        self._get_velocity = pb.getBaseVelocity
         self._tau_d = (0.0, 0.0, 0.0)
         # Initial estimate so that arm() records the resting pose as home.
         self.read_state(full=True)
         self.ap.pos, self.ap.vel, self.ap.q = self.true_pos, self.true_vel, self.true_q
         # Injected faults (sim/faults.py); None unless the scenario has one, so the default step runs none.
-        self.faults = injector_for(self, self.rng_seed)
+        servo_ids = tuple(s.id for side in ARM_SIDES for s in vehicle.arms[side].servos)
+        self.faults = injector_for(scenario, servo_ids, self.rng_seed)
+        self._fault_effects = NO_EFFECTS
 
     def _ee_links(self) -> dict[int, str]:
         li = self.world.link_index
@@ -181,7 +183,7 @@ class SimCore:
             self.out_arms.append((t, q, qd, cur))
             self._check_first_contacts(t)
         if self.faults is not None:
-            self.faults.step(t)
+            self._apply_faults(self.faults.step(t, self.first_contact_s))
         self._step_sim(physicsClientId=self._cid)
         self.k = k = k + 1
         self.t_s = k * self.dt_s
@@ -193,6 +195,32 @@ class SimCore:
             step()
             if og or om or oa:
                 return
+
+    def _apply_faults(self, eff: FaultEffects) -> None:
+        """This step's gusts; the held torque and limp joints when they changed (from the next step on)."""
+        for f in eff.gust_forces_ned_n:
+            self.push_ned(f)
+        prev = self._fault_effects
+        if eff is prev:
+            return
+        self._fault_effects = eff
+        if eff.torque_body_nm != prev.torque_body_nm:
+            self.set_external_torque(eff.torque_body_nm)
+        for j in eff.limp_joints:
+            if j not in prev.limp_joints:
+                self.servos.set_joint_enabled(j, False)  # torque off: only the gear train's backdrive
+
+    def push_ned(self, force_ned_n: Vec3) -> None:
+        """A world-frame force at the body's CoM for the coming physics step only (NED) [N]."""
+        pos, _ = self._get_pose(self._body, physicsClientId=self._cid)
+        pb.applyExternalForce(
+            self._body, -1, pf.ned_to_pb(force_ned_n), pos, pb.WORLD_FRAME, physicsClientId=self._cid
+        )
+
+    def set_external_torque(self, torque_body_nm: Vec3) -> None:
+        """An extra body torque (FRD) [N m], held until changed (faults and tests)."""
+        self.external_torque_body_nm = torque_body_nm
+        self._update_wrench()
 
     def _update_wrench(self) -> None:
         fx, fy, fz, mx, my, mz = self._wrench
@@ -218,7 +246,7 @@ class SimCore:
         ap.disarm()
         ap.landed = True
         self.world.place(origin_ned, q_ned, joints)
-        for first, side in ((0, "right"), (3, "left")):
+        for side, first in ARM_OFFSET.items():
             if side in joints:
                 self.servos.command(first, joints[side], self.servos.v_max[first])
         self.servos.apply()

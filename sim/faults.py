@@ -1,30 +1,29 @@
-"""Fault injection in the SITL world: the `faults:` section of a scenario, applied step by step.
+"""Fault injection in the SITL world: the `faults:` section of a scenario, as effects per step.
 
-`SimCore` builds a `FaultInjector` only when the scenario has a fault (the default path runs no fault
-code at all). Per physics step it applies wind gusts (a world-frame force on the body's CoM), a false
-contact (a body torque impulse, at a fixed time or after the first true roof contact) and a dead servo
-(limp from its time on). `Lockstep` passes every published gyro sample through `gyro()` (spikes, a bias
-step). The roof faults change only the world's copy of the scenario (`world_scenario`): the mission still
-probes where the configured roof is. The battery and servo-bus faults are read by the app-side backend
-(uamflight.backends.sim) through `battery()` and `BusFaults`, which emulate what PX4 and the Feetech bus
-report. All randomness comes from its own generator seeded from the scenario seed, so a fault never
-changes the noise draws of the rest of the world.
+Pure: the injector computes what the faults do, `SimCore` applies it. `SimCore` builds a
+`FaultInjector` only when the scenario has a world-side fault (the default path runs no fault code at
+all). Per physics step `step()` returns the `FaultEffects`: wind gusts (world-frame forces on the
+body's CoM), a false contact (a body torque, at a fixed time or after the first true roof contact)
+and a dead servo (limp from its time on). `SimCore.step` passes every published gyro sample through
+`gyro()` (spikes, a bias step). The roof faults change only the world's copy of the scenario
+(`world_scenario`): the mission still probes where the configured roof is. The battery and servo-bus
+faults are read by the app-side backend (sim.bus_faults). All randomness comes from its own generator
+seeded from the scenario seed, so a fault never changes the noise draws of the rest of the world.
 """
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
+from collections.abc import Mapping
+from dataclasses import dataclass
 
 import numpy as np
-import pybullet as p
 
-from sim import pbframes as pf
-from sim.scenario import BatteryFaults, FaultsConfig, Scenario, ServoBusFaults
+from sim.scenario import FaultsConfig, Scenario
 
-if TYPE_CHECKING:
-    from sim.core import SimCore
-
-_FAULT_SEED_SALT = 0x5FA17  # the fault generator's stream, independent of the noise generator's
+Vec3 = tuple[float, float, float]
+#: The fault generators' stream, independent of the noise generator's (sub-streams 0 world, 1 bus).
+FAULT_SEED_SALT = 0x5FA17
+_ZERO: Vec3 = (0.0, 0.0, 0.0)
 
 
 def world_scenario(sc: Scenario) -> Scenario:
@@ -40,74 +39,39 @@ def world_scenario(sc: Scenario) -> Scenario:
     return sc.model_copy(update={"roof": roof})
 
 
-def battery(cfg: BatteryFaults, t_s: float) -> tuple[float, float]:
-    """(voltage [V], remaining [0..1]) at sim time t_s."""
-    if cfg.drain_start_s is None or t_s <= cfg.drain_start_s:
-        return cfg.full_v, 1.0
-    remaining = max(0.0, 1.0 - cfg.drain_per_s * (t_s - cfg.drain_start_s))
-    return cfg.empty_v + (cfg.full_v - cfg.empty_v) * remaining, remaining
+@dataclass(frozen=True, slots=True)
+class FaultEffects:
+    """What the world-side faults do to the simulated system at one physics step."""
+
+    #: Gust forces acting during this step, world NED [N], each applied at the body's CoM.
+    gust_forces_ned_n: tuple[Vec3, ...] = ()
+    #: The false contact's extra body torque [N m], (0, 0, 0) when none acts.
+    torque_body_nm: Vec3 = _ZERO
+    #: Joints (0..5: right q1..q3, left q1..q3) whose servo is dead: torque off from now on.
+    limp_joints: tuple[int, ...] = ()
 
 
-class BusFaults:
-    """One bus cycle's fate as FeetechArms would see it: each attempt may time out or come back corrupt;
-    `retries` retries; a cycle whose every attempt failed raises ServoTimeout / ServoChecksumError for one
-    servo, which FeetechArms latches as lost."""
-
-    def __init__(self, cfg: ServoBusFaults, servo_ids: tuple[int, ...], seed: int) -> None:
-        self.cfg = cfg
-        self.ids = servo_ids
-        self.rng = np.random.default_rng([seed, _FAULT_SEED_SALT, 1])
-        self.timeouts = 0
-        self.checksum_errors = 0
-        self.retries = 0
-
-    def cycle(self, t_s: float) -> tuple[str, int] | None:
-        """None: the cycle succeeded (maybe after retries); else ("timeout" | "checksum", servo id)."""
-        c = self.cfg
-        if c.dead_servo_id is not None and t_s >= c.dead_at_s and c.dead_servo_id in self.ids:
-            self.timeouts += 1
-            return ("timeout", c.dead_servo_id)
-        if c.timeout_rate <= 0.0 and c.corrupt_rate <= 0.0:
-            return None
-        failure: tuple[str, int] | None = None
-        for attempt in range(c.retries + 1):
-            u = float(self.rng.random())
-            if u < c.timeout_rate:
-                self.timeouts += 1
-                failure = ("timeout", self.ids[int(self.rng.integers(len(self.ids)))])
-            elif u < c.timeout_rate + c.corrupt_rate:
-                self.checksum_errors += 1
-                failure = ("checksum", self.ids[int(self.rng.integers(len(self.ids)))])
-            else:
-                return None
-            if attempt < c.retries:
-                self.retries += 1
-        return failure
+NO_EFFECTS = FaultEffects()
 
 
 class FaultInjector:
-    """The world-side faults of one run, applied from SimCore.step and Lockstep's gyro publishing."""
+    """The world-side faults of one run: `gyro()` per published gyro sample, `step()` per physics step."""
 
-    def __init__(self, core: SimCore, faults: FaultsConfig, seed: int) -> None:
-        self.core = core
+    def __init__(
+        self, faults: FaultsConfig, servo_ids: tuple[int, ...], gyro_rate_hz: float, seed: int
+    ) -> None:
         self.cfg = faults
-        self.rng = np.random.default_rng([seed, _FAULT_SEED_SALT, 0])
+        self.rng = np.random.default_rng([seed, FAULT_SEED_SALT, 0])
         g = faults.gyro
-        rate = g.spike_rate_hz / core.scenario.gyro_rate_hz if g.spike_rad_s > 0.0 else 0.0
+        rate = g.spike_rate_hz / gyro_rate_hz if g.spike_rad_s > 0.0 else 0.0
         self._spike_p = min(1.0, rate)  # per published sample
-        self._bias = (0.0, 0.0, 0.0)
         self.spikes = 0
         self.false_contact_s: float | None = None  # when the false contact started (truth, for the report)
-        self._dead_joint = self._joint_of(faults.servo_bus.dead_servo_id)
-        self._dead_applied = False
+        dead = faults.servo_bus.dead_servo_id
+        self._dead_joint = servo_ids.index(dead) if dead is not None and dead in servo_ids else None
         self._torque_on = False
-
-    def _joint_of(self, servo_id: int | None) -> int | None:
-        if servo_id is None:
-            return None
-        v = self.core.vehicle
-        ids = [s.id for side in ("right", "left") for s in v.arms[side].servos]
-        return ids.index(servo_id) if servo_id in ids else None
+        self._key: tuple[object, ...] = ((), False, False)
+        self._effects = NO_EFFECTS
 
     # --- per published gyro sample ------------------------------------------------------------------
     def gyro(self, t_s: float, x: float, y: float, z: float) -> tuple[float, float, float]:
@@ -123,42 +87,38 @@ class FaultInjector:
         return x, y, z
 
     # --- per physics step -------------------------------------------------------------------------------
-    def step(self, t_s: float) -> None:
-        core = self.core
-        for gust in self.cfg.gusts:
-            if gust.at_s <= t_s < gust.at_s + gust.duration_s:
-                pos, _ = p.getBasePositionAndOrientation(core.world.body, physicsClientId=core.world.cid)
-                p.applyExternalForce(
-                    core.world.body, -1, pf.ned_to_pb(gust.force_ned_n), pos, p.WORLD_FRAME,
-                    physicsClientId=core.world.cid,
-                )  # fmt: skip
-        fc = self.cfg.false_contact
+    def step(self, t_s: float, first_contact_s: Mapping[str, float]) -> FaultEffects:
+        """The effects at the step starting at t_s (the same object while nothing changes)."""
+        cfg = self.cfg
+        gusts = tuple(g.force_ned_n for g in cfg.gusts if g.at_s <= t_s < g.at_s + g.duration_s)
+        fc = cfg.false_contact
         if fc is not None:
             start = fc.at_s
-            if start is None and core.first_contact_s:
-                start = min(core.first_contact_s.values()) + (fc.after_first_contact_s or 0.0)
+            if start is None and first_contact_s:
+                start = min(first_contact_s.values()) + (fc.after_first_contact_s or 0.0)
             on = start is not None and start <= t_s < start + fc.duration_s
-            if on != self._torque_on:
-                self._torque_on = on
-                if on:
-                    self.false_contact_s = t_s
-                core.external_torque_body_nm = fc.torque_body_nm if on else (0.0, 0.0, 0.0)
-                core._update_wrench()
-        j = self._dead_joint
-        if j is not None and not self._dead_applied and t_s >= self.cfg.servo_bus.dead_at_s:
-            # A dead servo: no torque, only its gear train's backdrive friction (torque-off model).
-            self._dead_applied = True
-            core.servos.enabled[j] = False
-            core.servos._dirty[j] = True
+            if on and not self._torque_on:
+                self.false_contact_s = t_s
+            self._torque_on = on
+        dead = self._dead_joint is not None and t_s >= cfg.servo_bus.dead_at_s
+        key = (gusts, self._torque_on, dead)
+        if key != self._key:
+            self._key = key
+            self._effects = FaultEffects(
+                gusts,
+                fc.torque_body_nm if fc is not None and self._torque_on else _ZERO,
+                (self._dead_joint,) if dead and self._dead_joint is not None else (),
+            )
+        return self._effects
 
 
-def injector_for(core: SimCore, seed: int) -> FaultInjector | None:
+def injector_for(scenario: Scenario, servo_ids: tuple[int, ...], seed: int) -> FaultInjector | None:
     """The run's injector, or None when the scenario has no world-side fault (the default path)."""
-    f = core.scenario.faults
+    f = scenario.faults
     world_side = f.gyro != type(f.gyro)() or f.gusts or f.false_contact is not None
     if not world_side and f.servo_bus.dead_servo_id is None:
         return None
-    return FaultInjector(core, f, seed)
+    return FaultInjector(f, servo_ids, scenario.gyro_rate_hz, seed)
 
 
-__all__ = ["BusFaults", "FaultInjector", "battery", "injector_for", "world_scenario"]
+__all__ = ["FAULT_SEED_SALT", "NO_EFFECTS", "FaultEffects", "FaultInjector", "injector_for", "world_scenario"]

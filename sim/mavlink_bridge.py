@@ -36,12 +36,14 @@ from dataclasses import asdict
 from pathlib import Path
 from typing import Any, TypeVar
 
+from pymavlink.dialects.v20 import common as mav
+
 from sim.core import SimCore
-from sim.feetech_emulator import FeetechEmulator
 from sim.px4_mavlink import FORCE_MAGIC, Px4Link
 from sim.scenario import Scenario, load_scenario
-from sim.servos import DEFAULT_SPEC, SERVO_SPECS
+from sim.servos import ARM_OFFSET, DEFAULT_SPEC, SERVO_SPECS
 from uamflight.backends.feetech import registers as regs
+from uamflight.backends.feetech.emulator import FeetechEmulator
 from uamflight.config import CONFIG_DIR, load_vehicle
 from uamflight.config.vehicle import ARM_SIDES, VehicleConfig
 
@@ -55,16 +57,10 @@ _TORQUE_ENABLE = regs.TORQUE_ENABLE.address
 
 
 class _Joint:
-    __slots__ = ("direction", "first", "id", "offset", "ratio")
+    __slots__ = ("direction", "id", "offset", "ratio")
 
-    def __init__(self, servo_id: int, ratio: float, direction: float, offset: float, first: int) -> None:
-        self.id, self.ratio, self.direction, self.offset, self.first = (
-            servo_id,
-            ratio,
-            direction,
-            offset,
-            first,
-        )
+    def __init__(self, servo_id: int, ratio: float, direction: float, offset: float) -> None:
+        self.id, self.ratio, self.direction, self.offset = servo_id, ratio, direction, offset
 
 
 class MavlinkBridge:
@@ -86,9 +82,9 @@ class MavlinkBridge:
         self.port = port
         self._joints: list[_Joint] = []
         specs = []
-        for n, side in enumerate(ARM_SIDES):
+        for side in ARM_SIDES:  # joint order: ARM_OFFSET's
             for s in vehicle.arms[side].servos:
-                self._joints.append(_Joint(s.id, s.gear_ratio, float(s.direction), s.offset_rad, 3 * n))
+                self._joints.append(_Joint(s.id, s.gear_ratio, float(s.direction), s.offset_rad))
                 specs.append(SERVO_SPECS.get(s.model, DEFAULT_SPEC))
         self._stall_a = [sp.stall_current_a for sp in specs]
         models = {s.id: regs.MODEL_NUMBERS[s.model] for side in ARM_SIDES for s in vehicle.arms[side].servos}
@@ -210,8 +206,8 @@ class MavlinkBridge:
         with emu.lock:
             raw = [(emu.servo(jt.id).goal(), emu.servo(jt.id).mem[_TORQUE_ENABLE]) for jt in self._joints]
         servos = self.core.servos
-        for arm in range(2):
-            first = 3 * arm
+        for arm, side in enumerate(ARM_SIDES):
+            first = ARM_OFFSET[side]
             torque = min(raw[first + i][1] for i in range(3))
             if torque != self._torque[arm]:
                 self._torque[arm] = torque
@@ -261,7 +257,9 @@ class MavlinkBridge:
             "setpoints": rec.setpoints,
             "last_setpoint_s": rec.last_setpoint_s if math.isfinite(rec.last_setpoint_s) else None,
             "commands": [[t, c, list(p)] for t, c, p in rec.commands],
-            "arm_force_commands": sum(1 for _, c, p in rec.commands if c == 400 and p[1] == FORCE_MAGIC),
+            "arm_force_commands": sum(
+                1 for _, c, p in rec.commands if c == mav.MAV_CMD_COMPONENT_ARM_DISARM and p[1] == FORCE_MAGIC
+            ),
             "intervals_us": {str(k): v for k, v in rec.intervals_us.items()},
             "sent": {str(k): v for k, v in rec.sent_count.items()},
             "received": rec.received,
@@ -319,17 +317,17 @@ def _control(bridge: MavlinkBridge, out_lock: threading.Lock) -> None:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m sim.mavlink_bridge", description=__doc__.splitlines()[0])
-    ap.add_argument("--scenario", help="scenario YAML or a name in sim/scenarios/")
-    ap.add_argument("--slope", type=float, help="roof incline [deg] (default scenario otherwise)")
-    ap.add_argument("--roof-heading", type=float, help="roof downhill heading [deg]")
-    ap.add_argument("--seed", type=int, help="noise seed")
-    ap.add_argument("--port", type=int, default=14540, help="the app's MAVLink UDP port (udpin there)")
-    ap.add_argument("--host", default="127.0.0.1")
-    ap.add_argument("--vehicle", type=Path, default=CONFIG_DIR / "vehicle.yaml")
-    ap.add_argument("--no-servo-bus", action="store_true", help="no pty (MAVLink only)")
-    ap.add_argument("--control", action="store_true", help="JSON commands on stdin, replies on stdout")
-    args = ap.parse_args(argv)
+    parser = argparse.ArgumentParser(prog="python -m sim.mavlink_bridge", description=__doc__.splitlines()[0])
+    parser.add_argument("--scenario", help="scenario YAML or a name in sim/scenarios/")
+    parser.add_argument("--slope", type=float, help="roof incline [deg] (default scenario otherwise)")
+    parser.add_argument("--roof-heading", type=float, help="roof downhill heading [deg]")
+    parser.add_argument("--seed", type=int, help="noise seed")
+    parser.add_argument("--port", type=int, default=14540, help="the app's MAVLink UDP port (udpin there)")
+    parser.add_argument("--host", default="127.0.0.1")
+    parser.add_argument("--vehicle", type=Path, default=CONFIG_DIR / "vehicle.yaml")
+    parser.add_argument("--no-servo-bus", action="store_true", help="no pty (MAVLink only)")
+    parser.add_argument("--control", action="store_true", help="JSON commands on stdin, replies on stdout")
+    args = parser.parse_args(argv)
     if args.scenario is not None:
         sc = load_scenario(args.scenario)
     elif args.slope is not None or args.roof_heading is not None:

@@ -26,27 +26,32 @@ import math
 import socket
 import sys
 from collections import deque
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from typing import Any
 
 from pymavlink.dialects.v20 import common as mav
 
 from sim.core import SimCore
 from sim.px4_telemetry import (
+    ENCODERS,
+    AutopilotSnapshot,
+    actuator_output_status,
+    highres_imu,
+    pwm_outputs_us,
+    servo_output_raw,
+)
+from uamflight.backends.px4_modes import (
     PX4_MAIN_AUTO,
     PX4_MAIN_OFFBOARD,
     PX4_SUB_LAND,
     PX4_SUB_LOITER,
     PX4_SUB_TAKEOFF,
-    send_stream_message,
-    specific_force_body,
 )
 
 SYSID, COMPID = 1, 1
 # MAV_RESULT (typed here: the generated dialect's constants are untyped)
 R_ACCEPTED, R_TEMPORARILY_REJECTED, R_DENIED, R_UNSUPPORTED = 0, 1, 2, 3
 FORCE_MAGIC = 21196  # COMPONENT_ARM_DISARM param2: force (MAVSDK's kill() and its buggy arm_force())
-PWM_MIN_US, PWM_MAX_US, PWM_DISARMED_US = 1000.0, 2000.0, 900.0
 # PX4-like default intervals on an onboard link [s]; 0 = not streamed until requested.
 DEFAULT_INTERVAL_S: dict[int, float] = {
     mav.MAVLINK_MSG_ID_HEARTBEAT: 1.0,
@@ -114,11 +119,11 @@ class Px4Link:
         self.rec = LinkRecord()
         self.params: dict[str, float] = {
             "MIS_TAKEOFF_ALT": 2.5,
-            "COM_OF_LOSS_T": self.ap.prm.offboard_timeout_s,
+            "COM_OF_LOSS_T": self.ap.params.offboard_timeout_s,
             "COM_OBL_RC_ACT": 5.0,  # hold, then land (our failsafe)
-            "MPC_LAND_SPEED": self.ap.prm.land_speed_m_s,
-            "MPC_TKO_SPEED": self.ap.prm.takeoff_speed_m_s,
-            "COM_DISARM_LAND": self.ap.prm.disarm_after_land_s,
+            "MPC_LAND_SPEED": self.ap.params.land_speed_m_s,
+            "MPC_TKO_SPEED": self.ap.params.takeoff_speed_m_s,
+            "COM_DISARM_LAND": self.ap.params.disarm_after_land_s,
         }
         self.interval_s = dict(DEFAULT_INTERVAL_S)
         self._next_s = dict.fromkeys(self.interval_s, 0.0)
@@ -303,7 +308,7 @@ class Px4Link:
         if m.param_id in self.params and math.isfinite(m.param_value):
             self.params[m.param_id] = float(m.param_value)
             if m.param_id == "COM_OF_LOSS_T":
-                self.ap.prm = replace(self.ap.prm, offboard_timeout_s=float(m.param_value))
+                self.ap.update_params(offboard_timeout_s=float(m.param_value))
         if m.param_id in self.params:
             self._param_value(m.param_id)
 
@@ -311,29 +316,40 @@ class Px4Link:
     def _count(self, msg_id: int) -> None:
         self.rec.sent_count[msg_id] = self.rec.sent_count.get(msg_id, 0) + 1
 
+    def snapshot(self) -> AutopilotSnapshot:
+        """What the autopilot publishes now (its estimate, mode and the link's failsafe/battery state)."""
+        ap, core = self.ap, self.core
+        acc = ap.acc
+        return AutopilotSnapshot(
+            t_s=core.t_s,
+            est_t_s=core.est_t_s,
+            mode=ap.mode,
+            armed=ap.armed,
+            landed=ap.landed,
+            failsafe=self.failsafe_latched,
+            q_wxyz=ap.q,
+            pos_ned_m=ap.pos,
+            vel_ned_m_s=ap.vel,
+            acc_ned_m_s2=(acc[0], acc[1], acc[2]),
+            home_ned_m=ap.home,
+            gyro_rad_s=self.last_gyro,
+            battery_v=self.battery_v,
+        )
+
     def on_gyro(self, t: float, g: tuple[float, float, float]) -> None:
         """Each simulated gyro sample; a HIGHRES_IMU if the stream's interval has passed."""
         self.last_gyro = g
         if self._due_sample(mav.MAVLINK_MSG_ID_HIGHRES_IMU, t):
-            fx, fy, fz = specific_force_body(self.ap.acc, self.ap.q)
-            self.mav.highres_imu_send(
-                round(t * 1e6), fx, fy, fz, g[0], g[1], g[2], 0.2, 0.0, 0.4, 1013.0, 0.0, 0.0, 35.0, 0x3F
-            )
+            self.mav.send(highres_imu(t, self.snapshot(), self.mav))
             self._count(mav.MAVLINK_MSG_ID_HIGHRES_IMU)
 
     def on_motors(self, t: float, u: tuple[float, ...]) -> None:
-        armed = self.ap.armed
-        pwm = [
-            PWM_MIN_US + (PWM_MAX_US - PWM_MIN_US) * min(1.0, max(0.0, x)) if armed else PWM_DISARMED_US
-            for x in u
-        ]
-        pwm = [float(round(v)) for v in pwm]  # PX4's PWM outputs are whole microseconds
+        pwm = pwm_outputs_us(u, self.ap.armed)
         if self._due_sample(mav.MAVLINK_MSG_ID_ACTUATOR_OUTPUT_STATUS, t):
-            self.mav.actuator_output_status_send(round(t * 1e6), len(pwm), pwm + [0.0] * (32 - len(pwm)))
+            self.mav.send(actuator_output_status(t, pwm, self.mav))
             self._count(mav.MAVLINK_MSG_ID_ACTUATOR_OUTPUT_STATUS)
         if self._due_sample(mav.MAVLINK_MSG_ID_SERVO_OUTPUT_RAW, t):
-            s = [int(v) for v in pwm[:16]] + [0] * (16 - min(16, len(pwm)))
-            self.mav.servo_output_raw_send(round(t * 1e6) & 0xFFFFFFFF, 0, *s)
+            self.mav.send(servo_output_raw(t, pwm, self.mav))
             self._count(mav.MAVLINK_MSG_ID_SERVO_OUTPUT_RAW)
 
     def _due_sample(self, msg_id: int, t: float) -> bool:
@@ -358,7 +374,9 @@ class Px4Link:
             self._send_once(msg_id)
 
     def _send_once(self, msg_id: int) -> bool:
-        if not send_stream_message(self, msg_id):
+        encode = ENCODERS.get(msg_id)
+        if encode is None:
             return False
+        self.mav.send(encode(self.snapshot(), self.mav))
         self._count(msg_id)
         return True

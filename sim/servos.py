@@ -16,11 +16,13 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-import pybullet as p
+import pybullet as pb
 
 from sim.sensors import VectorStream
-from uamflight.config.vehicle import ARM_SIDES, VehicleConfig
+from uamflight.config.vehicle import ARM_SIDES, ArmSide, VehicleConfig
 
+#: Index of each arm's first joint (q1) in the six joints: right q1..q3 are 0..2, left q1..q3 are 3..5.
+ARM_OFFSET: dict[ArmSide, int] = {"right": 0, "left": 3}
 COUNTS_PER_REV = 4096
 COUNT_RAD = 2.0 * math.pi / COUNTS_PER_REV
 
@@ -89,7 +91,7 @@ class Servos:
         self._dirty = [True] * 6
 
     def command(self, first: int, q: tuple[float, float, float], speed_rad_s: float) -> None:
-        """Targets for joints first..first+2 (0 right arm, 3 left arm) at most at speed_rad_s."""
+        """Targets for joints first..first+2 (ARM_OFFSET: 0 right arm, 3 left arm) at most at speed_rad_s."""
         for k in range(3):
             j = first + k
             self.target[j] = float(q[k])
@@ -97,9 +99,14 @@ class Servos:
             self._dirty[j] = True
 
     def set_enabled(self, first: int, on: bool) -> None:
+        """Torque on or off for joints first..first+2 (one arm, first from ARM_OFFSET)."""
         for j in range(first, first + 3):
-            self.enabled[j] = on
-            self._dirty[j] = True
+            self.set_joint_enabled(j, on)
+
+    def set_joint_enabled(self, j: int, on: bool) -> None:
+        """Torque on or off for joint j alone (off: only the gear train's backdrive friction holds it)."""
+        self.enabled[j] = on
+        self._dirty[j] = True
 
     def apply(self) -> None:
         """Send changed commands to PyBullet (at the bus rate)."""
@@ -108,10 +115,10 @@ class Servos:
                 continue
             self._dirty[j] = False
             if self.enabled[j]:
-                p.setJointMotorControl2(
+                pb.setJointMotorControl2(
                     self.body,
                     self.joints[j],
-                    p.POSITION_CONTROL,
+                    pb.POSITION_CONTROL,
                     targetPosition=self.target[j],
                     targetVelocity=0.0,
                     positionGain=self.kp,
@@ -121,10 +128,10 @@ class Servos:
                     physicsClientId=self.cid,
                 )
             else:
-                p.setJointMotorControl2(
+                pb.setJointMotorControl2(
                     self.body,
                     self.joints[j],
-                    p.VELOCITY_CONTROL,
+                    pb.VELOCITY_CONTROL,
                     targetVelocity=0.0,
                     force=BACKDRIVE_NM * self.ratio[j],
                     physicsClientId=self.cid,
@@ -132,14 +139,14 @@ class Servos:
 
     def true_states(self) -> list[tuple[float, float, float]]:
         """(q, qdot, applied torque) per joint, exact."""
-        st = p.getJointStates(self.body, self.joints, physicsClientId=self.cid)
+        st = pb.getJointStates(self.body, self.joints, physicsClientId=self.cid)
         return [(s[0], s[1], s[3]) for s in st]
 
     def read(self) -> tuple[list[float], list[float], list[float]]:
         """What the servo bus reports: quantized joint angle, speed, current (signed, joint direction)."""
         r12 = self.n.next()
         nc, na = self.noise_counts, self.noise_a
-        st = p.getJointStates(self.body, self.joints, physicsClientId=self.cid)
+        st = pb.getJointStates(self.body, self.joints, physicsClientId=self.cid)
         qs, qds, cur = [], [], []
         for j, (c_q, c_v, c_i, off, d_res) in enumerate(self._consts):
             s = st[j]

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-import pybullet as p
+import pybullet as pb
 
 from sim import pbframes as pf
 from sim.scenario import RoofConfig, Scenario
@@ -87,24 +87,24 @@ class World:
         self.scenario = scenario
         self.params = sim_params(vehicle, scenario)
         self.dt_s = 1.0 / scenario.physics_hz
-        self.cid = p.connect(p.GUI if gui else p.DIRECT)
+        self.cid = pb.connect(pb.GUI if gui else pb.DIRECT)
         c = self.cid
-        p.setPhysicsEngineParameter(
+        pb.setPhysicsEngineParameter(
             fixedTimeStep=self.dt_s,
             numSolverIterations=scenario.solver_iterations,
             solverResidualThreshold=1e-4,
             deterministicOverlappingPairs=1,
             physicsClientId=c,
         )
-        p.setGravity(0.0, 0.0, -GRAVITY_M_S2, physicsClientId=c)
+        pb.setGravity(0.0, 0.0, -GRAVITY_M_S2, physicsClientId=c)
         # The ground is a wide, thick box rather than a GEOM_PLANE: an infinite plane's bounding box overlaps
         # every link's, so the narrow phase ran for each link at every step, even in flight (about a
         # fifth of stepSimulation in hover). The box's top face is z = 0.
-        ground = p.createCollisionShape(
-            p.GEOM_BOX, halfExtents=(GROUND_HALF_SIZE_M, GROUND_HALF_SIZE_M, 0.5), physicsClientId=c
+        ground = pb.createCollisionShape(
+            pb.GEOM_BOX, halfExtents=(GROUND_HALF_SIZE_M, GROUND_HALF_SIZE_M, 0.5), physicsClientId=c
         )
-        self.ground = p.createMultiBody(0.0, ground, basePosition=(0.0, 0.0, -0.5), physicsClientId=c)
-        p.changeDynamics(self.ground, -1, lateralFriction=GROUND_FRICTION, physicsClientId=c)
+        self.ground = pb.createMultiBody(0.0, ground, basePosition=(0.0, 0.0, -0.5), physicsClientId=c)
+        pb.changeDynamics(self.ground, -1, lateralFriction=GROUND_FRICTION, physicsClientId=c)
         self.roof_id = self._make_roof(scenario.roof)
         self.body = self._load_vehicle()
         self._settle()
@@ -129,15 +129,15 @@ class World:
         R = C @ np.column_stack([a, b, n])
         w, x, y, z = matrix_to_quat(R)
         half = [roof.size_m[0] / 2.0, roof.size_m[1] / 2.0, roof.thickness_m / 2.0]
-        col = p.createCollisionShape(p.GEOM_BOX, halfExtents=half, physicsClientId=c)
-        vis = p.createVisualShape(
-            p.GEOM_BOX, halfExtents=half, rgbaColor=[0.7, 0.3, 0.2, 1.0], physicsClientId=c
+        col = pb.createCollisionShape(pb.GEOM_BOX, halfExtents=half, physicsClientId=c)
+        vis = pb.createVisualShape(
+            pb.GEOM_BOX, halfExtents=half, rgbaColor=[0.7, 0.3, 0.2, 1.0], physicsClientId=c
         )
         pos = pf.ned_to_pb((float(centre[0]), float(centre[1]), float(centre[2])))
-        rid = p.createMultiBody(
+        rid = pb.createMultiBody(
             0.0, col, vis, basePosition=pos, baseOrientation=[x, y, z, w], physicsClientId=c
         )
-        p.changeDynamics(rid, -1, lateralFriction=roof.friction, physicsClientId=c)
+        pb.changeDynamics(rid, -1, lateralFriction=roof.friction, physicsClientId=c)
         return int(rid)
 
     def _load_vehicle(self) -> int:
@@ -151,23 +151,23 @@ class World:
             pos = (start.position_ned_m[0], start.position_ned_m[1], -self.spawn_height_m)
             yaw = math.radians(start.yaw_deg)
             q = pf.quat_ned_to_pb(pf.yaw_quat_ned(yaw))
-            body = p.loadURDF(
-                str(path), pf.ned_to_pb(pos), q, flags=p.URDF_USE_INERTIA_FROM_FILE, physicsClientId=c
+            body = pb.loadURDF(
+                str(path), pf.ned_to_pb(pos), q, flags=pb.URDF_USE_INERTIA_FROM_FILE, physicsClientId=c
             )
         # Damping in its own call on link -1: the damping setters reset the link index (notes trap 1).
-        p.changeDynamics(body, -1, linearDamping=0.0, angularDamping=0.0, physicsClientId=c)
+        pb.changeDynamics(body, -1, linearDamping=0.0, angularDamping=0.0, physicsClientId=c)
         self.link_index: dict[str, int] = {"body": -1}
         self.joint_index: dict[str, int] = {}
-        for j in range(p.getNumJoints(body, physicsClientId=c)):
-            info = p.getJointInfo(body, j, physicsClientId=c)
+        for j in range(pb.getNumJoints(body, physicsClientId=c)):
+            info = pb.getJointInfo(body, j, physicsClientId=c)
             self.link_index[info[12].decode()] = j
-            if info[2] == p.JOINT_REVOLUTE:
+            if info[2] == pb.JOINT_REVOLUTE:
                 self.joint_index[info[1].decode()] = j
         self.link_name = {v: k for k, v in self.link_index.items()}
         for j in self.link_index.values():  # friction per link, one call each (notes trap 1)
-            p.changeDynamics(body, j, lateralFriction=VEHICLE_FRICTION, physicsClientId=c)
+            pb.changeDynamics(body, j, lateralFriction=VEHICLE_FRICTION, physicsClientId=c)
         for j in self.link_index.values():
-            p.changeDynamics(body, j, jointDamping=0.0, physicsClientId=c)
+            pb.changeDynamics(body, j, jointDamping=0.0, physicsClientId=c)
         self.arm_joints = tuple(self.joint_index[f"{s}_q{i}"] for s in ARM_SIDES for i in (1, 2, 3))
         self.body = int(body)
         # loadURDF places the URDF root frame; place() sets the CoM (inertial) frame explicitly.
@@ -191,11 +191,11 @@ class World:
         for side in ARM_SIDES:
             for i, q in enumerate(self.vehicle.arms[side].stowed_q_rad):
                 j = self.joint_index[f"{side}_q{i + 1}"]
-                p.setJointMotorControl2(
-                    self.body, j, p.POSITION_CONTROL, targetPosition=q, force=50.0, physicsClientId=c
+                pb.setJointMotorControl2(
+                    self.body, j, pb.POSITION_CONTROL, targetPosition=q, force=50.0, physicsClientId=c
                 )
         for _ in range(int(SETTLE_S / self.dt_s)):
-            p.stepSimulation(physicsClientId=c)
+            pb.stepSimulation(physicsClientId=c)
 
     def place(
         self, origin_ned: pf.Vec3, q_ned: pf.QuatWXYZ, joints: dict[str, tuple[float, float, float]]
@@ -207,11 +207,11 @@ class World:
         cx, cy, cz = pf.rotate_pb(q_pb, self.params.com_body_m)
         ox, oy, oz = pf.ned_to_pb(origin_ned)
         # The base pose is the inertial (CoM) frame (notes section 2).
-        p.resetBasePositionAndOrientation(self.body, (ox + cx, oy + cy, oz + cz), q_pb, physicsClientId=c)
-        p.resetBaseVelocity(self.body, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), physicsClientId=c)
+        pb.resetBasePositionAndOrientation(self.body, (ox + cx, oy + cy, oz + cz), q_pb, physicsClientId=c)
+        pb.resetBaseVelocity(self.body, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), physicsClientId=c)
         for side, q in joints.items():
             for i in range(3):
-                p.resetJointState(
+                pb.resetJointState(
                     self.body, self.joint_index[f"{side}_q{i + 1}"], q[i], 0.0, physicsClientId=c
                 )
 
@@ -219,19 +219,19 @@ class World:
     def apply_wrench(self, fx: float, fy: float, fz: float, mx: float, my: float, mz: float) -> None:
         """Body-FRD force and moment about the base CoM; cleared by PyBullet after each step (re-apply)."""
         c = self.cid
-        p.applyExternalForce(self.body, -1, (fx, fy, fz), (0.0, 0.0, 0.0), p.LINK_FRAME, physicsClientId=c)
-        p.applyExternalTorque(self.body, -1, (mx, my, mz), p.LINK_FRAME, physicsClientId=c)
+        pb.applyExternalForce(self.body, -1, (fx, fy, fz), (0.0, 0.0, 0.0), pb.LINK_FRAME, physicsClientId=c)
+        pb.applyExternalTorque(self.body, -1, (mx, my, mz), pb.LINK_FRAME, physicsClientId=c)
 
     def step(self) -> None:
-        p.stepSimulation(physicsClientId=self.cid)
+        pb.stepSimulation(physicsClientId=self.cid)
 
     def base_pose_pb(self) -> tuple[tuple[float, float, float], tuple[float, float, float, float]]:
         """Base CoM position and orientation in the PyBullet world (raw, for the fast path)."""
-        return p.getBasePositionAndOrientation(self.body, physicsClientId=self.cid)  # type: ignore[no-any-return]
+        return pb.getBasePositionAndOrientation(self.body, physicsClientId=self.cid)  # type: ignore[no-any-return]
 
     def base_velocity_pb(self) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
         """World-frame linear and angular velocity of the base CoM (PyBullet's convention)."""
-        return p.getBaseVelocity(self.body, physicsClientId=self.cid)  # type: ignore[no-any-return]
+        return pb.getBaseVelocity(self.body, physicsClientId=self.cid)  # type: ignore[no-any-return]
 
     def body_origin_ned(self, pos_pb: pf.Vec3, q_pb: pf.QuatXYZW) -> pf.Vec3:
         """The body origin (what mocap tracks) from the base CoM pose: origin = CoM - R com_body."""
@@ -246,7 +246,7 @@ class World:
         if self.roof_id is not None:
             others.append((self.roof_id, "roof"))
         for other_id, other in others:
-            for cp in p.getContactPoints(bodyA=self.body, bodyB=other_id, physicsClientId=c):
+            for cp in pb.getContactPoints(bodyA=self.body, bodyB=other_id, physicsClientId=c):
                 out.append(Contact(self._classify(cp[3], cp[5]), other, pf.pb_to_ned(cp[5]), float(cp[9])))
         return out
 
@@ -254,7 +254,7 @@ class World:
         """Link indices touching the roof now (cheap, for first-contact times)."""
         if self.roof_id is None:
             return ()
-        pts = p.getContactPoints(bodyA=self.body, bodyB=self.roof_id, physicsClientId=self.cid)
+        pts = pb.getContactPoints(bodyA=self.body, bodyB=self.roof_id, physicsClientId=self.cid)
         return tuple(cp[3] for cp in pts)
 
     def _classify(self, link: int, point_pb: pf.Vec3) -> str:
@@ -273,7 +273,7 @@ class World:
         if name.endswith("_l3"):
             side = name[: -len("_l3")]
             arm = self.vehicle.arms[side]  # type: ignore[index]
-            ls = p.getLinkState(self.body, link, computeForwardKinematics=1, physicsClientId=self.cid)
+            ls = pb.getLinkState(self.body, link, computeForwardKinematics=1, physicsClientId=self.cid)
             # Link frame origin is the elbow; the end-effector sphere sits at (0, 0, -L3) in it.
             tip = pf.rotate_pb(ls[5], (0.0, 0.0, -arm.link_lengths_m[2]))
             ex, ey, ez = (ls[4][0] + tip[0], ls[4][1] + tip[1], ls[4][2] + tip[2])
@@ -285,11 +285,11 @@ class World:
         """World NED position of an end-effector sphere centre (ground truth for kinematics tests)."""
         arm = self.vehicle.arms[side]  # type: ignore[index]
         link = self.link_index[f"{side}_l3"]
-        ls = p.getLinkState(self.body, link, computeForwardKinematics=1, physicsClientId=self.cid)
+        ls = pb.getLinkState(self.body, link, computeForwardKinematics=1, physicsClientId=self.cid)
         tip = pf.rotate_pb(ls[5], (0.0, 0.0, -arm.link_lengths_m[2]))
         return pf.pb_to_ned((ls[4][0] + tip[0], ls[4][1] + tip[1], ls[4][2] + tip[2]))
 
     def close(self) -> None:
-        if self.cid >= 0 and p.isConnected(self.cid):
-            p.disconnect(self.cid)
+        if self.cid >= 0 and pb.isConnected(self.cid):
+            pb.disconnect(self.cid)
         self.cid = -1

@@ -39,8 +39,8 @@ SOCK = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
 
 
 def _new_link() -> Px4Link:
-    # The link only needs the autopilot and the sim time to receive; replies go to the discard port.
-    core = SimpleNamespace(ap=Autopilot(VEHICLE, 1000), t_s=0.0)
+    # The link only needs the autopilot and the sim (and estimate) time; replies go to the discard port.
+    core = SimpleNamespace(ap=Autopilot(VEHICLE, 1000), t_s=0.0, est_t_s=0.0)
     return Px4Link(core, SOCK, ("127.0.0.1", 9))  # type: ignore[arg-type]
 
 
@@ -171,5 +171,5 @@ def test_param_messages_with_hostile_fields(link: Px4Link, name: bytes, value: f
         link.receive(g.param_request_read_encode(1, 1, name, index).pack(g))
     link.receive(g.param_request_list_encode(1, 1).pack(g))
     assert all(math.isfinite(v) for v in link.params.values())
-    assert math.isfinite(link.ap.prm.offboard_timeout_s)
+    assert math.isfinite(link.ap.params.offboard_timeout_s)
     _works_afterwards(link)

@@ -13,10 +13,10 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from sim.feetech_emulator import FeetechEmulator
 from uamflight.backends.feetech import codec
 from uamflight.backends.feetech.bus import FeetechBus
 from uamflight.backends.feetech.codec import Packet, StreamParser
+from uamflight.backends.feetech.emulator import FeetechEmulator
 from uamflight.errors import ServoChecksumError, ServoError, ServoProtocolError, ServoTimeout
 
 NO_FF = st.binary(max_size=40).map(lambda b: bytes(x for x in b if x != 0xFF))

@@ -15,7 +15,8 @@ from typing import Any
 import pytest
 from pydantic import ValidationError
 
-from sim.faults import BusFaults, battery, world_scenario
+from sim.bus_faults import BusFaults, battery
+from sim.faults import world_scenario
 from sim.scenario import BatteryFaults, FaultsConfig, Scenario, ServoBusFaults
 from uamflight.config import MissionConfig
 from uamflight.config.loader import read_yaml

@@ -108,7 +108,7 @@ def test_one_newton_metre_external_torque_is_observed_within_5_percent(vehicle) 
     taus = []
     for phase, seconds in (("hover", 8.0), ("torque", 5.0)):
         if phase == "torque":
-            core.external_torque_body_nm = (1.0, 0.0, 0.0)
+            core.set_external_torque((1.0, 0.0, 0.0))
         for _ in range(round(seconds / core.dt_s)):
             core.step()
             for t, u in core.out_motors:

@@ -14,8 +14,9 @@ from collections.abc import AsyncIterator, Awaitable
 from dataclasses import dataclass, field
 from typing import TypeVar
 
+from sim.autopilot import Mode
+from sim.bus_faults import BusFaults, battery
 from sim.core import SimCore
-from sim.faults import BusFaults, battery
 from sim.lockstep import Lockstep
 from sim.scenario import Scenario
 from sim.world import Contact, RoofPlane
@@ -24,11 +25,29 @@ from uamflight.clock import SimClock
 from uamflight.config.vehicle import VehicleConfig
 from uamflight.errors import FlightError, JointLimitError, ServoLost
 from uamflight.model.arm import pivots_separated, within_limits
-from uamflight.ports import ArmSide, ArmsSample, GyroSample, JointState, MotorSample, Vec3, VehicleState
+from uamflight.ports import (
+    ArmSide,
+    ArmsSample,
+    FlightMode,
+    GyroSample,
+    JointState,
+    MotorSample,
+    Vec3,
+    VehicleState,
+)
 
 T = TypeVar("T")
 #: PX4 refuses to enter offboard unless a setpoint arrived within this time (COM_OF_LOSS_T).
 OFFBOARD_FRESH_S = 0.5
+#: The simulated PX4's modes in the port's vocabulary (as backends.mavsdk.streams.px4_mode maps PX4's).
+FLIGHT_MODE: dict[Mode, FlightMode] = {
+    "disarmed": "disarmed",
+    "takeoff": "takeoff",
+    "hold": "hold",
+    "offboard": "offboard",
+    "failsafe": "failsafe",
+    "land": "land",
+}
 
 
 @dataclass(frozen=True)
@@ -134,7 +153,7 @@ class SimFlight:
             q_wxyz=ap.q,
             armed=ap.armed,
             landed=ap.landed,
-            mode=ap.mode,
+            mode=FLIGHT_MODE[ap.mode],
             battery_v=volts,
             battery_remaining=remaining,
             extra={"thrust_sp": ap.thrust_sp},

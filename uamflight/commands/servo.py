@@ -102,10 +102,10 @@ def run(args: argparse.Namespace) -> int:
 
     action = args.servo_command
     if action == "emulate":
-        from sim.feetech_emulator import _parse_ids, serve_forever
+        from uamflight.backends.feetech.emulator import parse_ids, serve_forever
 
         try:
-            ids = _parse_ids(args.ids)
+            ids = parse_ids(args.ids)
         except ValueError as exc:
             return _usage(str(exc))
         print("serving virtual servos; Ctrl-C to stop", file=sys.stderr)

@@ -6,8 +6,8 @@ from collections.abc import AsyncIterator, Iterator
 
 import pytest
 
-from sim.feetech_emulator import FeetechEmulator
 from uamflight.backends.feetech.bus import FeetechBus
+from uamflight.backends.feetech.emulator import FeetechEmulator
 
 SEED_IDS = (11, 32, 13, 1, 2, 3)
 # models as in config/vehicle.yaml (STS3215 pivot, STS3250 q2, STS3235 elbow)

@@ -11,10 +11,10 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from sim.feetech_emulator import FeetechEmulator
 from uamflight.backends.feetech import arms as fa
 from uamflight.backends.feetech.arms import FeetechArms
 from uamflight.backends.feetech.bus import FeetechBus
+from uamflight.backends.feetech.emulator import FeetechEmulator
 from uamflight.clock import RealClock
 from uamflight.config import FeetechArmsBackend, VehicleConfig
 from uamflight.config.vehicle import ServoConfig

@@ -7,10 +7,10 @@ import time
 
 import pytest
 
-from sim.feetech_emulator import FeetechEmulator
 from uamflight.backends.feetech import codec
 from uamflight.backends.feetech import registers as regs
 from uamflight.backends.feetech.bus import FeetechBus
+from uamflight.backends.feetech.emulator import FeetechEmulator
 from uamflight.errors import ServoBusError, ServoChecksumError, ServoFault, ServoTimeout
 
 SEED_IDS = (11, 32, 13, 1, 2, 3)

@@ -8,7 +8,7 @@ import sys
 
 import pytest
 
-from sim.feetech_emulator import FeetechEmulator
+from uamflight.backends.feetech.emulator import FeetechEmulator
 from uamflight.cli import main
 
 

@@ -34,15 +34,10 @@ TARGET_OVERHEAD_FRACTION = 0.10
 
 
 def _start_emulator() -> tuple[subprocess.Popen[str], str]:
-    import sim.feetech_emulator as emu_module
-
-    root = str(Path(emu_module.__file__).resolve().parent.parent)
-    env = dict(os.environ, PYTHONPATH=os.pathsep.join([root, os.environ.get("PYTHONPATH", "")]))
     proc = subprocess.Popen(
-        [sys.executable, "-m", "sim.feetech_emulator", "--ids", ",".join(map(str, IDS))],
+        [sys.executable, "-m", "uamflight.backends.feetech.emulator", "--ids", ",".join(map(str, IDS))],
         stdout=subprocess.PIPE,
         text=True,
-        env=env,
     )
     assert proc.stdout is not None
     ready, _, _ = select.select([proc.stdout], [], [], 10.0)

@@ -43,11 +43,11 @@ from uamflight.backends.mavsdk.executor import install_on_running_loop
 from uamflight.backends.mavsdk.streams import (
     MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
     MAV_MODE_FLAG_SAFETY_ARMED,
-    PX4_MAIN_OFFBOARD,
     AutopilotTime,
     MotorMapping,
 )
 from uamflight.backends.mavsdk.telemetry import READY_NEEDS, Rates, Stats, TelemetryStore, route_mavsdk_log
+from uamflight.backends.px4_modes import PX4_MAIN_OFFBOARD
 from uamflight.config.app import MavsdkFlightBackend
 from uamflight.config.vehicle import VehicleConfig
 from uamflight.errors import FlightError

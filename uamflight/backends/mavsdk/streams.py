@@ -8,13 +8,18 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
+from uamflight.backends.px4_modes import (
+    PX4_MAIN_AUTO,
+    PX4_MAIN_OFFBOARD,
+    PX4_SUB_LAND,
+    PX4_SUB_LOITER,
+    PX4_SUB_TAKEOFF,
+    px4_main_sub,
+)
 from uamflight.ports import FlightMode
 
 #: Per-subscriber queue bound: 40 s of 250 Hz samples before one is dropped (counted).
 
-# PX4 custom_mode = main << 16 | sub << 24 (px4_custom_mode.h); MAVSDK's core/px4_custom_mode.hpp.
-PX4_MAIN_AUTO, PX4_MAIN_OFFBOARD = 4, 6
-PX4_SUB_TAKEOFF, PX4_SUB_LOITER, PX4_SUB_LAND = 2, 3, 6
 MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, MAV_MODE_FLAG_SAFETY_ARMED = 1, 128
 MAV_STATE_CRITICAL, MAV_STATE_EMERGENCY = 5, 6
 
@@ -27,7 +32,7 @@ def px4_mode(custom_mode: int, armed: bool, system_status: int) -> FlightMode:
     """
     if not armed:
         return "disarmed"
-    main, sub = (custom_mode >> 16) & 0xFF, (custom_mode >> 24) & 0xFF
+    main, sub = px4_main_sub(custom_mode)
     mode: FlightMode = "unknown"
     if main == PX4_MAIN_OFFBOARD:
         return "offboard"

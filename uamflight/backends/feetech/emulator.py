@@ -8,8 +8,8 @@ externally (`set_present`, from the SITL joints) it reports what it is told and 
 Why a thread and not an asyncio task: tests and the CLI drive the emulator from synchronous code and
 from event loops that come and go (one per pytest test); a thread that owns the master fd is
 independent of all of them, and select() releases the GIL so the driver's loop is not starved.
-The bench runs it in its own process (`python -m sim.feetech_emulator`) to keep its cost out of the
-driver's CPU time.
+The bench runs it in its own process (`python -m uamflight.backends.feetech.emulator`) to keep its
+cost out of the driver's CPU time.
 
 Fault injection per servo (`faults(id)`): silent, corrupt the next N replies' checksum, reply late,
 report error bits; bus-wide: echo every request (as some half-duplex adapters do), garbage before the
@@ -292,7 +292,7 @@ class FeetechEmulator:
         return out
 
 
-def _parse_ids(text: str) -> list[int]:
+def parse_ids(text: str) -> list[int]:
     ids = [int(x) for x in text.split(",") if x.strip()]
     if not ids or any(not 0 <= i <= codec.MAX_SERVO_ID for i in ids) or len(set(ids)) != len(ids):
         raise ValueError(f"bad servo ID list {text!r}: distinct integers 0..253, comma-separated")
@@ -314,14 +314,14 @@ def serve_forever(ids: Sequence[int], models: Mapping[int, int] | None = None, e
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m sim.feetech_emulator")
+    parser = argparse.ArgumentParser(prog="python -m uamflight.backends.feetech.emulator")
     parser.add_argument("--ids", default="11,32,13,1,2,3", help="comma-separated servo IDs")
     parser.add_argument("--echo", action="store_true", help="echo every request like some adapters do")
     args = parser.parse_args(argv)
     try:
-        ids = _parse_ids(args.ids)
+        ids = parse_ids(args.ids)
     except ValueError as exc:
-        print(f"feetech_emulator: {exc}", file=sys.stderr)
+        print(f"emulator: {exc}", file=sys.stderr)
         return 2
     return serve_forever(ids, echo=args.echo)
 
