@@ -13,12 +13,22 @@ import math
 import numpy as np
 
 from sim.scenario import RoofConfig
-from sim.world import roof_frame_ned
 from uamflight.config.vehicle import ArmSide, VehicleConfig
 from uamflight.model.arm import forward_kinematics, inverse_kinematics
 from uamflight.model.frames import quat_to_matrix
 
 Vec3 = tuple[float, float, float]
+
+
+def roof_frame_ned(roof: RoofConfig) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Unit vectors (downhill along the surface, across, upward normal) of the roof, NED."""
+    th = math.radians(roof.incline_deg)
+    ps = math.radians(roof.heading_deg)
+    # Downhill along the surface: horizontal heading direction tilted down (+z) by the incline.
+    a = np.array([math.cos(th) * math.cos(ps), math.cos(th) * math.sin(ps), math.sin(th)])
+    n = np.array([math.sin(th) * math.cos(ps), math.sin(th) * math.sin(ps), -math.cos(th)])
+    b = np.cross(n, a)
+    return a, b, n
 
 
 def landing_joints(

@@ -16,6 +16,7 @@ import numpy as np
 import pybullet as pb
 
 from sim import pbframes as pf
+from sim.poses import roof_frame_ned
 from sim.scenario import RoofConfig, Scenario
 from sim.urdf import SimVehicleParams, build_urdf
 from uamflight.config.vehicle import ARM_SIDES, VehicleConfig
@@ -50,17 +51,6 @@ class RoofPlane:
     point_ned_m: tuple[float, float, float]
     incline_deg: float
     heading_deg: float
-
-
-def roof_frame_ned(roof: RoofConfig) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Unit vectors (downhill along the surface, across, upward normal) of the roof, NED."""
-    th = math.radians(roof.incline_deg)
-    ps = math.radians(roof.heading_deg)
-    # Downhill along the surface: horizontal heading direction tilted down (+z) by the incline.
-    a = np.array([math.cos(th) * math.cos(ps), math.cos(th) * math.sin(ps), math.sin(th)])
-    n = np.array([math.sin(th) * math.cos(ps), math.sin(th) * math.sin(ps), -math.cos(th)])
-    b = np.cross(n, a)
-    return a, b, n
 
 
 def sim_params(vehicle: VehicleConfig, scenario: Scenario) -> SimVehicleParams:

@@ -8,8 +8,9 @@ import pytest
 from sim_helpers import no_roof
 
 from sim import pbframes as pf
+from sim.poses import roof_frame_ned
 from sim.scenario import Scenario
-from sim.world import World, roof_frame_ned
+from sim.world import World
 from uamflight.model.arm import forward_kinematics, sample_joints
 from uamflight.model.frames import quat_to_matrix
 

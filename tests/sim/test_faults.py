@@ -1,0 +1,92 @@
+"""sim.faults on its own (no PyBullet): the injector's effects per step and its gyro faults."""
+
+from __future__ import annotations
+
+import pytest
+
+from sim.faults import NO_EFFECTS, FaultInjector, injector_for
+from sim.scenario import FaultsConfig, Scenario
+
+IDS = (11, 32, 13, 1, 2, 3)
+GYRO_HZ = 250.0
+
+
+def _injector(faults: dict[str, object], seed: int = 1) -> FaultInjector:
+    return FaultInjector(FaultsConfig.model_validate(faults), IDS, GYRO_HZ, seed)
+
+
+def test_no_world_side_fault_no_injector() -> None:
+    assert injector_for(Scenario(), IDS, 1) is None
+    bus_only = Scenario.model_validate({"faults": {"servo_bus": {"timeout_rate": 0.1}}})
+    assert injector_for(bus_only, IDS, 1) is None  # the bus faults are the app-side backend's
+    dead = Scenario.model_validate({"faults": {"servo_bus": {"dead_servo_id": 13}}})
+    assert injector_for(dead, IDS, 1) is not None
+
+
+def test_gusts_act_during_their_window_only_and_add_up() -> None:
+    inj = _injector(
+        {
+            "gusts": [
+                {"at_s": 1.0, "force_ned_n": (0.0, 8.0, 0.0), "duration_s": 2.0},
+                {"at_s": 2.0, "force_ned_n": (1.0, 0.0, 0.0), "duration_s": 0.5},
+            ]
+        }
+    )
+    assert inj.step(0.999, {}) is NO_EFFECTS
+    assert inj.step(1.0, {}).gust_forces_ned_n == ((0.0, 8.0, 0.0),)
+    assert inj.step(2.2, {}).gust_forces_ned_n == ((0.0, 8.0, 0.0), (1.0, 0.0, 0.0))
+    assert inj.step(3.0, {}).gust_forces_ned_n == ()
+
+
+def test_effects_are_the_same_object_while_nothing_changes() -> None:
+    inj = _injector({"gusts": [{"at_s": 1.0, "force_ned_n": (0.0, 8.0, 0.0), "duration_s": 2.0}]})
+    a = inj.step(1.0, {})
+    assert inj.step(1.5, {}) is a
+    assert inj.step(3.5, {}) is not a
+
+
+def test_false_contact_at_a_fixed_time() -> None:
+    inj = _injector({"false_contact": {"at_s": 5.0, "torque_body_nm": (0.0, -1.0, 0.0), "duration_s": 0.2}})
+    assert inj.step(4.99, {}).torque_body_nm == (0.0, 0.0, 0.0)
+    assert inj.step(5.0, {}).torque_body_nm == (0.0, -1.0, 0.0)
+    assert inj.false_contact_s == 5.0
+    assert inj.step(5.19, {}).torque_body_nm == (0.0, -1.0, 0.0)
+    assert inj.step(5.2, {}).torque_body_nm == (0.0, 0.0, 0.0)
+
+
+def test_false_contact_after_the_first_true_contact() -> None:
+    inj = _injector({"false_contact": {"after_first_contact_s": 15.0, "duration_s": 0.15}})
+    assert inj.step(100.0, {}).torque_body_nm == (0.0, 0.0, 0.0)  # no contact yet: never
+    first = {"left": 40.0, "right": 42.0}
+    assert inj.step(54.99, first).torque_body_nm == (0.0, 0.0, 0.0)
+    assert inj.step(55.0, first).torque_body_nm == (1.0, 0.0, 0.0)  # 15 s after the earliest touch
+    assert inj.false_contact_s == 55.0
+
+
+def test_a_dead_servo_goes_limp_at_its_time() -> None:
+    inj = _injector({"servo_bus": {"dead_servo_id": 13, "dead_at_s": 60.0}})
+    assert inj.step(59.99, {}).limp_joints == ()
+    assert inj.step(60.0, {}).limp_joints == (IDS.index(13),)  # right q3: joint 2
+    unknown = _injector({"servo_bus": {"dead_servo_id": 99, "dead_at_s": 0.0}})
+    assert unknown.step(10.0, {}).limp_joints == ()
+
+
+def test_gyro_bias_jump_from_its_time() -> None:
+    inj = _injector({"gyro": {"bias_jump_at_s": 2.0, "bias_jump_rad_s": (0.5, 0.0, -0.25)}})
+    assert inj.gyro(1.99, 0.1, 0.2, 0.3) == (0.1, 0.2, 0.3)
+    assert inj.gyro(2.0, 0.1, 0.2, 0.3) == pytest.approx((0.6, 0.2, 0.05))
+
+
+def test_gyro_spikes_at_their_rate_on_one_axis_and_seeded() -> None:
+    rate_hz, spike = 5.0, 10.0
+    faults = {"gyro": {"spike_rate_hz": rate_hz, "spike_rad_s": spike}}
+    inj = _injector(faults, seed=3)
+    n = 25000  # 100 s of samples
+    out = [inj.gyro(k / GYRO_HZ, 0.0, 0.0, 0.0) for k in range(n)]
+    spiked = [s for s in out if s != (0.0, 0.0, 0.0)]
+    assert len(spiked) == inj.spikes
+    expected = n * rate_hz / GYRO_HZ  # Bernoulli per sample: 500, std ~ 22
+    assert abs(inj.spikes - expected) < 4.0 * expected**0.5
+    assert all(sorted(abs(v) for v in s) == [0.0, 0.0, spike] for s in spiked)
+    again = _injector(faults, seed=3)
+    assert [again.gyro(k / GYRO_HZ, 0.0, 0.0, 0.0) for k in range(n)] == out
