@@ -199,7 +199,7 @@ class SimCore:
     def _apply_faults(self, eff: FaultEffects) -> None:
         """This step's gusts; the held torque and limp joints when they changed (from the next step on)."""
         for f in eff.gust_forces_ned_n:
-            self.push_ned(f)
+            self.apply_force_ned(f)
         prev = self._fault_effects
         if eff is prev:
             return
@@ -210,7 +210,7 @@ class SimCore:
             if j not in prev.limp_joints:
                 self.servos.set_joint_enabled(j, False)  # torque off: only the gear train's backdrive
 
-    def push_ned(self, force_ned_n: Vec3) -> None:
+    def apply_force_ned(self, force_ned_n: Vec3) -> None:
         """A world-frame force at the body's CoM for the coming physics step only (NED) [N]."""
         pos, _ = self._get_pose(self._body, physicsClientId=self._cid)
         pb.applyExternalForce(
