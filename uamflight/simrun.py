@@ -14,8 +14,8 @@ from pathlib import Path
 from typing import Any
 
 from sim.scenario import Scenario, load_scenario
-from uamflight.app import Lifecycle
 from uamflight.backends.sim import SimBackend
+from uamflight.backends.sitl import PROBE_HEIGHT_ABOVE_ROOF_M, mission_for
 from uamflight.clock import SimEnded, wall_time_s
 from uamflight.config import (
     CONFIG_DIR,
@@ -29,15 +29,25 @@ from uamflight.mission.result import MissionResult
 from uamflight.mission.runner import Mission, PhaseHook
 from uamflight.model.frames import matrix_to_euler, quat_to_matrix, wrap_pi
 from uamflight.ports import Clock, Flight
-from uamflight.taps import MissionTap
+from uamflight.runtime import PortsHook, fly, open_outputs
+from uamflight.service import Lifecycle
+
+__all__ = [
+    "PROBE_HEIGHT_ABOVE_ROOF_M",  # the campaign's scenario checks read it here
+    "ContactEpisodes",
+    "RunOptions",
+    "SimReport",
+    "build_scenario",
+    "mission_for",
+    "run_sim",
+    "summarize",
+    "write_run_dir",
+]
 
 TRUTH_PERIOD_S = 0.005  # ground-truth contact sampling for detection latencies
 PATH_DECIMATION = 4  # the true path is kept at 50 Hz
 # A registered contact counts as true when its arm touched the roof at most this long before.
 LATENCY_WINDOW_S = 10.0
-# Default probing start above the roof's top-surface centre: high enough that the arms' probing pose
-# clears a 45 deg roof on the uphill side (0.52 m at the end-effector); the search pattern comes down.
-PROBE_HEIGHT_ABOVE_ROOF_M = 0.8
 
 
 @dataclass
@@ -66,22 +76,6 @@ class SimReport:
     summary: dict[str, Any]
     result: MissionResult
     trace: dict[str, Any]
-
-
-def mission_for(scenario: Scenario, cfg: MissionConfig, mode_3d: str | None) -> MissionConfig:
-    """The mission config with the scenario's probing start (above the roof) and an optional 3-D mode."""
-    if scenario.probe_start_ned_m is not None:
-        start = scenario.probe_start_ned_m
-    else:
-        cx, cy, cz = scenario.roof.center_ned_m
-        start = (cx, cy, cz - PROBE_HEIGHT_ABOVE_ROOF_M)
-    approach = cfg.approach.model_copy(update={"probe_start_ned_m": start, "yaw_deg": scenario.start.yaw_deg})
-    update: dict[str, Any] = {"approach": approach}
-    if mode_3d is not None:
-        update["mode_3d"] = cfg.mode_3d.model_copy(update={"enabled": mode_3d})
-    return MissionConfig.model_validate(
-        {**cfg.model_dump(), **{k: v.model_dump() for k, v in update.items()}}
-    )
 
 
 def build_scenario(
@@ -121,15 +115,16 @@ class Path3:
 
 
 @dataclass(frozen=True)
-class Outputs:
-    """Optional outputs of a run: Zenoh telemetry and an MCAP flight log (never needed to fly)."""
+class RunOptions:
+    """What a SITL run opens beside the mission: Zenoh telemetry and an MCAP flight log (never needed to
+    fly), and whether it runs as a service."""
 
     telemetry: TelemetryConfig | None = None
     vehicle_id: str = "sim"
     mcap_path: Path | None = None
     # As a service (the CLI, not the campaign's workers): SIGTERM/SIGINT land or stop, sd_notify.
     service: bool = False
-    debug_stall: tuple[float, float] | None = None  # (mission time, wall s): a stuck-loop test hook
+    ports_hook: PortsHook | None = None  # wraps the mission's ports (the CLI's hidden debug stall)
 
 
 async def _fly(
@@ -138,35 +133,18 @@ async def _fly(
     cfg: MissionConfig,
     live: PhaseHook | None,
     max_wall_s: float,
-    outputs: Outputs = Outputs(),
+    options: RunOptions = RunOptions(),
 ) -> tuple[Mission, ContactEpisodes, Path3, str | None]:
-    life = Lifecycle() if outputs.service else None
+    life = Lifecycle() if options.service else None
     m_flight: Flight = backend.flight
     m_clock: Clock = backend.clock
-    if life is not None and outputs.debug_stall is not None:
-        m_flight, m_clock = life.debug_stall(m_flight, m_clock, *outputs.debug_stall)
+    if life is not None and options.ports_hook is not None:
+        m_flight, m_clock = options.ports_hook(m_flight, m_clock, life)
     hook = live if life is None else life.phase_hook(live)
     mission = Mission(m_flight, backend.arms, m_clock, vehicle, cfg, on_phase=hook)
     episodes = ContactEpisodes()
     path = Path3()
     error: str | None = None
-    stack = contextlib.ExitStack()
-    publisher = log = None
-    if outputs.telemetry is not None:
-        from uamflight.telemetry.zenoh import TelemetryPublisher
-
-        publisher = TelemetryPublisher(outputs.vehicle_id, outputs.telemetry, loop=asyncio.get_running_loop())
-        publisher.start()
-        stack.callback(publisher.stop)
-    if outputs.mcap_path is not None:
-        from uamflight.telemetry.log import FlightLog
-
-        # Faster than real time the raw inputs arrive ~10x faster than on the drone: a deep queue (and
-        # a long final drain) keeps every sample instead of dropping the oldest.
-        log = FlightLog(outputs.mcap_path, queue_depth=2_000_000, metadata={"vehicle": vehicle.name})
-        log.start()
-        stack.callback(log.stop, 120.0)
-    tap = MissionTap(mission, publisher, log) if publisher is not None or log is not None else None
 
     async def watch_truth() -> None:
         clock = backend.clock
@@ -183,41 +161,33 @@ async def _fly(
         except SimEnded:
             return  # the world stopped after the mission: nothing more to watch
 
-    async def fly() -> None:
-        try:
-            await (mission.run() if life is None else life.fly(mission))
-        finally:
-            backend.stop()
-
-    async def run_tap() -> None:
-        if tap is None:
-            return
-        try:
-            await tap.run()
-        except SimEnded:
-            return
-
     try:
         # A wall-clock backstop only: every phase has its own timeout on sim time.
-        with stack:
+        async with contextlib.AsyncExitStack() as stack:
             if life is not None:
                 life.install_signals()
                 stack.callback(life.remove_signals)
-            async with asyncio.timeout(max_wall_s), asyncio.TaskGroup() as tg:
-                tg.create_task(backend.run(), name="sim.physics")
-                watcher = tg.create_task(watch_truth(), name="sim.truth")
-                tapper = tg.create_task(run_tap(), name="telemetry.tap")
-                dog = tg.create_task(life.watchdog(mission), name="sd.watchdog") if life else None
-                flight = tg.create_task(fly(), name="mission")
-                await asyncio.wait({flight})
-                if tap is not None:
-                    tap.sample()  # the final phase and outcome go out too
-                watcher.cancel()
-                tapper.cancel()
-                if dog is not None:
-                    dog.cancel()
-                if life is not None:
-                    life.notify.stopping(f"mission {mission.result.outcome} {mission.result.reason}".strip())
+            outputs = await open_outputs(
+                mission,
+                stack,
+                vehicle_id=options.vehicle_id,
+                telemetry=options.telemetry,
+                log_path=options.mcap_path,
+                # Faster than real time the raw inputs arrive ~10x faster than on the drone: a deep queue
+                # (and a long final drain) keeps every sample instead of dropping the oldest.
+                log_queue_depth=2_000_000,
+                log_drain_s=120.0,
+                log_metadata={"vehicle": vehicle.name},
+            )
+            async with asyncio.timeout(max_wall_s):
+                await fly(
+                    mission,
+                    {"sim.physics": backend.run(), "sim.truth": watch_truth()},
+                    outputs=outputs,
+                    lifecycle=life,
+                    guard_helpers=False,  # the world itself: if it fails, the run has failed
+                    on_mission_end=backend.stop,
+                )
     except* SimEnded:
         error = "sim_time_exceeded"
     except* TimeoutError:
@@ -237,7 +207,7 @@ def run_sim(
     mission_path: str | Path = CONFIG_DIR / "mission.yaml",
     max_wall_s: float = 600.0,
     live: PhaseHook | None = None,
-    outputs: Outputs = Outputs(),
+    options: RunOptions = RunOptions(),
 ) -> SimReport:
     vehicle = load_vehicle(vehicle_path)
     sc = build_scenario(scenario, slope_deg, roof_heading_deg, seed)
@@ -245,7 +215,7 @@ def run_sim(
     t0 = wall_time_s()
     backend = SimBackend(vehicle, sc, seed=sc.seed, gui=gui)
     try:
-        mission, episodes, path, error = asyncio.run(_fly(backend, vehicle, cfg, live, max_wall_s, outputs))
+        mission, episodes, path, error = asyncio.run(_fly(backend, vehicle, cfg, live, max_wall_s, options))
         result = mission.result
         gt = backend.truth()
     finally:

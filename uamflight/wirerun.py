@@ -1,36 +1,49 @@
 """Composition root of a wire-level SITL run (`uamflight sim --wire`): the drone's code path on a simulator.
 
 The world (sim.mavlink_bridge) runs in real time in a child process: a PX4-like autopilot on MAVLink/UDP
-and six servos on a pty. This process runs what the drone runs: `MavsdkFlight` (real MAVSDK), the
-Feetech driver on the pty (real pyserial), the mission, all on the RealClock. At the end the child
-hands over its ground truth, and the report is `uamflight.simrun.summarize`'s, so `--json` is the same.
+and six servos on a pty. This process runs what the drone runs: an app config with `flight: mavsdk` on
+the bridge's UDP port and `arms: feetech` on its pty, opened by `uamflight.backends.open_backends` and
+flown by `uamflight.app.fly_config` (real MAVSDK, the real serial driver, RealClock; telemetry and the
+flight log as `uamflight run` has them). Only the mission config comes from the scenario. At the end the
+child hands over its ground truth, and the report is `uamflight.simrun.summarize`'s, so `--json` is the same.
 
 Times in the report are on the autopilot's clock (sim time), like `uamflight sim`: the app's RealClock
-times are shifted by the offset the backend measured between the two clocks (`AutopilotTime`).
+times are shifted by the offset the backend measured between the two clocks (`AutopilotTime`). The
+flight log and telemetry stay on the app's clock (`wire.clock_offset_s` in the summary maps them).
 """
 
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import tempfile
-from dataclasses import asdict
+from dataclasses import asdict, dataclass
 from pathlib import Path
 from types import SimpleNamespace
-from typing import Any
+from typing import Any, cast
 
 import yaml
 
 from sim.bridge_client import BridgeProcess, free_udp_port
-from uamflight.backends.feetech.arms import FeetechArms
-from uamflight.backends.feetech.bus import FeetechBus
-from uamflight.backends.mavsdk import MavsdkFlight
-from uamflight.clock import RealClock, wall_time_s
-from uamflight.config import CONFIG_DIR, load_mission, load_vehicle
+from uamflight.app import fly_config
+from uamflight.backends import open_backends
+from uamflight.backends.mavsdk import MavsdkFlight, Stats
+from uamflight.clock import wall_time_s
+from uamflight.config import (
+    CONFIG_DIR,
+    AppConfig,
+    MissionConfig,
+    TelemetryConfig,
+    VehicleConfig,
+    load_mission,
+    load_vehicle,
+)
 from uamflight.config.app import FeetechArmsBackend, MavsdkFlightBackend
 from uamflight.errors import UamError
 from uamflight.mission.result import MissionResult
 from uamflight.mission.runner import Mission, PhaseHook
-from uamflight.simrun import ContactEpisodes, SimReport, build_scenario, mission_for, summarize
+from uamflight.service import Lifecycle
+from uamflight.simrun import ContactEpisodes, RunOptions, SimReport, build_scenario, mission_for, summarize
 
 # The servos are a Python thread in a busy child process, not a servo 1 m of cable away, and on a loaded
 # 2-core machine either process is descheduled for 30-100 ms now and then (measured): a reply can then
@@ -53,46 +66,71 @@ def _shift_result(result: MissionResult, offset_s: float) -> None:
         r.t_s -= offset_s
 
 
+@dataclass
+class _Flown:
+    mission: Mission | None  # None when the backends never opened
+    flight: MavsdkFlight | None
+    offset_s: float
+    error: str | None
+
+
+def wire_app_config(port: int, pty: str, options: RunOptions) -> AppConfig:
+    """The app config of a wire run: `uamflight run`'s mavsdk + feetech backends on the bridge's ports."""
+    mcap = options.mcap_path
+    return AppConfig(
+        vehicle_id=options.vehicle_id,
+        flight=MavsdkFlightBackend(url=f"udpin://127.0.0.1:{port}"),
+        arms=FeetechArmsBackend(port=pty, bus_margin_s=WIRE_BUS_MARGIN_S),
+        telemetry=options.telemetry if options.telemetry is not None else TelemetryConfig(),
+        log_dir=None if mcap is None else str(mcap.parent),
+    )
+
+
 async def _fly_wire(
-    bridge: BridgeProcess,
-    port: int,
-    vehicle_path: Path,
-    mission_cfg: Any,
+    app: AppConfig,
+    vehicle: VehicleConfig,
+    mission_cfg: MissionConfig,
     live: PhaseHook | None,
     max_wall_s: float,
-) -> tuple[Mission, MavsdkFlight, float, str | None]:
-    vehicle = load_vehicle(vehicle_path)
-    clock = RealClock()
-    t_start = clock.now()  # the bridge's sim time is ~0 now: the offset until a sample tells better
-    flight_cfg = MavsdkFlightBackend(url=f"udpin://127.0.0.1:{port}")
-    arms_cfg = FeetechArmsBackend(port=bridge.pty)
-    bus = FeetechBus(arms_cfg.port, arms_cfg.baud, arms_cfg.retries, margin_s=WIRE_BUS_MARGIN_S)
-    error: str | None = None
-    flight = MavsdkFlight(flight_cfg, vehicle, clock)
+    options: RunOptions,
+) -> _Flown:
+    life = Lifecycle()
+    t_start = asyncio.get_running_loop().time()  # the bridge's sim time is ~0 now: until a sample tells
+    flown = _Flown(None, None, t_start, None)
 
     def offset() -> float:
-        return flight.time_map.offset_s if flight.time_map.offset_s is not None else t_start
+        tm = None if flown.flight is None else flown.flight.time_map.offset_s
+        return tm if tm is not None else t_start
 
     def on_phase(name: str, t_s: float) -> None:
         if live is not None:
             live(name, t_s - offset())
 
-    arms = FeetechArms(vehicle, arms_cfg, clock, bus=bus)
-    mission = Mission(flight, arms, clock, vehicle, mission_cfg, on_phase=on_phase)
     try:
-        async with asyncio.timeout(max_wall_s), flight, arms, asyncio.TaskGroup() as tg:
-            backends = [
-                tg.create_task(flight.run(), name="mavsdk"),
-                tg.create_task(arms.run(), name="feetech"),
-            ]
-            await mission.run()
-            for t in backends:
-                t.cancel()
+        async with asyncio.timeout(max_wall_s), contextlib.AsyncExitStack() as stack:
+            if options.service:
+                life.install_signals()
+                stack.callback(life.remove_signals)
+            be = await open_backends(app, vehicle, stack)
+            flown.flight = cast(MavsdkFlight, be.flight)
+            log_name = None if options.mcap_path is None else options.mcap_path.name
+            flown.mission = await fly_config(
+                app,
+                be,
+                vehicle,
+                mission_cfg,
+                life,
+                stack,
+                on_phase=on_phase,
+                ports_hook=options.ports_hook,
+                log_name=log_name,
+            )
     except* TimeoutError:
-        error = "wall_time_exceeded"
+        flown.error = "wall_time_exceeded"
     except* UamError as eg:
-        error = type(eg.exceptions[0]).__name__
-    return mission, flight, offset(), error
+        flown.error = type(eg.exceptions[0]).__name__
+    flown.offset_s = offset()
+    return flown
 
 
 def run_wire(
@@ -107,40 +145,46 @@ def run_wire(
     max_wall_s: float = 600.0,
     live: PhaseHook | None = None,
     port: int | None = None,
+    options: RunOptions | None = None,
 ) -> SimReport:
+    options = options if options is not None else RunOptions()
     sc = build_scenario(scenario, slope_deg, roof_heading_deg, seed)
     cfg = mission_for(sc, load_mission(mission_path), mode_3d)
+    vehicle = load_vehicle(vehicle_path)
     t0 = wall_time_s()
     with tempfile.TemporaryDirectory(prefix="uamflight-wire-") as tmp:
         sc_path = Path(tmp) / "scenario.yaml"
         sc_path.write_text(yaml.safe_dump(sc.model_dump(mode="json")))
-        mission, flight, offset_s, error, truth = asyncio.run(
-            _run(sc_path, Path(vehicle_path), cfg, live, max_wall_s, port)
+        flown, truth = asyncio.run(
+            _run(sc_path, Path(vehicle_path), vehicle, cfg, live, max_wall_s, port, options)
         )
     wall = wall_time_s() - t0
-    result = mission.result
+    result = flown.mission.result if flown.mission is not None else MissionResult()
+    offset_s = flown.offset_s
     _shift_result(result, offset_s)
-    if error is not None:
-        result.outcome, result.reason = "failed", error
+    if flown.error is not None:
+        result.outcome, result.reason = "failed", flown.error
     roof = SimpleNamespace(**truth["roof"])
     gt = SimpleNamespace(
         t_s=truth["t_s"], pos_ned_m=tuple(truth["pos_ned_m"]), q_wxyz=tuple(truth["q_wxyz"]), roof=roof
     )
     episodes = ContactEpisodes(onsets={k: list(v) for k, v in truth["onsets"].items()})
     summary = summarize(sc, result, episodes, gt, wall)
+    stats = flown.flight.stats if flown.flight is not None else Stats()
     summary["wire"] = {
-        "gyro_samples": flight.stats.gyro_samples,
-        "motor_samples": flight.stats.motor_samples,
-        "setpoints_sent": flight.stats.setpoints_sent,
-        "setpoints_stale": flight.stats.setpoints_stale,
-        "link_losses": flight.stats.link_losses,
+        "gyro_samples": stats.gyro_samples,
+        "motor_samples": stats.motor_samples,
+        "setpoints_sent": stats.setpoints_sent,
+        "setpoints_stale": stats.setpoints_stale,
+        "link_losses": stats.link_losses,
         "bridge_slip_s": truth["status"]["slip_s"],
         "bridge_max_lag_s": truth["status"]["max_lag_s"],
         "arm_force_commands": truth["status"]["arm_force_commands"],
+        # app clock - autopilot clock [s]: the flight log and telemetry are stamped on the app's clock
+        "clock_offset_s": offset_s,
     }
-    tr = mission.ctx.pipeline.trace
     trace = {
-        "observer": {"t_s": [t - offset_s for t in tr.t_s], "tau_nm": tr.tau_nm, "armed": tr.armed},
+        "observer": {"t_s": [], "tau_nm": [], "armed": []},
         "threshold_nm": cfg.detector.threshold_nm,
         "detector_axes": list(cfg.detector.axes),
         "path": truth["path"],
@@ -148,17 +192,28 @@ def run_wire(
         "estimated_plane": None if result.plane is None else asdict(result.plane),
         "plan": None if result.plan is None else asdict(result.plan),
     }
+    if flown.mission is not None:
+        tr = flown.mission.ctx.pipeline.trace
+        trace["observer"] = {"t_s": [t - offset_s for t in tr.t_s], "tau_nm": tr.tau_nm, "armed": tr.armed}
     return SimReport(summary, result, trace)
 
 
 async def _run(
-    sc_path: Path, vehicle_path: Path, cfg: Any, live: PhaseHook | None, max_wall_s: float, port: int | None
-) -> tuple[Mission, MavsdkFlight, float, str | None, dict[str, Any]]:
+    sc_path: Path,
+    vehicle_path: Path,
+    vehicle: VehicleConfig,
+    cfg: MissionConfig,
+    live: PhaseHook | None,
+    max_wall_s: float,
+    port: int | None,
+    options: RunOptions,
+) -> tuple[_Flown, dict[str, Any]]:
     port = port or free_udp_port()
     bridge = await BridgeProcess.start(port, scenario=sc_path, vehicle=vehicle_path)
     try:
-        mission, flight, offset_s, error = await _fly_wire(bridge, port, vehicle_path, cfg, live, max_wall_s)
+        app = wire_app_config(port, bridge.pty, options)
+        flown = await _fly_wire(app, vehicle, cfg, live, max_wall_s, options)
         truth = await bridge.stop()
     finally:
         await bridge.kill()
-    return mission, flight, offset_s, error, truth
+    return flown, truth

@@ -7,7 +7,7 @@ from pathlib import Path
 import pytest
 
 from uamflight.config import load_mission, load_vehicle
-from uamflight.simrun import Outputs, run_sim
+from uamflight.simrun import RunOptions, run_sim
 from uamflight.telemetry.replay_exact import replay_exact
 
 pytestmark = [pytest.mark.sitl, pytest.mark.slow]
@@ -15,7 +15,7 @@ pytestmark = [pytest.mark.sitl, pytest.mark.slow]
 
 def test_replay_of_a_sitl_log_reproduces_contacts_and_plane(tmp_path: Path) -> None:
     mcap = tmp_path / "flight.mcap"
-    rep = run_sim(slope_deg=20.6, seed=11, outputs=Outputs(mcap_path=mcap))
+    rep = run_sim(slope_deg=20.6, seed=11, options=RunOptions(mcap_path=mcap))
     s = rep.summary
     assert s["landed"], s
     # The mission config the run used (its probing start came from the scenario; the pipeline did not).
@@ -49,7 +49,7 @@ def test_replay_reproduces_the_confirmation_and_the_spike_filter(fault_set: str,
         x for x in expand(Campaign.model_validate(data), faults.parent, seeds=1) if x.set_name == fault_set
     )
     mcap = tmp_path / "flight.mcap"
-    s = run_sim(scenario=spec.scenario, outputs=Outputs(mcap_path=mcap)).summary
+    s = run_sim(scenario=spec.scenario, options=RunOptions(mcap_path=mcap)).summary
     assert s["landed"] and s["false_contacts"] == 0, s
     out = replay_exact(mcap, load_vehicle(), load_mission())
     assert [(c["arm"], c["t_s"]) for c in out["contacts"]] == [(c["arm"], c["t_s"]) for c in s["contacts"]]

@@ -39,7 +39,7 @@ Outcome = tuple[str, dict[str, Any]]  # run id, {"summary": ..., "trace": ..., "
 def worker_run(payload: dict[str, Any]) -> dict[str, Any]:
     """One run in a worker: the scenario travels as plain data and is validated again here."""
     from sim.scenario import Scenario
-    from uamflight.simrun import Outputs, run_sim
+    from uamflight.simrun import RunOptions, run_sim
 
     sc = Scenario.model_validate(payload["scenario"])
     tmp = None
@@ -57,7 +57,7 @@ def worker_run(payload: dict[str, Any]) -> dict[str, Any]:
                 scenario=sc,
                 mode_3d=payload["mode_3d"],
                 max_wall_s=payload["max_wall_s"],
-                outputs=Outputs(mcap_path=log),
+                options=RunOptions(mcap_path=log),
             )
             out: dict[str, Any] = {"summary": rep.summary, "trace": rep.trace}
         except Exception as exc:  # a bug in one run must not end the campaign: it is recorded and reported

@@ -31,5 +31,9 @@ def add_parser(sub: Any) -> None:
 def run(args: argparse.Namespace) -> int:
     from uamflight.app import run_app
 
-    stall = None if args.debug_stall_at is None else (args.debug_stall_at, args.debug_stall_for)
-    return run_app(args.config, args.state_dir, stall)
+    hook = None
+    if args.debug_stall_at is not None:
+        from uamflight.debug.stall import stall_hook
+
+        hook = stall_hook(args.debug_stall_at, args.debug_stall_for)
+    return run_app(args.config, args.state_dir, hook)

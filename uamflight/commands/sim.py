@@ -73,7 +73,7 @@ def run(args: argparse.Namespace) -> int:
     if args.port is not None:
         return _usage_error("--port needs --wire")
     try:
-        from uamflight.simrun import Outputs, run_sim
+        from uamflight.simrun import run_sim
     except ImportError as exc:
         print(f"uamflight sim: needs the simulator (pip install 'uamflight[sim]'): {exc}", file=sys.stderr)
         return 1
@@ -88,13 +88,15 @@ def run(args: argparse.Namespace) -> int:
         mission_path=args.mission,
         max_wall_s=args.max_wall_s,
         live=None if args.json else _print_phase,
-        outputs=_outputs(args, Outputs),
+        options=_options(args),
     )
     return _finish(args, report)
 
 
-def _outputs(args: argparse.Namespace, outputs_cls: Any) -> Any:
+def _options(args: argparse.Namespace) -> Any:
+    """Telemetry, the flight log (`--log DIR`: DIR/flight.mcap) and the service: the same with --wire."""
     from uamflight.config import TelemetryConfig
+    from uamflight.simrun import RunOptions
 
     tel = None
     if args.telemetry:
@@ -108,9 +110,13 @@ def _outputs(args: argparse.Namespace, outputs_cls: Any) -> Any:
             ground_stations_file=None if args.ground_stations is None else str(args.ground_stations),
         )
     mcap = None if args.log is None else args.log / "flight.mcap"
-    stall = None if args.debug_stall_at is None else (args.debug_stall_at, args.debug_stall_for)
-    return outputs_cls(
-        telemetry=tel, vehicle_id=args.vehicle_id, mcap_path=mcap, service=True, debug_stall=stall
+    hook = None
+    if args.debug_stall_at is not None:
+        from uamflight.debug.stall import stall_hook
+
+        hook = stall_hook(args.debug_stall_at, args.debug_stall_for)
+    return RunOptions(
+        telemetry=tel, vehicle_id=args.vehicle_id, mcap_path=mcap, service=True, ports_hook=hook
     )
 
 
@@ -135,6 +141,7 @@ def _run_wire(args: argparse.Namespace) -> int:
         max_wall_s=args.max_wall_s,
         live=None if args.json else _print_phase,
         port=args.port,
+        options=_options(args),
     )
     return _finish(args, report)
 

@@ -40,6 +40,14 @@ class FeetechArmsBackend(Strict):
     retries: int = Field(default=2, ge=0, le=10, description="bus-level retries per transaction")
     cycle_hz: float = Field(default=100.0, gt=0.0, le=1000.0, description="full-state read rate [Hz]")
     on_servo_lost: Literal["hold", "torque_off"] = Field(default="hold", description="safe state")
+    bus_margin_s: float = Field(
+        default=0.004,  # = uamflight.backends.feetech.bus.DEFAULT_MARGIN_S (a test keeps them equal)
+        gt=0.0,
+        le=1.0,
+        description="per-transaction slack beyond the wire time [s]: USB turnaround (~1 ms on CH343/CP2102,"
+        " FTDI at latency_timer 1) plus scheduling; 4 ms suits a real adapter. The wire SITL's servos are a"
+        " thread in a busy child process on a loaded machine, late by 30-100 ms now and then: it uses 0.25 s",
+    )
 
 
 FlightBackend = Annotated[SimFlightBackend | MavsdkFlightBackend, Field(discriminator="type")]
