@@ -1,4 +1,4 @@
-"""`runtime.fly` and `runtime.open_outputs` on fakes: one task group, helpers, outputs that never break a flight."""
+"""runtime.fly and open_outputs on fakes: one task group, its helpers, outputs that never hurt a flight."""
 
 from __future__ import annotations
 
