@@ -72,7 +72,7 @@ class _Flown:
     mission: Mission | None  # None when the backends never opened
     flight: MavsdkFlight | None
     offset_s: float
-    error: str | None
+    error: Reason | None
 
 
 def wire_app_config(port: int, pty: str, options: RunOptions) -> AppConfig:
@@ -129,7 +129,10 @@ async def _fly_wire(
     except* TimeoutError:
         flown.error = Reason.WALL_TIME_EXCEEDED
     except* UamError as eg:
-        flown.error = type(eg.exceptions[0]).__name__
+        # The error's own reason, as the mission reports it. Only a ConfigError has none, and the wire run
+        # validated the config it built itself before the world started.
+        error: Reason = getattr(eg.exceptions[0], "reason", Reason.LINK_ERROR)
+        flown.error = error
     flown.offset_s = offset()
     return flown
 

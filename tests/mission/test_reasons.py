@@ -53,7 +53,7 @@ ERROR_REASONS = {
 
 # wirerun reports the class name of an exception that escaped the run ("FlightError"), not a reason: kept as
 # it is (--json), the one reason that is a str and not a member (MissionResult.reason is `Reason | str`).
-KNOWN_NON_MEMBERS = ["uamflight/wirerun.py: type(eg.exceptions[0]).__name__"]
+KNOWN_NON_MEMBERS: list[str] = []
 
 
 def test_every_member_keeps_its_string() -> None:
@@ -108,7 +108,8 @@ def test_every_reason_raised_in_the_code_is_a_member() -> None:
                 continue
             seen += 1
             if isinstance(arg, (ast.Constant, ast.JoinedStr)) or (
-                isinstance(arg, ast.Attribute) and arg.attr != "reason" and not _is_member(arg)
+                # forwarding a scanned holder (`x.reason`, `x.error`) is fine: its own assignment is scanned
+                isinstance(arg, ast.Attribute) and arg.attr not in ("reason", "error") and not _is_member(arg)
             ):
                 bad.append(f"{path.relative_to(ROOT)}: {ast.unparse(arg)}")
     assert seen > 25  # the scan finds the raise sites
