@@ -3,11 +3,14 @@
 In-process through `uamflight.cli.main` (fast); a few real subprocess runs at the end check the same from
 the outside. Every case is built so that it must fail before anything is flown, opened or plotted: bad
 values come with a missing file or port, so even a value the command wrongly accepted ends in a clean
-failure rather than a flight (and the exit code then still shows which check caught it).
+failure rather than a flight. That missing file fails on its own (`sim`, `workspace`, `monitor` and
+`campaign` exit 2 with "cannot read"), so neither the exit code nor a generic word shows which check
+caught a bad value: every numeric case asserts the message of the option's own check, which names it.
 """
 
 from __future__ import annotations
 
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -89,29 +92,59 @@ OUT_OF_RANGE = [
 SERVO_ID_BAD = ["-1", "254", "255", "300", "abc", "", "1.0", "0x100", "9" * 100, "nan"]
 
 
-def _with(base: str, option: str, value: str) -> list[str]:
+def _with(base: str, option: str, value: str, joined: bool = False) -> list[str]:
+    """BASE with OPTION set to VALUE; `joined` passes `--opt=value`, so a value such as '-inf' reaches the
+    command's range check instead of argparse taking it for a flag."""
     argv = list(BASES[base])
     if option in argv:  # replace the base's own value of this option
         i = argv.index(option)
+        if joined:
+            del argv[i : i + 2]
+            return [*argv, f"{option}={value}"]
         argv[i + 1] = value
         return argv
-    return [*argv, option, value]
+    return [*argv, f"{option}={value}"] if joined else [*argv, option, value]
 
 
-def _numeric_cases() -> list[tuple[list[str], tuple[int, ...]]]:
-    cases: list[tuple[list[str], tuple[int, ...]]] = []
+# The message of the check that must refuse a value, per (base, option): by default the command's own
+# range check ("--slope must be within 0..60", "--margin-ms must be in (0, 1000]"). These three say it
+# in other words (the first two do not name the option: see the report of issue #22).
+RANGE_MESSAGE = {
+    ("servo-write", "--value"): "does not fit a sign-magnitude field",
+    ("servo-set-baud", "--new-baud"): "not supported; one of",
+    ("servo-scan", "--retries"): "argument --retries: invalid choice",
+}
+
+
+def _range_message(base: str, option: str) -> str:
+    return RANGE_MESSAGE.get((base, option), f"{option} must be ")
+
+
+# A case: the command line, the exit codes allowed, and a pattern the last message line must match.
+Case = tuple[list[str], tuple[int, ...], str]
+
+
+def _numeric_cases() -> list[Case]:
+    cases: list[Case] = []
     for base, option, kind in NUMERIC:
+        # argparse's conversion ("argument --seed: invalid int value", "argument --slope: expected one
+        # argument" for '-inf') or, for a value that parses (e.g. '1e400' -> inf), the range check: both
+        # name the option, the base's own failure ("cannot read") does not.
+        own = rf"argument {re.escape(option)}: |{re.escape(_range_message(base, option))}"
         for value in BAD_INTS if kind == "int" else BAD_FLOATS:
-            # A value that parses (e.g. '1e400' -> inf) is refused by the range check: exit 2 as well.
-            cases.append((_with(base, option, value), (2,)))
+            cases.append((_with(base, option, value), (2,), own))
     return cases
 
 
-def _range_cases() -> list[tuple[list[str], tuple[int, ...]]]:
-    return [(_with(b, o, v), (2,)) for b, o, values in OUT_OF_RANGE for v in values]
+def _range_cases() -> list[Case]:
+    return [
+        (_with(b, o, v, joined=True), (2,), re.escape(_range_message(b, o)))
+        for b, o, values in OUT_OF_RANGE
+        for v in values
+    ]
 
 
-def _id(case: tuple[list[str], tuple[int, ...]]) -> str:
+def _id(case: Case) -> str:
     return " ".join(a if len(a) <= 20 else a[:17] + "..." for a in case[0])
 
 
@@ -120,19 +153,19 @@ RANGE_CASES = _range_cases()
 
 
 @pytest.mark.parametrize("case", NUMERIC_CASES, ids=[_id(c) for c in NUMERIC_CASES])
-def test_bad_numbers_are_usage_errors(case: tuple[list[str], tuple[int, ...]]) -> None:
-    argv, codes = case
-    assert_clean_failure(run_cli(argv), codes)
+def test_bad_numbers_are_usage_errors(case: Case) -> None:
+    argv, codes, own = case
+    run = run_cli(argv)
+    assert_clean_failure(run, codes)
+    assert re.search(own, run.last_err_line), f"not refused by its own check: {run.last_err_line!r}"
 
 
 @pytest.mark.parametrize("case", RANGE_CASES, ids=[_id(c) for c in RANGE_CASES])
-def test_out_of_range_numbers_are_usage_errors(case: tuple[list[str], tuple[int, ...]]) -> None:
-    argv, codes = case
+def test_out_of_range_numbers_are_usage_errors(case: Case) -> None:
+    argv, codes, own = case
     run = run_cli(argv)
     assert_clean_failure(run, codes)
-    assert any(w in run.last_err_line for w in ("must", "invalid", "not", "expected", "error")), (
-        run.last_err_line
-    )
+    assert re.search(own, run.last_err_line), f"not refused by its range check: {run.last_err_line!r}"
 
 
 @pytest.mark.parametrize("base", sorted(BASES))
