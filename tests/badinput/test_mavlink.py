@@ -15,8 +15,6 @@ from types import SimpleNamespace
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
-
-pytest.importorskip("pymavlink")
 from pymavlink.dialects.v20 import common as mav
 
 from sim.autopilot import Autopilot
@@ -51,7 +49,12 @@ def link() -> Iterator[Px4Link]:
 
 def _finite_state(link: Px4Link) -> None:
     ap = link.ap
-    assert all(math.isfinite(v) for v in (*ap.sp_pos, ap.sp_yaw)) if hasattr(ap, "sp_pos") else True
+    assert all(math.isfinite(v) for v in (*ap.sp_vec, ap.sp_yaw)), (ap.sp_vec, ap.sp_yaw)
+    assert all(math.isfinite(v) for v in (*ap.hold_pos, ap.hold_yaw, ap.takeoff_z, *ap.u)), (
+        ap.hold_pos,
+        ap.takeoff_z,
+        ap.u,
+    )
 
 
 def _works_afterwards(link: Px4Link) -> None:
@@ -112,17 +115,46 @@ COMMANDS = [
 
 @pytest.mark.parametrize("cmd", COMMANDS)
 @pytest.mark.parametrize("value", HOSTILE, ids=[repr(v) for v in HOSTILE])
-@pytest.mark.parametrize("armed", [False, True])
-def test_command_long_with_hostile_params(link: Px4Link, cmd: int, value: float, armed: bool) -> None:
-    if armed:
-        link.ap.arm(0.0)
-        link.ap.landed = False  # in the air: the refusals that depend on it (disarm, takeoff) are exercised
+@pytest.mark.parametrize("state", ["disarmed", "on-ground", "in-air"])
+def test_command_long_with_hostile_params(cmd: int, value: float, state: str) -> None:
     g = _gcs()
     for slot in range(7):
+        link = _new_link()  # one per slot: an accepted command (a take-off) would change what the next meets
+        if state != "disarmed":
+            link.ap.arm(
+                0.0
+            )  # armed on the ground: a take-off is accepted, so its altitude check is exercised
+        if state == "in-air":
+            link.ap.landed = False  # the refusals that depend on it (disarm, takeoff) are exercised
         params = [0.0] * 7
         params[slot] = value
         link.receive(g.command_long_encode(1, 1, cmd, 0, *params).pack(g))
-    _works_afterwards(link)
+        _finite_state(link)
+        _works_afterwards(link)
+
+
+@pytest.mark.parametrize("value", [math.nan, math.inf, -math.inf], ids=repr)
+@pytest.mark.parametrize("mask", [0b100111111000, 0b100111000111], ids=["position", "velocity"])
+def test_a_hostile_yaw_with_a_valid_setpoint_keeps_the_previous_yaw(
+    link: Px4Link, value: float, mask: int
+) -> None:
+    # Bit 10 clear: the yaw field is used. The setpoint itself is valid, so only the yaw check can drop it.
+    link.ap.arm(0.0)
+    g = _gcs()
+    link.receive(
+        g.set_position_target_local_ned_encode(
+            0, 1, 1, mav.MAV_FRAME_LOCAL_NED, mask, 1, 2, -3, 0.1, 0.2, -0.3, 0, 0, 0, value, 0
+        ).pack(g)
+    )
+    assert link.rec.setpoints == 1
+    assert link.ap.sp_yaw == 0.0
+    _finite_state(link)
+
+
+def _f32(v: float) -> float:
+    import struct  # here, not at the top: another branch edits this file's imports
+
+    return float(struct.unpack("<f", struct.pack("<f", v))[0])  # MAVLink carries the fields as float32
 
 
 @pytest.mark.parametrize("value", HOSTILE, ids=[repr(v) for v in HOSTILE])
@@ -131,6 +163,7 @@ def test_setpoints_with_hostile_values_never_reach_the_autopilot_as_non_finite(
     link: Px4Link, value: float, mask: int
 ) -> None:
     link.ap.arm(0.0)
+    before = (link.ap.sp_kind, link.ap.sp_vec, link.ap.sp_yaw, link.rec.setpoints)
     g = _gcs()
     link.receive(
         g.set_position_target_local_ned_encode(
@@ -152,10 +185,21 @@ def test_setpoints_with_hostile_values_never_reach_the_autopilot_as_non_finite(
             value,
         ).pack(g)
     )
-    sp = getattr(link.ap, "sp", None)
-    if isinstance(sp, tuple):
-        assert all(math.isfinite(v) for v in sp)
-    assert math.isfinite(link.ap.sp_yaw)
+    _finite_state(link)
+    # What the bridge must do, from the MAVLink type_mask bits (0 = use the field): position (bits 0-2)
+    # first, else velocity (bits 3-5), else an acceleration/force setpoint it does not fly.
+    kind = "position" if not mask & 0b111 else "velocity" if not mask & 0b111000 else None
+    v32 = _f32(value)
+    if kind is None or not math.isfinite(v32):
+        # Dropped: the autopilot keeps its previous setpoint and no setpoint is counted.
+        assert (link.ap.sp_kind, link.ap.sp_vec, link.ap.sp_yaw, link.rec.setpoints) == before
+    else:
+        # A finite value is taken as sent, even 1e38 m: the bridge checks finiteness, not plausibility
+        # (PX4 does not bound an offboard setpoint either; the mission's own setpoints are bounded).
+        assert (link.ap.sp_kind, link.ap.sp_vec) == (kind, (v32, v32, v32))
+        assert link.rec.setpoints == before[3] + 1
+        yaw_used = not mask & 0x400  # bit 10 clear: the yaw field is used
+        assert link.ap.sp_yaw == (v32 if yaw_used else before[2])
     _works_afterwards(link)
 
 
