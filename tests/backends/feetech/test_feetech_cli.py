@@ -178,4 +178,9 @@ def test_bench_quick_json_reports_measured_numbers(capsys: pytest.CaptureFixture
     assert out["cycles"] == 1000 and out["cycles_per_s"] > 0
     assert out["bus_stats"]["transactions"] >= 2000  # retries add transactions on a loaded machine
     assert out["wire_us_per_cycle_1mbaud"] == pytest.approx(1900.0)
-    assert 0 < out["overhead_fraction_of_wire"] < 10
+    # The README's target: the driver's software costs at most 10 % of the wire time (measured 5.4 %;
+    # 3.9-5.3 % in three runs at load average 4.5 on this 2-core machine). It is CPU time, not wall time,
+    # so a stalled process does not inflate it; retries would (more transactions per cycle), and a bus
+    # that needs them is what this bound should catch. 0.10 leaves about 2x over the loaded runs.
+    assert 0 < out["overhead_fraction_of_wire"] <= 0.10, out["overhead_fraction_of_wire"]
+    assert out["targets"]["overhead_fraction_of_wire<=0.10"] is True

@@ -36,12 +36,14 @@ async def bridge() -> AsyncIterator[BridgeProcess]:
     try:
         yield b
     finally:
-        status = None
-        with contextlib.suppress(Exception):
+        try:
             status = (await b.stop())["status"]
-        await b.kill()
-        if status is not None:  # whatever the test did: the kill command never went out
-            assert status["arm_force_commands"] == 0, status["commands"]
+        finally:
+            await b.kill()
+        # Whatever the test did: the kill command never went out. A bridge that cannot report its status
+        # fails the test (no suppress): the booby trap above raises inside the product, whose own
+        # `except Exception` could swallow it, so this count is the check that cannot be bypassed.
+        assert status["arm_force_commands"] == 0, status["commands"]
 
 
 @pytest.fixture

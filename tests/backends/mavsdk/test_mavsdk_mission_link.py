@@ -52,9 +52,14 @@ async def test_link_lost_in_flight_mission_fails_over_and_px4_lands(
         res = m.result
         names = [p.name for p in res.phases]
         assert cut and "approach" in names and "failsafe" in names, names
-        assert res.outcome in ("aborted", "failed") and res.reason.replace("_", "").lower() == "linkerror", (
-            res
-        )
+        # The mission aborts on the LinkError, and its own safe ending (land in place) cannot reach an
+        # autopilot that no longer answers: it says so with `failed`, the one outcome that admits it could
+        # not bring the vehicle down itself (campaign.expect.unsafe_ending counts it as unsafe). That the
+        # vehicle still ends down is the autopilot's failsafe, checked below, not the mission's doing.
+        assert (res.outcome, res.reason) == ("failed", "link_error"), res
+        assert (
+            "the safe ending failed too" in res.message and "no answer from the autopilot" in res.message
+        ), res.message
         assert not res.landed
         # The autopilot, with no setpoints and no link, lands and disarms on its own failsafe.
         async with asyncio.timeout(30.0):
@@ -63,7 +68,10 @@ async def test_link_lost_in_flight_mission_fails_over_and_px4_lands(
                 if st["landed"] and not st["armed"]:
                     break
                 await asyncio.sleep(0.2)
-        assert st["failsafe_latched"] or st["mode"] == "disarmed"
+        # Not `mode == "disarmed"`: every disarm sets it. The latch is set only while the autopilot is in its
+        # offboard-loss failsafe and cleared by any later arm/land/takeoff command, so it proves that PX4's
+        # failsafe, not a command of the mission, did the landing.
+        assert st["failsafe_latched"] is True, st
         assert st["arm_force_commands"] == 0
     finally:
         with contextlib.suppress(Exception):
