@@ -45,6 +45,10 @@ def test_mini_campaign_table_matches_results(tmp_path: Path, capsys: pytest.Capt
     assert rc == 0, recs
     assert [r["run_id"] for r in recs] == ["s20-000", "s20-001"]
     assert all(r["landed"] and r["set"] == "s20" and r["params"]["incline_deg"] == 20.6 for r in recs)
+    # The README's paper-campaign claim: <= 0.5 deg with +-5 % thrust mismatch (measured max 0.18 over 9
+    # runs). These two runs are deterministic (seeded draws); 0.5 is the claim itself, about 3x the
+    # measured worst, and a wrong plane (~17 deg) or a mismatch the observer cannot absorb fails it.
+    assert all(abs(r["incline_error_deg"]) <= 0.5 for r in recs), [r["incline_error_deg"] for r in recs]
     table = (out / "table.md").read_text()
     assert parse_table_errors(table) == {"s20": [round(r["incline_error_deg"], 2) for r in recs]}
     assert table in capsys.readouterr().out

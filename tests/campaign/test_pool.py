@@ -19,11 +19,18 @@ def _payloads(*kinds: str) -> list[dict[str, Any]]:
     return [{"run_id": f"r{i}-{k}", "do": k} for i, k in enumerate(kinds)]
 
 
+# A run's deadline starts when it is handed over, and for a replacement worker that includes the spawn
+# start-up (pool.py starts the process and sends the payload at once): 0.3 s here idle, and a loaded 2-core
+# CI stalls a process for up to 0.37 s (tests/backends/feetech/conftest.py). 10 s leaves > 10x for an `ok`
+# run on a fresh worker while still far below the 120 s the `hang` run would sleep.
+HARD_TIMEOUT_S = 10.0
+
+
 def test_each_failure_is_recorded_for_its_run_and_the_others_go_on() -> None:
     payloads = _payloads("ok", "exit", "ok", "raise", "segv", "ok", "hang", "ok")
     t0 = time.monotonic()
-    got = {p["run_id"]: out for p, out in run_local(payloads, 2, work, _crash, hard_timeout_s=3.0)}
-    assert time.monotonic() - t0 < 30.0
+    got = {p["run_id"]: out for p, out in run_local(payloads, 2, work, _crash, hard_timeout_s=HARD_TIMEOUT_S)}
+    assert time.monotonic() - t0 < 30.0  # the hang costs its 10 s deadline, not its 120 s sleep
     assert sorted(got) == sorted(p["run_id"] for p in payloads)  # every run exactly once
     assert [got[f"r{i}-ok"]["summary"]["run_id"] for i in (0, 2, 5, 7)] == [
         "r0-ok",
@@ -34,7 +41,7 @@ def test_each_failure_is_recorded_for_its_run_and_the_others_go_on() -> None:
     assert got["r1-exit"] == {"crash": "worker_died", "message": "worker process exit code 7"}
     assert got["r3-raise"] == {"crash": "exception", "message": "ValueError: boom"}
     assert got["r4-segv"] == {"crash": "worker_died", "message": "worker process killed by SIGSEGV"}
-    assert got["r6-hang"] == {"crash": "worker_timeout", "message": "no result within 3 s: killed"}
+    assert got["r6-hang"] == {"crash": "worker_timeout", "message": "no result within 10 s: killed"}
     assert not multiprocessing.active_children()
 
 

@@ -162,6 +162,7 @@ def _reduced_set() -> list[tuple[str, dict[str, Any], dict[str, Any]]]:
 
 
 REDUCED = _reduced_set()
+FAULT_RUN_MAX_ABS_INCLINE_ERROR_DEG = 0.5  # the README incline target; the test argues the margin
 # Expected outcomes this product does not meet yet (docs/reliability.md, "open"): strict xfail, so a fix
 # turns them into failures that ask for the mark to go. (false-contact-active: fixed by the contact
 # confirmation; gyro-spikes-big: by the rate-step filter.)
@@ -185,3 +186,8 @@ def test_fault_outcome_is_the_expected_one(
     assert s["reason"] == expect["reason"], what
     if "max_abs_incline_error_deg" in expect and s["outcome"] == "landed":
         assert abs(s["incline_error_deg"]) <= expect["max_abs_incline_error_deg"], what
+        # faults.yaml's 3.0 deg is the campaign's pass line (a wrong-plane landing is ~17 deg off). The
+        # README claims <= 0.5 deg, and the 144 landings of the full fault campaign measured max 0.36 deg;
+        # each run here is the first seed of its set, so it is one of those 144 and deterministic: the
+        # project's 0.5 deg target leaves 0.14 deg over the worst landing measured under any fault.
+        assert abs(s["incline_error_deg"]) <= FAULT_RUN_MAX_ABS_INCLINE_ERROR_DEG, what

@@ -17,11 +17,18 @@ pytestmark = [pytest.mark.sitl, pytest.mark.slow]
 SCHEMA = json.loads((Path(__file__).parents[2] / "docs" / "sim-summary.schema.json").read_text())
 
 
+# The README's incline target, <= 0.5 deg (the paper: 2.87 deg). A run is deterministic for its seed; on
+# b0ce813 these measure 0.16 (11.3), 0.08 (20.6), 0.11 (30.5) and -0.16 deg (flat), and the paper campaign
+# with mismatch max 0.18: about 3x margin for a change of the flight that moves the estimate, while a
+# wrong-plane landing (~17 deg) or a drifting fit (> 0.5 deg) fails. The acceptance was 1.5 deg.
+MAX_ABS_INCLINE_ERROR_DEG = 0.5
+
+
 @pytest.mark.parametrize("slope", [11.3, 20.6, 30.5])
-def test_paper_slopes_land_within_1_5_deg(slope: float) -> None:
+def test_paper_slopes_land_within_0_5_deg(slope: float) -> None:
     s = run_sim(slope_deg=slope, seed=1).summary
     assert s["landed"], s
-    assert abs(s["incline_error_deg"]) <= 1.5, s
+    assert abs(s["incline_error_deg"]) <= MAX_ABS_INCLINE_ERROR_DEG, s
     assert s["false_contacts"] == 0
     assert s["final_tilt_deg"] < 5.0  # landed with a level body
     jsonschema.validate(s, SCHEMA)
@@ -30,7 +37,7 @@ def test_paper_slopes_land_within_1_5_deg(slope: float) -> None:
 def test_flat_roof_lands() -> None:
     s = run_sim(slope_deg=0.0, seed=2).summary
     assert s["landed"], s
-    assert abs(s["incline_error_deg"]) <= 1.5
+    assert abs(s["incline_error_deg"]) <= MAX_ABS_INCLINE_ERROR_DEG, s
 
 
 def test_too_steep_is_refused_and_lands_back() -> None:

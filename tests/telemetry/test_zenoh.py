@@ -104,6 +104,7 @@ async def test_every_topic_arrives_at_its_configured_rate(loopback: Loopback) ->
                     # that outruns the link is dropped by Zenoh (by design: the latest value wins).
                     await asyncio.sleep(0.002)
             rates = loopback.vehicle.rates_hz
+            streams = ("observer", "state", "arms", "health")
             expected = {
                 "observer": round(n * dt * rates.observer),
                 "state": round(n * dt * rates.state),
@@ -114,22 +115,32 @@ async def test_every_topic_arrives_at_its_configured_rate(loopback: Loopback) ->
                 "landing": 5,
                 "log": 5,
             }
-            ok = await asyncio.to_thread(
-                gs.wait_for, lambda s: all(s.counts[t] >= c for t, c in expected.items()), 5.0
-            )
+            # The sending side is exact: the rate limit runs on the messages' sim time, not the wall clock.
+            # A slot's sample may come up to 10 % early, so a window holds at most one extra (fence post).
+            for topic, c in expected.items():
+                q = tp.stats.queued[topic]
+                assert c <= q <= (c + 1 if topic in streams else c), (topic, tp.stats.queued)
+                assert tp.stats.rate_limited[topic] == (n - q if topic in streams else 0), (
+                    tp.stats.rate_limited
+                )
+            assert sum(tp.stats.dropped.values()) == 0
+
+            # The receiving side: events are BLOCK (reliable), so all of them. The streams are DROP: a put
+            # that finds Zenoh's queue full is discarded (by design: the latest value wins), which on this
+            # loopback happens only when a loaded machine stalls the worker or the subscriber. None was
+            # lost in 10 runs here; 5 % is the stated tolerance for a stall, while a broken rate limit or a
+            # lost subscription fails the exact sending-side counts above or loses far more than 5 %.
+            def enough(got: dict[str, int]) -> bool:
+                return all(got[t] >= (0.95 * c if t in streams else c) for t, c in expected.items())
+
+            ok = await asyncio.to_thread(gs.wait_for, lambda s: enough(s.counts), 5.0)
             await asyncio.sleep(0.2)  # anything extra would arrive now
             counts = gs.store.snapshot().counts
             assert ok, counts
             for topic, c in expected.items():
-                # A slot's sample may come up to 10 % early, so a window holds at most one extra (fence post).
-                assert (
-                    c <= counts[topic] <= (c + 1 if topic in ("observer", "state", "arms", "health") else c)
-                ), (
-                    topic,
-                    counts,
-                )
-            assert sum(tp.stats.dropped.values()) == 0
-            assert tp.stats.rate_limited["observer"] == n - counts["observer"]
+                sent = tp.stats.queued[topic]
+                low = 0.95 * c if topic in streams else c
+                assert low <= counts[topic] <= sent, (topic, counts, tp.stats.queued)
             latest = gs.store.snapshot().latest
             assert latest["state"] == _stream("state", latest["state"].t_s)
             assert isinstance(latest["landing"], LandingMsg)

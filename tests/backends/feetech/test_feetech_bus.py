@@ -15,8 +15,25 @@ from uamflight.errors import ServoBusError, ServoChecksumError, ServoFault, Serv
 
 SEED_IDS = (11, 32, 13, 1, 2, 3)
 
-# thread hand-offs and the event loop's wake-up on a loaded CI machine
-SCHEDULING_MARGIN_S = 0.03
+# How late a wake-up may come on a loaded CI machine: it stalls a process for 20-370 ms (measured, see
+# conftest.py). The wall-clock upper bounds below only catch a bus that waits grossly long; that the bus
+# waits exactly its deadline is checked on the timer it arms (`armed_timers_s`), which no stall can move.
+SCHEDULING_MARGIN_S = 0.5
+
+
+@pytest.fixture
+def armed_timers_s(monkeypatch: pytest.MonkeyPatch) -> list[float]:
+    """Every `asyncio.timeout_at` armed while the test runs, as seconds from the moment it was armed."""
+    armed: list[float] = []
+    real = asyncio.timeout_at
+
+    def spy(when: float | None) -> asyncio.Timeout:
+        if when is not None:
+            armed.append(when - asyncio.get_running_loop().time())
+        return real(when)
+
+    monkeypatch.setattr(asyncio, "timeout_at", spy)
+    return armed
 
 
 async def test_ping_and_model(bus: FeetechBus) -> None:
@@ -51,7 +68,9 @@ async def test_full_state_sync_read_reflects_external_drive(
     assert fb.voltage_dv == 120
 
 
-async def test_silent_servo_times_out_naming_it_within_the_deadline(emulator: FeetechEmulator) -> None:
+async def test_silent_servo_times_out_naming_it_within_the_deadline(
+    emulator: FeetechEmulator, armed_timers_s: list[float]
+) -> None:
     emulator.faults(32).silent = True
     async with FeetechBus(emulator.path, retries=0) as bus:
         deadline = bus.deadline_s(len(codec.ping(32)), codec.status_size(0), 1)
@@ -63,11 +82,18 @@ async def test_silent_servo_times_out_naming_it_within_the_deadline(emulator: Fe
                 await bus.ping(32)
             elapsed.append(time.perf_counter() - t0)
             assert info.value.servo_id == 32 and "servo 32" in str(info.value)
+    # The reply timer: armed once per attempt, for at most the deadline (the request's own wire time has
+    # partly passed when it is armed) and for at least the reply window after it.
+    assert len(armed_timers_s) == 3
+    window = bus.reply_window_s(codec.status_size(0), 1)
+    assert all(window * 0.9 <= t <= deadline for t in armed_timers_s), (armed_timers_s, window, deadline)
     assert deadline * 0.9 <= min(elapsed) <= deadline + SCHEDULING_MARGIN_S
     assert bus.stats.timeouts == 3
 
 
-async def test_silent_servo_with_retries_costs_retries_plus_one_deadlines(emulator: FeetechEmulator) -> None:
+async def test_silent_servo_with_retries_costs_retries_plus_one_deadlines(
+    emulator: FeetechEmulator, armed_timers_s: list[float]
+) -> None:
     emulator.faults(32).silent = True
     async with FeetechBus(emulator.path, retries=2) as bus:
         deadline = bus.deadline_s(len(codec.ping(32)), codec.status_size(0), 1)
@@ -78,6 +104,7 @@ async def test_silent_servo_with_retries_costs_retries_plus_one_deadlines(emulat
                 await bus.ping(32)
             elapsed.append(time.perf_counter() - t0)
     assert bus.stats.retries == 6 and bus.stats.timeouts == 9
+    assert len(armed_timers_s) == 9 and all(t <= deadline for t in armed_timers_s), armed_timers_s
     assert 3 * deadline * 0.9 <= min(elapsed) <= 3 * deadline + SCHEDULING_MARGIN_S
 
 
