@@ -34,5 +34,11 @@ lint: $(STAMP_DEV)
 test: lint
 	$(BIN)/python -m pytest -q -n 2 --dist loadgroup
 
+# The README's cheap figures (benches, one mission, the bad-input count) measured on this machine into
+# docs/figures.md, with commit, host and load average; a few minutes. The campaigns are not run here.
+.PHONY: figures
+figures: $(STAMP_DEV)
+	$(BIN)/python tools/figures.py
+
 clean:
 	rm -rf $(VENV) .pytest_cache .mypy_cache .ruff_cache
