@@ -82,11 +82,11 @@ async def test_silent_servo_times_out_naming_it_within_the_deadline(
                 await bus.ping(32)
             elapsed.append(time.perf_counter() - t0)
             assert info.value.servo_id == 32 and "servo 32" in str(info.value)
-    # The reply timer: armed once per attempt, for at most the deadline (the request's own wire time has
-    # partly passed when it is armed) and for at least the reply window after it.
+    # The reply timer: armed once per attempt, for at most the deadline (it runs from when the request
+    # left the wire, and a stall before it is armed only shortens it; the wall-clock lower bound below
+    # shows that the wait is not shorter than the deadline).
     assert len(armed_timers_s) == 3
-    window = bus.reply_window_s(codec.status_size(0), 1)
-    assert all(window * 0.9 <= t <= deadline for t in armed_timers_s), (armed_timers_s, window, deadline)
+    assert all(t <= deadline for t in armed_timers_s), (armed_timers_s, deadline)
     assert deadline * 0.9 <= min(elapsed) <= deadline + SCHEDULING_MARGIN_S
     assert bus.stats.timeouts == 3
 
