@@ -7,11 +7,13 @@ sim/scenarios/faults.yaml (docs/reliability.md has the table and the measured nu
 
 from __future__ import annotations
 
+import json
 import math
 from pathlib import Path
 from types import SimpleNamespace
 from typing import Any
 
+import jsonschema
 import pytest
 from pydantic import ValidationError
 
@@ -24,6 +26,7 @@ from uamflight.mission.context import SERVO_LOST_FLAG, Ctx
 from uamflight.ports import ArmsSample, JointState
 
 FAULTS_YAML = Path(__file__).resolve().parents[2] / "sim" / "scenarios" / "faults.yaml"
+SCHEMA = json.loads((Path(__file__).resolve().parents[2] / "docs" / "sim-summary.schema.json").read_text())
 IDS = (11, 32, 13, 1, 2, 3)
 
 
@@ -191,3 +194,4 @@ def test_fault_outcome_is_the_expected_one(
         # each run here is the first seed of its set, so it is one of those 144 and deterministic: the
         # project's 0.5 deg target leaves 0.14 deg over the worst landing measured under any fault.
         assert abs(s["incline_error_deg"]) <= FAULT_RUN_MAX_ABS_INCLINE_ERROR_DEG, what
+    jsonschema.validate(s, SCHEMA)  # the README: the summary follows docs/sim-summary.schema.json

@@ -38,6 +38,7 @@ def test_flat_roof_lands() -> None:
     s = run_sim(slope_deg=0.0, seed=2).summary
     assert s["landed"], s
     assert abs(s["incline_error_deg"]) <= MAX_ABS_INCLINE_ERROR_DEG, s
+    jsonschema.validate(s, SCHEMA)
 
 
 def test_too_steep_is_refused_and_lands_back() -> None:
@@ -47,12 +48,14 @@ def test_too_steep_is_refused_and_lands_back() -> None:
     assert s["disarmed"]
     home = s["final_pos_ned_m"]
     assert abs(home[0]) < 0.3 and abs(home[1]) < 0.3 and home[2] > -0.3  # back on the take-off ground
+    jsonschema.validate(s, SCHEMA)
 
 
 def test_no_roof_aborts_with_reason() -> None:
     s = run_sim(scenario="no-roof", seed=4).summary
     assert s["outcome"] == "aborted" and s["reason"] == "no_roof", s
     assert s["disarmed"]
+    jsonschema.validate(s, SCHEMA)
 
 
 def test_rotated_roof_lands_in_3d_mode() -> None:
@@ -60,6 +63,7 @@ def test_rotated_roof_lands_in_3d_mode() -> None:
     assert s["landed"], s
     assert s["mode_3d"]
     assert abs(s["heading_error_deg"]) <= 5.0, s
+    jsonschema.validate(s, SCHEMA)
 
 
 def test_deterministic_for_a_seed() -> None:
