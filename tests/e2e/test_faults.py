@@ -7,11 +7,13 @@ sim/scenarios/faults.yaml (docs/reliability.md has the table and the measured nu
 
 from __future__ import annotations
 
+import json
 import math
 from pathlib import Path
 from types import SimpleNamespace
 from typing import Any
 
+import jsonschema
 import pytest
 from pydantic import ValidationError
 
@@ -25,6 +27,7 @@ from uamflight.mission.context import Ctx
 from uamflight.ports import FAULT_LOST, ArmsSample, JointState
 
 FAULTS_YAML = Path(__file__).resolve().parents[2] / "sim" / "scenarios" / "faults.yaml"
+SCHEMA = json.loads((Path(__file__).resolve().parents[2] / "docs" / "sim-summary.schema.json").read_text())
 IDS = (11, 32, 13, 1, 2, 3)
 
 
@@ -163,6 +166,7 @@ def _reduced_set() -> list[tuple[str, dict[str, Any], dict[str, Any]]]:
 
 
 REDUCED = _reduced_set()
+FAULT_RUN_MAX_ABS_INCLINE_ERROR_DEG = 0.5  # the README incline target; the test argues the margin
 # Expected outcomes this product does not meet yet (docs/reliability.md, "open"): strict xfail, so a fix
 # turns them into failures that ask for the mark to go. (false-contact-active: fixed by the contact
 # confirmation; gyro-spikes-big: by the rate-step filter.)
@@ -186,3 +190,9 @@ def test_fault_outcome_is_the_expected_one(
     assert s["reason"] == expect["reason"], what
     if "max_abs_incline_error_deg" in expect and s["outcome"] == "landed":
         assert abs(s["incline_error_deg"]) <= expect["max_abs_incline_error_deg"], what
+        # faults.yaml's 3.0 deg is the campaign's pass line (a wrong-plane landing is ~17 deg off). The
+        # README claims <= 0.5 deg, and the 144 landings of the full fault campaign measured max 0.36 deg;
+        # each run here is the first seed of its set, so it is one of those 144 and deterministic: the
+        # project's 0.5 deg target leaves 0.14 deg over the worst landing measured under any fault.
+        assert abs(s["incline_error_deg"]) <= FAULT_RUN_MAX_ABS_INCLINE_ERROR_DEG, what
+    jsonschema.validate(s, SCHEMA)  # the README: the summary follows docs/sim-summary.schema.json
