@@ -14,7 +14,9 @@ from uamflight.mission.guidance import Guidance
 from uamflight.mission.pipeline import Pipeline
 from uamflight.mission.result import MissionResult
 from uamflight.model import arm as kin
+from uamflight.model.contact import contact_point_world
 from uamflight.model.frames import matrix_to_euler, quat_to_matrix
+from uamflight.model.pipeline import probe_direction
 from uamflight.ports import Arms, Clock, Flight, Vec3
 
 TICK_S = 0.02  # 50 Hz: the mission's control tick (probing advance, waits)
@@ -153,11 +155,13 @@ class Ctx:
 
     def probe_direction(self, side: ArmSide) -> Vec3:
         """Unit probing direction for one arm: the configured one, mirrored in y for the left arm."""
-        dx, dy, dz = self.cfg.probing.direction_body
-        if side == "left":
-            dy = -dy
-        n = math.sqrt(dx * dx + dy * dy + dz * dz)
-        return (dx / n, dy / n, dz / n)
+        return probe_direction(self.cfg.probing, side)
+
+    def ee_world(self, side: ArmSide) -> Vec3:
+        """The end-effector in the world, NED (measured joints, the latest pose)."""
+        st = self.flight.state()
+        p = contact_point_world(st.pos_ned_m, quat_to_matrix(st.q_wxyz), self.ee_body(side))
+        return (float(p[0]), float(p[1]), float(p[2]))
 
     def ee_reach_limit_m(self, side: ArmSide) -> float:
         return self.vehicle.arms[side].reach_m - self.cfg.probing.workspace_margin_m

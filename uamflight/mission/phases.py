@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import dataclasses
 import math
 
 from uamflight.config import ARM_SIDES, ArmSide
@@ -10,7 +9,8 @@ from uamflight.errors import ArmsError, DegenerateGeometryError, LandingRefused,
 from uamflight.mission.context import TICK_S, Ctx
 from uamflight.model.frames import quat_to_matrix
 from uamflight.model.landing import LandingPlan, plan_landing
-from uamflight.model.surface import Plane, fit_plane, plane_from_two_points_and_axis
+from uamflight.model.registration import estimate_plane as estimate_roof_plane
+from uamflight.model.surface import Plane
 from uamflight.ports import Vec3
 
 TOUCHDOWN_HOLD_S = 0.4  # supported this long -> on the roof
@@ -85,26 +85,21 @@ async def approach(ctx: Ctx) -> None:
 
 
 def estimate_plane(ctx: Ctx) -> Plane:
-    pts = [c.point_world_m for c in ctx.result.contacts]
-    if len(pts) < ctx.cfg.landing.min_contacts:
-        raise MissionAborted("too_few_contacts", f"{len(pts)} contacts, need {ctx.cfg.landing.min_contacts}")
+    contacts = ctx.result.contacts
+    if len(contacts) < ctx.cfg.landing.min_contacts:
+        n, need = len(contacts), ctx.cfg.landing.min_contacts
+        raise MissionAborted("too_few_contacts", f"{n} contacts, need {need}")
+    if len(contacts) >= 3:
+        ctx.result.mode_3d = True
+    R = quat_to_matrix(ctx.flight.state().q_wxyz)
     try:
-        if len(pts) >= 3:
-            ctx.result.mode_3d = True
-            plane = fit_plane(pts)
-        else:
-            # The paper's heading-aligned case: the body x axis at probing time lies in the roof.
-            R = quat_to_matrix(ctx.flight.state().q_wxyz)
-            axis = (float(R[0, 0]), float(R[1, 0]), 0.0)
-            plane = plane_from_two_points_and_axis(pts[0], pts[1], axis)
+        return estimate_roof_plane(
+            [c.point_world_m for c in contacts],
+            [ctx.vehicle.arms[c.arm].end_effector_radius_m for c in contacts],
+            (float(R[0, 0]), float(R[1, 0]), float(R[2, 0])),
+        )
     except DegenerateGeometryError as exc:
         raise MissionAborted("degenerate_contacts", f"contacts do not define a plane: {exc}") from exc
-    # The points are end-effector sphere centres; the roof is one radius further along -normal. The
-    # slope is unaffected, the height is not (it sets the touchdown point).
-    r = sum(ctx.vehicle.arms[c.arm].end_effector_radius_m for c in ctx.result.contacts) / len(pts)
-    n, c0 = plane.normal, plane.centroid_ned_m
-    surface = (c0[0] - r * n[0], c0[1] - r * n[1], c0[2] - r * n[2])
-    return dataclasses.replace(plane, centroid_ned_m=surface)
 
 
 async def plan(ctx: Ctx) -> LandingPlan:

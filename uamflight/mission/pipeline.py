@@ -1,9 +1,9 @@
-"""The observer -> detector pipeline as tasks: one owner per input stream.
+"""The contact pipeline's async shell: one task per input stream, feeding `model.pipeline.ContactPipeline`.
 
-Motor commands and arm joints only update the observer's inputs; every gyro sample passes the rate-step
-filter (one-sample spikes are dropped), then runs the observer and the detector (scalar hot path) and
-queues a contact event when the detector fires while armed. The confirmer judges each event on the
-residual samples that follow it; the mission waits for its verdict before it accepts a contact.
+Motor commands and arm joints only update the observer's inputs; every gyro sample runs the model's
+chain (spike filter, observer, detector, confirmer) and a detector event while armed is queued with the
+joint state and pose of that same sample. The mission waits for the confirmer's verdict before it
+accepts a contact. The chain itself is in the model, so the replays and the bench run the same code.
 """
 
 from __future__ import annotations
@@ -16,6 +16,7 @@ from uamflight.config import MissionConfig, VehicleConfig
 from uamflight.model.contact import ContactConfirmer, ContactDetector, ContactEvent
 from uamflight.model.gyro_filter import RateStepFilter
 from uamflight.model.observer import MomentumObserver
+from uamflight.model.pipeline import ContactPipeline
 from uamflight.ports import Arms, ArmsSample, Clock, Flight, VehicleState
 
 TRACE_PERIOD_S = 0.02  # 50 Hz history for plots and telemetry; the observer itself runs at IMU rate
@@ -55,53 +56,63 @@ class Pipeline:
         self._flight = flight
         self._arms = arms
         self._clock = clock
-        self.observer = MomentumObserver.from_config(vehicle, cfg.observer)
-        self.detector = ContactDetector(cfg.detector)
-        self.gyro_filter = RateStepFilter.from_config(cfg.gyro_filter, cfg.observer.max_gap_s)
-        self.confirmer = ContactConfirmer.from_config(cfg.probing, cfg.detector)
+        self.model = ContactPipeline(vehicle, cfg)
         self.events: asyncio.Queue[DetectedContact] = asyncio.Queue(maxsize=64)
-        self.tau_nm: tuple[float, float, float] = (0.0, 0.0, 0.0)
         self.last_arms: ArmsSample | None = None
-        self.gyro_samples = 0
         self.dropped_events = 0
         self.trace = Trace()
         self._next_trace_s = 0.0
         # Observers of the raw inputs (flight log): called with each sample, must not block.
         self.taps: list[Callable[[object], None]] = []
 
+    # The model's parts, for the mission, telemetry and tests.
+    @property
+    def observer(self) -> MomentumObserver:
+        return self.model.observer
+
+    @property
+    def detector(self) -> ContactDetector:
+        return self.model.detector
+
+    @property
+    def gyro_filter(self) -> RateStepFilter | None:
+        return self.model.gyro_filter
+
+    @property
+    def confirmer(self) -> ContactConfirmer:
+        return self.model.confirmer
+
+    @property
+    def tau_nm(self) -> tuple[float, float, float]:
+        return self.model.tau_nm
+
+    @property
+    def gyro_samples(self) -> int:
+        return self.model.samples
+
     def arm_detector(self) -> None:
         # Events from before arming belong to a manoeuvre, not to a probe.
         while not self.events.empty():
             self.events.get_nowait()
         t = self._clock.now()
-        self.detector.arm(t)
-        self.confirmer.cancel()
-        self._mark(DetectorMarker(t, "arm"))
+        self.model.arm(t)
+        self.mark(DetectorMarker(t, "arm"))
 
     def disarm_detector(self) -> None:
-        if self.detector.armed:
-            self._mark(DetectorMarker(self._clock.now(), "disarm"))
-        self.detector.disarm()
-        self.confirmer.cancel()
+        if self.model.armed:
+            self.mark(DetectorMarker(self._clock.now(), "disarm"))
+        self.model.disarm()
 
     def verdict(self, event: ContactEvent) -> bool | None:
         """The confirmer's verdict on this event: None while it is judged, False if it never will be."""
-        c = self.confirmer
-        if c.event is not event:
-            return False
-        return c.verdict
+        return self.model.verdict(event)
 
     def counters(self) -> dict[str, int]:
         """For the run summary: samples seen, withheld by the spike filter, real steps, lost events."""
-        f = self.gyro_filter
-        return {
-            "gyro_samples": self.gyro_samples,
-            "gyro_dropped": 0 if f is None else f.dropped,
-            "gyro_rereferenced": 0 if f is None else f.rereferenced,
-            "events_dropped": self.dropped_events,
-        }
+        return {**self.model.counters(), "events_dropped": self.dropped_events}
 
-    def _mark(self, marker: DetectorMarker) -> None:
+    def mark(self, marker: object) -> None:
+        """Hand a mission record to the taps (the flight log), e.g. what the blocked channel saw."""
         for tap in self.taps:
             tap(marker)
 
@@ -112,52 +123,45 @@ class Pipeline:
 
         `wait` is the mission's live wait (it keeps the setpoint heartbeat going meanwhile).
         """
-        self.observer.begin_bias()
-        self._mark(DetectorMarker(self._clock.now(), "bias_begin"))
+        self.model.begin_bias()
+        self.mark(DetectorMarker(self._clock.now(), "bias_begin"))
         await wait(window_s)
-        bias = self.observer.end_bias()
-        self._mark(DetectorMarker(self._clock.now(), "bias_end", bias))
+        bias = self.model.end_bias()
+        self.mark(DetectorMarker(self._clock.now(), "bias_end", bias))
         return bias
 
     async def run_gyro(self) -> None:
-        obs, det, flt, conf = self.observer, self.detector, self.gyro_filter, self.confirmer
+        on_gyro, taps, trace, events = self.model.on_gyro, self.taps, self.trace, self.events
+        det = self.model.detector
         async for s in self._flight.gyro():
-            t, wx, wy, wz = s.t_s, s.wx_rad_s, s.wy_rad_s, s.wz_rad_s
-            keep = flt is None or flt.accept(t, wx, wy, wz)
-            if keep:
-                tau = obs.update(t, wx, wy, wz)
-            for tap in self.taps:
+            t = s.t_s
+            kept, tau, ev, _ = on_gyro(t, s.wx_rad_s, s.wy_rad_s, s.wz_rad_s)
+            for tap in taps:
                 tap(s)
-            self.gyro_samples += 1
-            if not keep:
-                continue  # a spike: nothing new for the observer, the detector or the confirmer
-            self.tau_nm = tau
-            ev = det.update(t, tau)
-            if conf.pending:
-                conf.update(t, tau)
+            if not kept:
+                continue
             if ev is not None:
-                conf.start(ev)
-                if self.events.full():
+                if events.full():
                     self.dropped_events += 1
                 else:
-                    self.events.put_nowait(DetectedContact(ev, self.last_arms, self._flight.state()))
+                    events.put_nowait(DetectedContact(ev, self.last_arms, self._flight.state()))
             if t >= self._next_trace_s:
                 self._next_trace_s = t + TRACE_PERIOD_S
-                self.trace.t_s.append(t)
-                self.trace.tau_nm.append(tau)
-                self.trace.armed.append(det.armed)
+                trace.t_s.append(t)
+                trace.tau_nm.append(tau)
+                trace.armed.append(det.armed)
 
     async def run_motors(self) -> None:
-        obs = self.observer
+        set_motors = self.model.set_motors
         async for m in self._flight.motors():
-            obs.set_motors(m.t_s, m.u)
+            set_motors(m.t_s, m.u)
             for tap in self.taps:
                 tap(m)
 
     async def run_arms(self) -> None:
-        obs = self.observer
+        set_arms = self.model.set_arms
         async for a in self._arms.samples():
             self.last_arms = a
             for tap in self.taps:
                 tap(a)
-            obs.set_arms(a.t_s, a.right.q_rad, a.right.qdot_rad_s, a.left.q_rad, a.left.qdot_rad_s)
+            set_arms(a.t_s, a.right.q_rad, a.right.qdot_rad_s, a.left.q_rad, a.left.qdot_rad_s)

@@ -11,7 +11,6 @@ assumed.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 
 import numpy as np
 
@@ -20,8 +19,9 @@ from uamflight.errors import MissionAborted
 from uamflight.mission.context import TICK_S, Ctx
 from uamflight.mission.pipeline import DetectedContact
 from uamflight.mission.result import ContactRecord, RejectedContact
-from uamflight.model.contact import contact_point_world, localize
+from uamflight.model.blocked import BlockedChannel
 from uamflight.model.frames import quat_to_matrix
+from uamflight.model.registration import Contact, Rejection, register_blocked, register_contact
 from uamflight.ports import Vec3
 
 LATE_EVENT_WAIT_S = 0.3  # after the workspace end, a contact may still be on its way through the observer
@@ -36,38 +36,27 @@ def contacts_needed(ctx: Ctx) -> int:
     return 2 if ctx.cfg.mode_3d.enabled == "off" else 3
 
 
+def _record(c: Contact) -> ContactRecord:
+    return ContactRecord(
+        c.arm, c.t_s, c.onset_t_s, c.point_world_m, c.p_e_body_m, c.tau_nm, c.angle_deg, c.method
+    )
+
+
 def _register(ctx: Ctx, detected: DetectedContact, active: list[ArmSide]) -> ContactRecord | None:
     """Localize an event; return the contact, or None (and keep why) when it must be rejected."""
-    ev, arms = detected.event, detected.arms
-    if arms is None:
-        ctx.result.rejected.append(RejectedContact(ev.t_s, "no_joint_state", ev.tau_nm))
-        return None
-    joints = {s: (arms.side(s).q_rad, arms.side(s).qdot_rad_s) for s in ARM_SIDES}
-    dirs = {s: ctx.probe_direction(s) for s in ARM_SIDES}
-    loc = localize(ev.tau_nm, joints, ctx.vehicle, dirs, ctx.cfg.localization)
-    if loc.side is None or loc.p_e_body_m is None:
-        ctx.result.rejected.append(RejectedContact(ev.t_s, "unlocalized", ev.tau_nm))
-        return None
-    if loc.side not in active:
-        ctx.result.rejected.append(RejectedContact(ev.t_s, f"inactive_arm_{loc.side}", ev.tau_nm))
-        return None
-    st = detected.state
-    p_w = contact_point_world(st.pos_ned_m, quat_to_matrix(st.q_wxyz), loc.p_e_body_m)
-    point = (float(p_w[0]), float(p_w[1]), float(p_w[2]))
-    for c in ctx.result.contacts:
-        if math.dist(c.point_world_m, point) < ctx.cfg.localization.min_point_separation_m:
-            ctx.result.rejected.append(RejectedContact(ev.t_s, "too_close_to_previous", ev.tau_nm))
-            return None
-    p_e = tuple(float(v) for v in loc.p_e_body_m)
-    return ContactRecord(
-        arm=loc.side,
-        t_s=ev.t_s,
-        onset_t_s=ev.onset_t_s,
-        point_world_m=point,
-        p_e_body_m=(p_e[0], p_e[1], p_e[2]),
-        tau_nm=ev.tau_nm,
-        angle_deg=float(loc.angle_deg[loc.side]),
+    arms, st = detected.arms, detected.state
+    joints = None if arms is None else {s: (arms.side(s).q_rad, arms.side(s).qdot_rad_s) for s in ARM_SIDES}
+    got = register_contact(
+        detected.event, joints, st.pos_ned_m, st.q_wxyz, ctx.vehicle, ctx.cfg, active, _points(ctx)
     )
+    if isinstance(got, Rejection):
+        ctx.result.rejected.append(RejectedContact(got.t_s, got.why, got.tau_nm))
+        return None
+    return _record(got)
+
+
+def _points(ctx: Ctx) -> list[Vec3]:
+    return [c.point_world_m for c in ctx.result.contacts]
 
 
 def _hold_arms(ctx: Ctx, sides: list[ArmSide]) -> None:
@@ -106,7 +95,7 @@ async def stroke(ctx: Ctx, active: list[ArmSide]) -> ContactRecord | None:
     dirs = {s: ctx.probe_direction(s) for s in active}
     moving = list(active)
     ended_at: float | None = None
-    progress = {s: _start_progress(ctx, s, dirs[s]) for s in active}
+    progress = {s: BlockedChannel(ctx.cfg.probing, ctx.ee_body(s), dirs[s]) for s in active}
     pending: tuple[ContactRecord, DetectedContact] | None = None
     ctx.pipeline.arm_detector()
     try:
@@ -149,66 +138,16 @@ async def stroke(ctx: Ctx, active: list[ArmSide]) -> ContactRecord | None:
         ctx.pipeline.disarm_detector()
 
 
-@dataclass
-class _Progress:
-    """One arm's stroke as the blocked channel sees it: the arm's extension and where the end-effector
-    has been standing still since when."""
-
-    origin_b: Vec3  # the end-effector in the body frame at the stroke start (measured joints)
-    dir_b: Vec3  # the stroke direction, body frame
-    still_since_s: float | None = None
-    still_at_w: Vec3 = (0.0, 0.0, 0.0)  # the end-effector in the world when it stopped
-    extension_at_still_m: float = 0.0
-
-
-def _ee_world(ctx: Ctx, side: ArmSide) -> Vec3:
-    st = ctx.flight.state()
-    p = contact_point_world(st.pos_ned_m, quat_to_matrix(st.q_wxyz), ctx.ee_body(side))
-    return (float(p[0]), float(p[1]), float(p[2]))
-
-
-def _start_progress(ctx: Ctx, side: ArmSide, dir_body: Vec3) -> _Progress:
-    return _Progress(ctx.ee_body(side), dir_body)
-
-
-def _blocked(ctx: Ctx, side: ArmSide, prog: _Progress) -> ContactRecord | None:
-    """A contact on the joint side: the arm extends, the end-effector stays put in the world.
-
-    The arm pushes the vehicle away instead of advancing (the body moves, the end-effector does not):
-    that is what a touch looks like when its force line passes near the CoM and the roll torque stays
-    small. So: since the end-effector last stood still in the world (within `blocked_still_m`), for at
-    least `blocked_hold_s`, the arm has extended along the stroke by `blocked_lag_m` (measured joints).
-    Measured from when it stopped, not from the stroke start: a gust or a drift that displaced the
-    vehicle earlier in the stroke leaves a lag behind but no end-effector standing still while the arm
-    extends (campaign runs with gusts had such false contacts); an arm lagging its own command (a servo
-    at its speed limit) does not extend.
-    """
-    pc = ctx.cfg.probing
-    lag_max = pc.blocked_lag_m
-    if lag_max <= 0.0:
+def _blocked(ctx: Ctx, side: ArmSide, channel: BlockedChannel) -> ContactRecord | None:
+    """A contact on the joint side (see `model.blocked`): the arm extends, the end-effector stays put."""
+    if not channel.enabled:
         return None
-    now = ctx.clock.now()
-    p_w = _ee_world(ctx, side)
-    p_b, ob, db = ctx.ee_body(side), prog.origin_b, prog.dir_b
-    extended = (p_b[0] - ob[0]) * db[0] + (p_b[1] - ob[1]) * db[1] + (p_b[2] - ob[2]) * db[2]
-    if prog.still_since_s is None or math.dist(p_w, prog.still_at_w) > pc.blocked_still_m:
-        prog.still_since_s, prog.still_at_w, prog.extension_at_still_m = now, p_w, extended
+    now, p_w, p_b = ctx.clock.now(), ctx.ee_world(side), ctx.ee_body(side)
+    if not channel.update(now, p_w, p_b):
         return None
-    if extended - prog.extension_at_still_m < lag_max or now - prog.still_since_s < pc.blocked_hold_s:
-        return None
-    sep = ctx.cfg.localization.min_point_separation_m
-    if any(math.dist(c.point_world_m, p_w) < sep for c in ctx.result.contacts):
-        return None
-    return ContactRecord(
-        arm=side,
-        t_s=now,
-        onset_t_s=prog.still_since_s,
-        point_world_m=p_w,
-        p_e_body_m=ctx.ee_body(side),
-        tau_nm=ctx.pipeline.tau_nm,
-        angle_deg=-1.0,  # not localized by torque: the blocked arm is the one that touched
-        method="blocked",
-    )
+    onset = now if channel.still_since_s is None else channel.still_since_s
+    got = register_blocked(side, now, onset, p_w, p_b, ctx.pipeline.tau_nm, ctx.cfg, _points(ctx))
+    return None if got is None else _record(got)
 
 
 async def _move_ee(ctx: Ctx, side: ArmSide, p_body_m: Vec3, timeout_s: float) -> None:

@@ -1,0 +1,119 @@
+"""The one per-sample contact chain: rate-step filter -> momentum observer -> detector -> confirmer.
+
+The flight's async shell (`uamflight.mission.pipeline`), the exact replay of a flight log and the observer
+bench all drive this object, so what they compute is the same by construction. No clock: every call
+carries the time of its sample. Scalar Python on the hot path (`on_gyro` runs at the IMU rate).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import TYPE_CHECKING
+
+from uamflight.model.contact import ContactConfirmer, ContactDetector, ContactEvent
+from uamflight.model.gyro_filter import RateStepFilter
+from uamflight.model.observer import MomentumObserver
+
+if TYPE_CHECKING:
+    from uamflight.config.mission import MissionConfig, ProbingConfig
+    from uamflight.config.vehicle import ArmSide, VehicleConfig
+
+Vec3f = tuple[float, float, float]
+# What one gyro sample did: (kept by the spike filter, residual tau [N m], the detector's event or None,
+# the confirmer's verdict given on this very sample or None). A plain tuple: a NamedTuple costs 0.6 us
+# per sample to build, a fifth of the whole chain.
+GyroStep = tuple[bool, Vec3f, ContactEvent | None, bool | None]
+
+
+def probe_direction(cfg: ProbingConfig, side: ArmSide) -> Vec3f:
+    """Unit probing direction for one arm: the configured one, mirrored in y for the left arm."""
+    dx, dy, dz = cfg.direction_body
+    if side == "left":
+        dy = -dy
+    n = math.sqrt(dx * dx + dy * dy + dz * dz)
+    return (dx / n, dy / n, dz / n)
+
+
+class ContactPipeline:
+    """Feed the inputs as they arrive; `on_gyro` per gyro sample returns what it did (a `GyroStep`).
+
+    Motor commands and arm joints only update the observer's inputs. A gyro sample the spike filter drops
+    reaches nothing else (the residual stays the previous one). A detector event while armed starts the
+    confirmer on it; the confirmer judges it on the residual samples that follow.
+    """
+
+    __slots__ = ("confirmer", "detector", "gyro_filter", "observer", "samples", "tau_nm")
+
+    def __init__(self, vehicle: VehicleConfig, cfg: MissionConfig) -> None:
+        self.observer = MomentumObserver.from_config(vehicle, cfg.observer)
+        self.detector = ContactDetector(cfg.detector)
+        self.gyro_filter = RateStepFilter.from_config(cfg.gyro_filter, cfg.observer.max_gap_s)
+        self.confirmer = ContactConfirmer.from_config(cfg.probing, cfg.detector)
+        self.tau_nm: Vec3f = (0.0, 0.0, 0.0)  # the latest residual
+        self.samples = 0  # gyro samples seen (dropped ones included)
+
+    # --- inputs ------------------------------------------------------------------------------------
+    def set_motors(self, t_s: float, u: tuple[float, ...]) -> None:
+        self.observer.set_motors(t_s, u)
+
+    def set_arms(
+        self, t_s: float, q_right: Vec3f, qdot_right: Vec3f, q_left: Vec3f, qdot_left: Vec3f
+    ) -> None:
+        self.observer.set_arms(t_s, q_right, qdot_right, q_left, qdot_left)
+
+    def on_gyro(self, t_s: float, wx: float, wy: float, wz: float) -> GyroStep:
+        self.samples += 1
+        flt = self.gyro_filter
+        if flt is not None and not flt.accept(t_s, wx, wy, wz):
+            return (False, self.tau_nm, None, None)  # a spike: nothing new downstream
+        tau = self.observer.update(t_s, wx, wy, wz)
+        self.tau_nm = tau
+        ev = self.detector.update(t_s, tau)
+        conf = self.confirmer
+        verdict: bool | None = None
+        if conf.pending:
+            conf.update(t_s, tau)
+            if not conf.pending:
+                verdict = conf.verdict
+        if ev is not None:
+            conf.start(ev)
+            if not conf.pending:
+                verdict = conf.verdict  # no confirmation window: decided at once
+        return (True, tau, ev, verdict)
+
+    # --- the mission's markers ---------------------------------------------------------------------
+    def arm(self, t_s: float) -> None:
+        """Listen for contacts from t_s on; a verdict still pending is never given."""
+        self.detector.arm(t_s)
+        self.confirmer.cancel()
+
+    def disarm(self) -> None:
+        self.detector.disarm()
+        self.confirmer.cancel()
+
+    def begin_bias(self) -> None:
+        self.observer.begin_bias()
+
+    def end_bias(self) -> Vec3f:
+        return self.observer.end_bias()
+
+    # --- queries -----------------------------------------------------------------------------------
+    @property
+    def armed(self) -> bool:
+        return self.detector.armed
+
+    def verdict(self, event: ContactEvent) -> bool | None:
+        """The confirmer's verdict on this event: None while it is judged, False if it never will be."""
+        c = self.confirmer
+        if c.event is not event:
+            return False
+        return c.verdict
+
+    def counters(self) -> dict[str, int]:
+        """Samples seen, withheld by the spike filter, real steps taken as the new reference."""
+        f = self.gyro_filter
+        return {
+            "gyro_samples": self.samples,
+            "gyro_dropped": 0 if f is None else f.dropped,
+            "gyro_rereferenced": 0 if f is None else f.rereferenced,
+        }
