@@ -1,15 +1,14 @@
-"""The blocked contact channel (uamflight.mission.probing._blocked) on synthetic strokes: the arm extends
-while the end-effector stands still in the world (a touch) vs a gust, an earlier drift, a slow arm."""
+"""The blocked contact channel (uamflight.model.blocked.BlockedChannel) on synthetic strokes: the arm
+extends while the end-effector stands still in the world (a touch) vs a gust, an earlier drift, a slow arm."""
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from types import SimpleNamespace
 
 from uamflight.config import load_mission
-from uamflight.mission.probing import TICK_S, _blocked, _Progress
-from uamflight.ports import VehicleState
+from uamflight.model.blocked import BlockedChannel
 
+TICK_S = 0.02  # the mission's tick: the channel is updated once per tick
 DIR_B = (0.0, 0.6, 0.8)  # body frame, unit
 START_B = (0.0, 0.40, 0.25)
 
@@ -22,38 +21,28 @@ class _World:
     body: list[float] = field(default_factory=lambda: [0.0, 0.0, -1.5])
     extension_m: float = 0.0
 
-    def state(self) -> VehicleState:
-        return VehicleState(
-            self.t, tuple(self.body), (0.0, 0.0, 0.0), (1.0, 0.0, 0.0, 0.0), True, False, "offboard"
+    def ee_body(self) -> tuple[float, float, float]:
+        return (
+            START_B[0] + self.extension_m * DIR_B[0],
+            START_B[1] + self.extension_m * DIR_B[1],
+            START_B[2] + self.extension_m * DIR_B[2],
         )
 
-    def ee_body(self, _side: str) -> tuple[float, float, float]:
-        return tuple(START_B[i] + self.extension_m * DIR_B[i] for i in range(3))  # type: ignore[return-value]
-
-
-def _ctx(w: _World) -> SimpleNamespace:
-    return SimpleNamespace(
-        cfg=load_mission(),
-        clock=SimpleNamespace(now=lambda: w.t),
-        flight=w,
-        ee_body=w.ee_body,
-        result=SimpleNamespace(contacts=[]),
-        pipeline=SimpleNamespace(tau_nm=(0.0, 0.0, 0.0)),
-    )
+    def ee_world(self) -> tuple[float, float, float]:
+        b, e = self.body, self.ee_body()  # level: body axes = world axes
+        return (b[0] + e[0], b[1] + e[1], b[2] + e[2])
 
 
 def _stroke(w: _World, seconds: float, arm_m_s: float, body_m_s: tuple[float, float, float]) -> float | None:
-    """Run the check every tick; the time of the first blocked contact, or None."""
-    ctx = _ctx(w)
-    prog = _Progress(w.ee_body("right"), DIR_B)
+    """Run the check every tick; the time of the first blocked tick, or None."""
+    channel = BlockedChannel(load_mission().probing, w.ee_body(), DIR_B)
     for _ in range(round(seconds / TICK_S)):
         w.t += TICK_S
         w.extension_m += arm_m_s * TICK_S
         for i in range(3):
             w.body[i] += body_m_s[i] * TICK_S
-        rec = _blocked(ctx, "right", prog)  # type: ignore[arg-type]
-        if rec is not None:
-            return rec.t_s
+        if channel.update(w.t, w.ee_world(), w.ee_body()):
+            return w.t
     return None
 
 
