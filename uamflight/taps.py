@@ -12,7 +12,7 @@ import logging
 import math
 from typing import TYPE_CHECKING
 
-from uamflight.mission.pipeline import DetectorMarker
+from uamflight.mission.pipeline import DetectorMarker, StrokeMarker
 from uamflight.ports import ArmsSample, GyroSample, MotorSample
 from uamflight.telemetry.messages import (
     ArmsMsg,
@@ -28,6 +28,7 @@ from uamflight.telemetry.messages import (
     ObserverMsg,
     PoseMsg,
     StateMsg,
+    StrokeMsg,
     SurfaceMsg,
 )
 
@@ -115,6 +116,8 @@ class MissionTap:
             elif isinstance(sample, DetectorMarker):
                 msg = DetectorMsg(t_s=sample.t_s, event=sample.kind, bias_nm=sample.bias_nm)
                 log.write("raw/detector", msg)
+            elif isinstance(sample, StrokeMarker):
+                log.write("raw/stroke", StrokeMsg(t_s=sample.t_s, **sample.fields()))
         except Exception:
             self.errors += 1
             logger.exception("flight log tap dropped a sample")

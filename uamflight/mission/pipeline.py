@@ -40,6 +40,28 @@ class DetectorMarker:
     bias_nm: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
 
+@dataclass(frozen=True)
+class StrokeMarker:
+    """One arm's stroke as the blocked channel saw it, for the flight log: its start ("begin": the
+    end-effector and the stroke direction, body frame) and each tick's input ("check")."""
+
+    t_s: float
+    kind: str  # "begin" | "check"
+    side: str
+    p_ee_body_m: tuple[float, float, float]
+    p_ee_world_m: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    dir_body: tuple[float, float, float] = (0.0, 0.0, 0.0)
+
+    def fields(self) -> dict[str, object]:
+        return {
+            "event": self.kind,
+            "side": self.side,
+            "p_ee_body_m": self.p_ee_body_m,
+            "p_ee_world_m": self.p_ee_world_m,
+            "dir_body": self.dir_body,
+        }
+
+
 @dataclass
 class Trace:
     """Decimated history of the residual and the detector state (for figures and telemetry)."""

@@ -17,7 +17,7 @@ import numpy as np
 from uamflight.config import ARM_SIDES, ArmSide
 from uamflight.errors import MissionAborted
 from uamflight.mission.context import TICK_S, Ctx
-from uamflight.mission.pipeline import DetectedContact
+from uamflight.mission.pipeline import DetectedContact, StrokeMarker
 from uamflight.mission.result import ContactRecord, RejectedContact
 from uamflight.model.blocked import BlockedChannel
 from uamflight.model.frames import quat_to_matrix
@@ -96,6 +96,8 @@ async def stroke(ctx: Ctx, active: list[ArmSide]) -> ContactRecord | None:
     moving = list(active)
     ended_at: float | None = None
     progress = {s: BlockedChannel(ctx.cfg.probing, ctx.ee_body(s), dirs[s]) for s in active}
+    for s in active:
+        ctx.pipeline.mark(StrokeMarker(ctx.clock.now(), "begin", s, ctx.ee_body(s), dir_body=dirs[s]))
     pending: tuple[ContactRecord, DetectedContact] | None = None
     ctx.pipeline.arm_detector()
     try:
@@ -143,6 +145,7 @@ def _blocked(ctx: Ctx, side: ArmSide, channel: BlockedChannel) -> ContactRecord 
     if not channel.enabled:
         return None
     now, p_w, p_b = ctx.clock.now(), ctx.ee_world(side), ctx.ee_body(side)
+    ctx.pipeline.mark(StrokeMarker(now, "check", side, p_b, p_w))  # the exact replay re-runs the channel
     if not channel.update(now, p_w, p_b):
         return None
     onset = now if channel.still_since_s is None else channel.still_since_s

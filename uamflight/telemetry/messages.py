@@ -176,6 +176,16 @@ class DetectorMsg(Msg):
     bias_nm: Vec3 = Field(default=(0.0, 0.0, 0.0), description="calibrated bias (bias_end) [N m]")
 
 
+class StrokeMsg(Msg):
+    """What the blocked-contact channel saw of one arm's stroke: its start, then each tick's check."""
+
+    event: Literal["begin", "check"]
+    side: Side
+    p_ee_world_m: Vec3 = Field(default=(0.0, 0.0, 0.0), description="end-effector, world NED (check) [m]")
+    p_ee_body_m: Vec3 = Field(description="end-effector from the measured joints, body FRD [m]")
+    dir_body: Vec3 = Field(default=(0.0, 0.0, 0.0), description="unit stroke direction, body FRD (begin)")
+
+
 # --- commands --------------------------------------------------------------------------------------------
 
 COMMANDS = ("abort", "status", "confirm")
@@ -218,6 +228,7 @@ RAW_TOPICS: dict[str, type[Msg]] = {
     "raw/arms": ArmsMsg,
     "raw/pose": PoseMsg,
     "raw/detector": DetectorMsg,
+    "raw/stroke": StrokeMsg,
 }
 #: Events: never rate-limited, published reliably (BLOCK + INTERACTIVE_HIGH).
 EVENT_TOPICS = frozenset({"contact", "surface", "landing", "log"})

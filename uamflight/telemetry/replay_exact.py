@@ -1,34 +1,34 @@
-"""Exact replay of our own flight logs: the flight's scalar pipeline, fed the logged samples in order.
+"""Exact replay of our own flight logs: the flight's contact pipeline, fed the logged samples in order.
 
-The MCAP holds every raw input in the order the pipeline consumed it, plus when the detector was armed
-and when the bias was calibrated (`raw/detector`). Feeding the same spike filter, scalar observer,
-detector and confirmer the same calls in the same order reproduces the flight's contacts and plane bit
-for bit with unchanged parameters, and shows what changed parameters would have done in the same flight.
-Not reproduced: which arm was probing (an event on the idle arm counts here), and the servo-lag channel
-(blocked contacts, and torque contacts it confirmed before the residual did).
+The MCAP holds every raw input in the order the pipeline consumed it, when the detector was armed and the
+bias calibrated (`raw/detector`), and what the blocked-contact channel saw of each stroke (`raw/stroke`:
+which arm probed, and the end-effector on each mission tick). Feeding the same `ContactPipeline`,
+`register_contact`, `BlockedChannel` and `estimate_plane` (uamflight.model) the same calls in the same
+order reproduces the flight's contacts (torque and blocked, and how each was confirmed) and plane with
+unchanged parameters, and shows what changed parameters would have done with the same inputs. A log
+without `raw/stroke` (older flights) replays with both arms taken as probing and no blocked channel.
 """
 
 from __future__ import annotations
 
-import math
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
-from uamflight.config import MissionConfig, VehicleConfig
+from uamflight.config import ARM_SIDES, ArmSide, MissionConfig, VehicleConfig
 from uamflight.errors import ModelError
-from uamflight.model.contact import (
-    ContactConfirmer,
-    ContactDetector,
-    ContactEvent,
-    contact_point_world,
-    localize,
-)
+from uamflight.model.blocked import BlockedChannel
+from uamflight.model.contact import ContactEvent
 from uamflight.model.frames import quat_to_matrix
-from uamflight.model.gyro_filter import RateStepFilter
-from uamflight.model.observer import MomentumObserver
-from uamflight.model.surface import Plane, fit_plane, plane_from_two_points_and_axis
+from uamflight.model.pipeline import ContactPipeline
+from uamflight.model.registration import (
+    Contact,
+    Joints,
+    Rejection,
+    estimate_plane,
+    register_blocked,
+    register_contact,
+)
+from uamflight.model.surface import Plane
 from uamflight.telemetry.log import read_log
 
 Vec3 = tuple[float, float, float]
@@ -38,125 +38,177 @@ def has_detector_markers(path: str | Path) -> bool:
     return any(m.topic == "raw/detector" for m in read_log(path).messages)
 
 
-def _dir(cfg: MissionConfig, side: str) -> Vec3:
-    dx, dy, dz = cfg.probing.direction_body
-    if side == "left":
-        dy = -dy  # mirrored, as the mission probes
-    n = math.sqrt(dx * dx + dy * dy + dz * dz)
-    return (dx / n, dy / n, dz / n)
+def _v(x: Any) -> Vec3:
+    return (float(x[0]), float(x[1]), float(x[2]))
 
 
-def _contact(side: str, ev: ContactEvent, point: Vec3) -> dict[str, Any]:
-    return {"arm": side, "t_s": ev.t_s, "point_world_m": list(point), "tau_nm": list(ev.tau_nm)}
+def _contact(c: Contact, confirmed_t_s: float | None, by: str) -> dict[str, Any]:
+    return {
+        "arm": c.arm,
+        "t_s": c.t_s,
+        "onset_t_s": c.onset_t_s,
+        "point_world_m": list(c.point_world_m),
+        "tau_nm": list(c.tau_nm),
+        "angle_deg": c.angle_deg,
+        "method": c.method,
+        "confirmed_t_s": confirmed_t_s,
+        "confirmed_by": by,
+    }
+
+
+class _Replay:
+    """The mission's side of one flight, as far as contacts go: strokes, registration, confirmation."""
+
+    def __init__(self, vehicle: VehicleConfig, cfg: MissionConfig, strokes_logged: bool) -> None:
+        self.vehicle, self.cfg = vehicle, cfg
+        self.pipe = ContactPipeline(vehicle, cfg)
+        self.strokes_logged = strokes_logged
+        self.active: list[ArmSide] = [] if strokes_logged else list(ARM_SIDES)
+        self.channels: dict[str, BlockedChannel] = {}
+        self.joints: Joints | None = None
+        self.detected: tuple[ContactEvent, Joints | None] | None = None  # waits for its pose
+        self.awaiting: tuple[Contact, ContactEvent] | None = (
+            None  # registered, waits for the confirmer's verdict
+        )
+        self.done = False  # the stroke took its contact: nothing counts until the detector is re-armed
+        self.contacts: list[dict[str, Any]] = []
+        self.rejected: list[dict[str, Any]] = []
+        self.points: list[Vec3] = []
+        self.radii: list[float] = []
+        self.body_x: Vec3 | None = None
+
+    def take(self, c: Contact, confirmed_t_s: float | None, by: str) -> None:
+        self.contacts.append(_contact(c, confirmed_t_s, by))
+        self.points.append(c.point_world_m)
+        self.radii.append(self.vehicle.arms[c.arm].end_effector_radius_m)
+        self.awaiting, self.done = None, True
+
+    def reject(self, t_s: float, why: str) -> None:
+        self.rejected.append({"t_s": t_s, "why": why})
+
+    def gyro(self, d: dict[str, Any]) -> None:
+        w = d["w_body_rad_s"]
+        _, _, ev, verdict = self.pipe.on_gyro(d["t_s"], w[0], w[1], w[2])
+        a = self.awaiting
+        if a is not None:
+            if ev is not None:  # a newer event took the confirmer over: the mission reads False
+                self._unconfirmed(a[0])
+            elif verdict is not None:
+                if verdict:
+                    self.take(a[0], self.pipe.confirmer.decided_t_s, "residual")
+                else:
+                    self._unconfirmed(a[0])
+            return
+        if ev is not None and not self.done:
+            self.detected = (ev, self.joints)  # localized with the pose logged right after this sample
+
+    def _unconfirmed(self, c: Contact) -> None:
+        self.reject(c.t_s, "unconfirmed")
+        self.awaiting, self.done = None, True  # the mission re-arms: the events queued meanwhile are dropped
+
+    def pose(self, d: dict[str, Any]) -> None:
+        if self.detected is None:
+            return
+        ev, joints = self.detected
+        self.detected = None
+        w, x, y, z = (float(v) for v in d["q_wxyz"])
+        q = (w, x, y, z)
+        R = quat_to_matrix(q)
+        self.body_x = (float(R[0, 0]), float(R[1, 0]), float(R[2, 0]))
+        got = register_contact(
+            ev,
+            joints,
+            _v(d["pos_ned_m"]),
+            q,
+            self.vehicle,
+            self.cfg,
+            self.active,
+            self.points,
+        )
+        if isinstance(got, Rejection):
+            self.reject(got.t_s, got.why)
+            return
+        conf = self.pipe.confirmer
+        if conf.event is ev and conf.verdict:  # no confirmation window (probing.confirm_s = 0)
+            self.take(got, None, "")
+        else:
+            self.awaiting = (got, ev)
+
+    def stroke(self, d: dict[str, Any]) -> None:
+        side: ArmSide = d["side"]
+        if d["event"] == "begin":
+            self.active.append(side)
+            self.channels[side] = BlockedChannel(self.cfg.probing, _v(d["p_ee_body_m"]), _v(d["dir_body"]))
+            return
+        ch = self.channels.get(side)
+        if ch is None or self.done or not ch.update(d["t_s"], _v(d["p_ee_world_m"]), _v(d["p_ee_body_m"])):
+            return
+        onset = d["t_s"] if ch.still_since_s is None else ch.still_since_s
+        tau = self.pipe.tau_nm
+        got = register_blocked(
+            side, d["t_s"], onset, _v(d["p_ee_world_m"]), _v(d["p_ee_body_m"]), tau, self.cfg, self.points
+        )
+        if got is None:
+            return
+        if self.awaiting is None:
+            self.take(got, None, "")
+        else:
+            self.take(self.awaiting[0], d["t_s"], "blocked")
+
+    def detector(self, d: dict[str, Any]) -> None:
+        kind = d["event"]
+        if kind == "arm":
+            self.pipe.arm(d["t_s"])
+            self.detected = self.awaiting = None
+            self.done = False
+        elif kind == "disarm":
+            self.pipe.disarm()
+            self.detected = self.awaiting = None
+            if self.strokes_logged:
+                self.active, self.channels = [], {}
+        elif kind == "bias_begin":
+            self.pipe.begin_bias()
+        elif kind == "bias_end":
+            self.pipe.end_bias()
 
 
 def replay_exact(path: str | Path, vehicle: VehicleConfig, cfg: MissionConfig) -> dict[str, Any]:
-    """Re-run observer, detector, localization and plane fit on a flight log, in the logged order."""
+    """Re-run the contact pipeline, registration, blocked channel and plane on a flight log, in order."""
     contents = read_log(path)
-    obs = MomentumObserver.from_config(vehicle, cfg.observer)
-    det = ContactDetector(cfg.detector)
-    flt = RateStepFilter.from_config(cfg.gyro_filter, cfg.observer.max_gap_s)
-    conf = ContactConfirmer.from_config(cfg.probing, cfg.detector)
-    # A localized contact waiting for the confirmer's verdict on its event: (event, arm, point).
-    awaiting: tuple[ContactEvent, str, Vec3] | None = None
-    dirs = {s: _dir(cfg, s) for s in ("right", "left")}
-    arms: dict[str, Any] | None = None
-    pending: tuple[ContactEvent, dict[str, Any] | None] | None = None
-    contacts: list[dict[str, Any]] = []
-    rejected: list[dict[str, Any]] = []
-    points: list[Vec3] = []
-    last_R: Any = None
-    samples = 0
+    r = _Replay(vehicle, cfg, any(m.topic == "raw/stroke" for m in contents.messages))
+    pipe = r.pipe
     for m in contents.messages:
         d = m.data
-        if m.topic == "raw/motors":
-            obs.set_motors(d["t_s"], tuple(d["u"]))
+        if m.topic == "raw/gyro":
+            r.gyro(d)
+        elif m.topic == "raw/pose":
+            r.pose(d)
+        elif m.topic == "raw/motors":
+            pipe.set_motors(d["t_s"], tuple(d["u"]))
         elif m.topic == "raw/arms":
-            arms = d
-            r, left = d["right"], d["left"]
-            obs.set_arms(
-                d["t_s"],
-                tuple(r["q_rad"]),
-                tuple(r["qdot_rad_s"]),
-                tuple(left["q_rad"]),
-                tuple(left["qdot_rad_s"]),
-            )
-        elif m.topic == "raw/gyro":
-            samples += 1
-            w = d["w_body_rad_s"]
-            if flt is not None and not flt.accept(d["t_s"], w[0], w[1], w[2]):
-                continue
-            tau = obs.update(d["t_s"], w[0], w[1], w[2])
-            ev = det.update(d["t_s"], tau)
-            if conf.pending:
-                conf.update(d["t_s"], tau)
-            if ev is not None:
-                conf.start(ev)
-                pending = (ev, arms)  # localized with the pose logged right after this sample
-            if awaiting is not None and conf.event is awaiting[0] and conf.verdict is not None:
-                ev_a, side, point = awaiting
-                awaiting = None
-                if conf.verdict:
-                    points.append(point)
-                    contacts.append(_contact(side, ev_a, point))
-                else:
-                    rejected.append({"t_s": ev_a.t_s, "why": "unconfirmed"})
-        elif m.topic == "raw/pose" and pending is not None:
-            ev, a = pending
-            pending = None
-            last_R = quat_to_matrix(tuple(d["q_wxyz"]))
-            if a is None:
-                rejected.append({"t_s": ev.t_s, "why": "no_joint_state"})
-                continue
-            joints = {s: (tuple(a[s]["q_rad"]), tuple(a[s]["qdot_rad_s"])) for s in ("right", "left")}
-            loc = localize(ev.tau_nm, joints, vehicle, dirs, cfg.localization)  # type: ignore[arg-type]
-            if loc.side is None or loc.p_e_body_m is None:
-                rejected.append({"t_s": ev.t_s, "why": "unlocalized"})
-                continue
-            p = contact_point_world(tuple(d["pos_ned_m"]), last_R, loc.p_e_body_m)
-            point = (float(p[0]), float(p[1]), float(p[2]))
-            if any(math.dist(q, point) < cfg.localization.min_point_separation_m for q in points):
-                rejected.append({"t_s": ev.t_s, "why": "too_close_to_previous"})
-                continue
-            awaiting = (ev, loc.side, point)
-            if conf.event is ev and conf.verdict is not None:  # no confirmation (confirm_s = 0)
-                awaiting = None
-                points.append(point)
-                contacts.append(_contact(loc.side, ev, point))
+            a = {s: (_v(d[s]["q_rad"]), _v(d[s]["qdot_rad_s"])) for s in ARM_SIDES}
+            r.joints = a
+            pipe.set_arms(d["t_s"], a["right"][0], a["right"][1], a["left"][0], a["left"][1])
+        elif m.topic == "raw/stroke":
+            r.stroke(d)
         elif m.topic == "raw/detector":
-            kind = d["event"]
-            if kind in ("arm", "disarm"):
-                conf.cancel()  # as the pipeline: a verdict still pending is never given
-                awaiting = None
-            if kind == "arm":
-                det.arm(d["t_s"])
-            elif kind == "disarm":
-                det.disarm()
-            elif kind == "bias_begin":
-                obs.begin_bias()
-            elif kind == "bias_end":
-                obs.end_bias()
+            r.detector(d)
     plane: Plane | None = None
     error = None
-    if len(points) >= cfg.landing.min_contacts:
+    if len(r.points) >= cfg.landing.min_contacts and r.points:
         try:
-            if len(points) >= 3:
-                plane = fit_plane(np.array(points))
-            else:
-                plane = plane_from_two_points_and_axis(
-                    points[0], points[1], (float(last_R[0, 0]), float(last_R[1, 0]), 0.0)
-                )
+            plane = estimate_plane(r.points, r.radii, r.body_x or (1.0, 0.0, 0.0))
         except ModelError as exc:
             error = str(exc)
     return {
         "source": "mcap",
         "mode": "exact",
-        "samples": samples,
-        "gyro_dropped": 0 if flt is None else flt.dropped,
+        "samples": pipe.samples,
+        "gyro_dropped": pipe.counters()["gyro_dropped"],
         "truncated_log": contents.truncated,
-        "bias_nm": list(obs.bias),
-        "contacts": contacts,
-        "rejected_contacts": rejected,
+        "bias_nm": list(pipe.observer.bias),
+        "contacts": r.contacts,
+        "rejected_contacts": r.rejected,
         "surface": None
         if plane is None
         else {
