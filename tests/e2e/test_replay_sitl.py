@@ -5,12 +5,14 @@ from __future__ import annotations
 from pathlib import Path
 
 import pytest
+import yaml
 
 from uamflight.config import load_mission, load_vehicle
 from uamflight.simrun import Outputs, run_sim
 from uamflight.telemetry.replay_exact import replay_exact
 
 pytestmark = [pytest.mark.sitl, pytest.mark.slow]
+CONFIG = Path(__file__).resolve().parents[2] / "config"
 
 
 def test_replay_of_a_sitl_log_reproduces_contacts_and_plane(tmp_path: Path) -> None:
@@ -63,3 +65,37 @@ def test_replay_reproduces_the_confirmation_and_the_spike_filter(fault_set: str,
     else:
         assert s["pipeline"]["gyro_dropped"] > 500
     assert out["surface"]["incline_deg"] == pytest.approx(s["estimated_incline_deg"], abs=1e-9)
+
+
+def test_replay_reproduces_blocked_contacts_and_the_blocked_confirmation(tmp_path: Path) -> None:
+    """A steep roof with a less sensitive detector: the uphill arm's touch is confirmed by the blocked
+    channel, and the last touch is found by it alone. The log's `raw/stroke` (the end-effector on each
+    tick of a stroke) lets the replay re-run that channel: every contact, its method and its
+    confirmation come out the same, and so do the rejections (the replay knows which arm probed)."""
+    from uamflight.config.loader import read_yaml
+
+    data, _ = read_yaml(CONFIG / "mission.yaml")
+    data["detector"]["threshold_nm"] = 0.7
+    mission_path = tmp_path / "mission.yaml"
+    mission_path.write_text(yaml.safe_dump(data))
+    mcap = tmp_path / "flight.mcap"
+    s = run_sim(slope_deg=42.5, mission_path=mission_path, outputs=Outputs(mcap_path=mcap)).summary
+    methods = [(c["method"], c["confirmed_by"]) for c in s["contacts"]]
+    assert ("torque", "residual") in methods and ("torque", "blocked") in methods, methods
+    assert ("blocked", "") in methods, methods
+    out = replay_exact(mcap, load_vehicle(), load_mission(mission_path))
+    keys = ("arm", "t_s", "method", "confirmed_t_s", "confirmed_by", "angle_deg")
+    assert [{k: c[k] for k in keys} for c in out["contacts"]] == [
+        {k: c[k] for k in keys} for c in s["contacts"]
+    ]
+    for got, flown in zip(out["contacts"], s["contacts"], strict=True):
+        assert got["point_world_m"] == pytest.approx(flown["point_world_m"], abs=1e-12)
+        assert got["tau_nm"] == pytest.approx(flown["tau_nm"], abs=1e-12)
+    assert [(r["t_s"], r["why"]) for r in out["rejected_contacts"]] == [
+        (r["t_s"], r["why"]) for r in s["rejected_contacts"]
+    ]
+    assert out["surface"]["incline_deg"] == pytest.approx(s["estimated_incline_deg"], abs=1e-9)
+    # Without the blocked channel the replay finds the torque contacts only: it re-runs the channel.
+    off = load_mission(mission_path)
+    off = off.model_copy(update={"probing": off.probing.model_copy(update={"blocked_lag_m": 0.0})})
+    assert "blocked" not in [c["method"] for c in replay_exact(mcap, load_vehicle(), off)["contacts"]]
