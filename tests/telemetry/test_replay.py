@@ -135,3 +135,64 @@ def test_mcap_replay_finds_the_contact_and_a_higher_threshold_does_not(
     assert r["residual_max_abs_nm"][0] > 0.55
     r = _replay(capsys, str(path), "--from", "1", "--to", "5.9", "--set", "detector.threshold_nm=0.8")
     assert r["contacts"] == []
+
+
+def _touch_log(path: Path, vehicle: VehicleConfig, q_wxyz: tuple[float, float, float, float]) -> None:
+    """Still arms, a pitched hover pose; an external torque p_e x f of the right arm (3.0-3.5 s) then of
+    the left arm (5.0-5.5 s), f the roof pushing back along minus each arm's probing direction (the
+    flight's, mirrored for the left arm): what `localize` takes as the force of a still end-effector."""
+    from uamflight.config import load_mission
+    from uamflight.model.arm import forward_kinematics
+    from uamflight.model.pipeline import probe_direction
+
+    probing = load_mission().probing
+    N = allocation_matrix(vehicle)
+    k = vehicle.thrust.thrust_per_command_n
+    hover = np.full(4, 0.5)
+    A = N[[2, 3, 4, 5]]
+    # q2 swings the arms forward: the end-effectors off the y-z plane, so the mirror shows in the moment.
+    q = {"right": (1.047, 0.4, 1.6), "left": (-1.047, 0.4, -1.6)}
+    push = {}
+    for s, q_s in q.items():
+        tau = np.cross(forward_kinematics(q_s, vehicle.arms[s]), -np.asarray(probe_direction(probing, s)))
+        tau *= 0.6 / np.linalg.norm(tau)
+        push[s] = np.linalg.solve(A, A @ (k * hover) + np.concatenate([[0.0], -tau])) / k
+    js = {
+        s: JointsMsg(
+            q_rad=q[s],
+            qdot_rad_s=(0, 0, 0),
+            current_a=(0, 0, 0),
+            temperature_c=(30, 30, 30),
+            fault_flags=(0, 0, 0),
+        )
+        for s in q
+    }
+    with FlightLog(path) as log:
+        for i in range(2000):
+            t = 10.0 + i * 0.004
+            u = push["right"] if 13.0 <= t < 13.5 else push["left"] if 15.0 <= t < 15.5 else hover
+            if i % 5 == 0:
+                log.write("raw/motors", MotorsMsg(t_s=t, u=tuple(float(v) for v in u)))
+                log.write("raw/arms", ArmsMsg(t_s=t, right=js["right"], left=js["left"]))
+                log.write(
+                    "raw/pose", PoseMsg(t_s=t, pos_ned_m=(1, 0, -1), vel_ned_m_s=(0, 0, 0), q_wxyz=q_wxyz)
+                )
+            log.write("raw/gyro", GyroMsg(t_s=t, w_body_rad_s=(0.0, 0.0, 0.0)))
+
+
+def test_mcap_replay_localizes_as_the_flight_left_arm_mirrored_and_the_horizontal_body_x_axis(
+    tmp_path: Path, vehicle: VehicleConfig, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """The replay localizes with the flight's probing directions (the left arm's mirrored) and fits the
+    two-point plane with the horizontal body x axis: a vehicle pitched 10 deg does not tilt the roof."""
+    import math
+
+    pitch = math.radians(10.0)
+    q_wxyz = (math.cos(pitch / 2), 0.0, math.sin(pitch / 2), 0.0)
+    path = tmp_path / "flight.mcap"
+    _touch_log(path, vehicle, q_wxyz)
+    r = _replay(capsys, str(path), "--from", "1", "--to", "7.9", "--set", "landing.min_contacts=2")
+    assert [c["arm"] for c in r["contacts"]] == ["right", "left"], r["contacts"]
+    assert all(c["angle_deg"] < 1.0 for c in r["contacts"])  # the torque is the virtual moment itself
+    n = r["surface"]["normal_ned"]
+    assert abs(n[0]) < 1e-4  # the plane holds the horizontal body x axis (north), not the pitched one

@@ -6,7 +6,9 @@ of the raw residual (no bias removed: its mean *is* the hover bias). Detection m
 `observer.bias_calibration.enabled` the residual averaged over the first `window_s` of the window is
 subtracted, and the detector is armed over the whole window. A contact is localized (which arm, the
 world point) only when the log has arm states and the pose (our MCAP); with `landing.min_contacts`
-localized points the plane is fitted as in flight (two points: with the body x axis; more: SVD).
+localized points the plane is estimated as in flight (`model.registration.estimate_plane`: two
+points with the horizontal body x axis, more by SVD; one end-effector radius down), and contacts are
+localized with the flight's probing directions (mirrored for the left arm).
 """
 
 from __future__ import annotations
@@ -19,13 +21,14 @@ import numpy as np
 import yaml
 from pydantic import BaseModel, ValidationError
 
-from uamflight.config import ArmSide, MissionConfig, VehicleConfig
+from uamflight.config import ARM_SIDES, MissionConfig, VehicleConfig
 from uamflight.config.loader import format_validation, parse_value
 from uamflight.errors import ConfigError, ModelError
 from uamflight.model.contact import ContactDetector, contact_point_world, localize
 from uamflight.model.frames import quat_to_matrix
 from uamflight.model.observer import replay as observer_replay
-from uamflight.model.surface import fit_plane, plane_from_two_points_and_axis
+from uamflight.model.pipeline import probe_direction
+from uamflight.model.registration import estimate_plane
 from uamflight.telemetry.replay_inputs import ReplayError, ReplayInputs
 
 M = TypeVar("M", bound=BaseModel)
@@ -139,12 +142,10 @@ def run_replay(
     det = ContactDetector(mission.detector)
     det.arm(float(tw[0]))
     contacts: list[dict[str, Any]] = []
-    points: list[np.ndarray] = []
-    axis_world: np.ndarray | None = None
-    probing: dict[ArmSide, Vec3f] = {
-        "right": mission.probing.direction_body,
-        "left": mission.probing.direction_body,
-    }
+    points: list[Vec3f] = []
+    radii: list[float] = []
+    body_x: Vec3f = (1.0, 0.0, 0.0)
+    probing = {s: probe_direction(mission.probing, s) for s in ARM_SIDES}
     for k, i in enumerate(idx):
         r = xw[k] - bias
         ev = det.update(float(tw[k]), (float(r[0]), float(r[1]), float(r[2])))
@@ -176,8 +177,9 @@ def run_replay(
                     point_world_m=[round(float(v), 4) for v in p],
                     angle_deg=round(loc.angle_deg[loc.side], 2),
                 )
-                points.append(p)
-                axis_world = R[:, 0]
+                points.append(_vec3(p))
+                radii.append(vehicle.arms[loc.side].end_effector_radius_m)
+                body_x = _vec3(R[:, 0])
         contacts.append(c)
     report: dict[str, Any] = {
         "source": inputs.source,
@@ -198,10 +200,7 @@ def run_replay(
     }
     if len(points) >= mission.landing.min_contacts:
         try:
-            if len(points) == 2 and axis_world is not None:
-                plane = plane_from_two_points_and_axis(points[0], points[1], axis_world)
-            else:
-                plane = fit_plane(np.array(points))
+            plane = estimate_plane(points, radii, body_x)
         except ModelError as exc:
             report["surface"] = {"error": str(exc)}
         else:
