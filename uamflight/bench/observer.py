@@ -1,4 +1,5 @@
-"""`uamflight bench observer`: per-sample cost of spike filter + observer + detector, and the replay rate.
+"""`uamflight bench observer`: per-sample cost of the contact pipeline (`model.pipeline.ContactPipeline`:
+spike filter + observer + detector + confirmer), and the replay rate.
 
 Inputs look like probing in hover: gyro at 250 Hz with the real vehicle's sample noise, motor commands
 and arm states at 100 Hz (held in between), arm compensation and the motor-lag model on, detector armed.
@@ -15,9 +16,8 @@ from typing import Any
 import numpy as np
 
 from uamflight.config import load_mission, load_vehicle
-from uamflight.model.contact import ContactConfirmer, ContactDetector
-from uamflight.model.gyro_filter import RateStepFilter
-from uamflight.model.observer import MomentumObserver, replay
+from uamflight.model.observer import replay
+from uamflight.model.pipeline import ContactPipeline
 
 GYRO_HZ = 250.0
 INPUT_HZ = 100.0  # motor commands and arm states
@@ -45,12 +45,13 @@ def _inputs(n: int, seed: int = 0) -> dict[str, Any]:
 def _scalar(n: int, repeats: int) -> dict[str, float]:
     vehicle, mission = load_vehicle(), load_mission()
     d = _inputs(n)
-    obs = MomentumObserver.from_config(vehicle, mission.observer)
-    det = ContactDetector(mission.detector)
-    # The pipeline's per-sample path: the filter (always on here), the confirmer's pending check.
-    max_gap = mission.observer.max_gap_s
-    flt = RateStepFilter.from_config(mission.gyro_filter, max_gap) or RateStepFilter(1.0, 3, max_gap)
-    conf = ContactConfirmer.from_config(mission.probing, mission.detector)
+    # The flight's per-sample path, the very object the mission and the exact replay drive.
+    if mission.gyro_filter.max_step_rad_s <= 0.0:  # the filter always on here
+        on = mission.gyro_filter.model_copy(update={"max_step_rad_s": 1.0, "rereference_after_samples": 3})
+        mission = mission.model_copy(update={"gyro_filter": on})
+    pipe = ContactPipeline(vehicle, mission)
+    obs, det, flt = pipe.observer, pipe.detector, pipe.gyro_filter
+    assert flt is not None
     t = d["t"].tolist()
     w = [tuple(r) for r in d["w"].tolist()]
     held = d["held"].tolist()
@@ -67,9 +68,9 @@ def _scalar(n: int, repeats: int) -> dict[str, float]:
     for _ in range(repeats):
         obs.reset()
         flt.reset()
-        det.arm(0.0)
-        upd, det_upd, acc = obs.update, det.update, flt.accept
-        set_m, set_a = obs.set_motors, obs.set_arms
+        pipe.arm(0.0)
+        on_gyro, det_upd, acc = pipe.on_gyro, det.update, flt.accept
+        set_m, set_a = pipe.set_motors, pipe.set_arms
         a = pc()
         for j in range(n_in):
             set_m(t[0], u[j])
@@ -83,16 +84,12 @@ def _scalar(n: int, repeats: int) -> dict[str, float]:
             set_a(t[s], q_r[j], qd_r[j], q_l[j], qd_l[j])
             a = pc()
             for i in range(s, e):
-                ti, (wx, wy, wz) = t[i], w[i]
-                if acc(ti, wx, wy, wz):
-                    tau = upd(ti, wx, wy, wz)
-                    det_upd(ti, tau)
-                    if conf.pending:
-                        conf.update(ti, tau)
+                wx, wy, wz = w[i]
+                on_gyro(t[i], wx, wy, wz)
             elapsed += pc() - a
         best_both = min(best_both, elapsed / n)
         det.arm(0.0)
-        collect = taus.append
+        collect, upd = taus.append, obs.update
         for s, e, j in segments:  # the residuals again, to time the detector alone on them
             set_m(t[s], u[j])
             set_a(t[s], q_r[j], qd_r[j], q_l[j], qd_l[j])

@@ -42,7 +42,10 @@ class ContactPipeline:
     confirmer on it; the confirmer judges it on the residual samples that follow.
     """
 
-    __slots__ = ("confirmer", "detector", "gyro_filter", "observer", "samples", "tau_nm")
+    __slots__ = (
+        "_accept", "_detect", "_observe", "confirmer", "detector", "gyro_filter", "observer", "samples",
+        "tau_nm",
+    )  # fmt: skip
 
     def __init__(self, vehicle: VehicleConfig, cfg: MissionConfig) -> None:
         self.observer = MomentumObserver.from_config(vehicle, cfg.observer)
@@ -51,6 +54,10 @@ class ContactPipeline:
         self.confirmer = ContactConfirmer.from_config(cfg.probing, cfg.detector)
         self.tau_nm: Vec3f = (0.0, 0.0, 0.0)  # the latest residual
         self.samples = 0  # gyro samples seen (dropped ones included)
+        # Bound once: on_gyro runs at the IMU rate, each attribute hop costs there.
+        self._accept = None if self.gyro_filter is None else self.gyro_filter.accept
+        self._observe = self.observer.update
+        self._detect = self.detector.update
 
     # --- inputs ------------------------------------------------------------------------------------
     def set_motors(self, t_s: float, u: tuple[float, ...]) -> None:
@@ -63,12 +70,11 @@ class ContactPipeline:
 
     def on_gyro(self, t_s: float, wx: float, wy: float, wz: float) -> GyroStep:
         self.samples += 1
-        flt = self.gyro_filter
-        if flt is not None and not flt.accept(t_s, wx, wy, wz):
+        accept = self._accept
+        if accept is not None and not accept(t_s, wx, wy, wz):
             return (False, self.tau_nm, None, None)  # a spike: nothing new downstream
-        tau = self.observer.update(t_s, wx, wy, wz)
-        self.tau_nm = tau
-        ev = self.detector.update(t_s, tau)
+        tau = self.tau_nm = self._observe(t_s, wx, wy, wz)
+        ev = self._detect(t_s, tau)
         conf = self.confirmer
         verdict: bool | None = None
         if conf.pending:
