@@ -8,6 +8,7 @@ import subprocess
 from pathlib import Path
 
 import pytest
+import zenoh  # a core dependency: missing is a failure (test_core_dependencies), not a skip
 
 ROOT = Path(__file__).resolve().parents[2]
 UNIT = ROOT / "systemd" / "uamflight.service"
@@ -109,7 +110,6 @@ def test_udev_rule_verifies(tmp_path: Path) -> None:
 
 @pytest.mark.parametrize("name", ["vehicle.json5", "ground-station.json5"])
 def test_zenoh_configs_load(name: str, tmp_path: Path) -> None:
-    zenoh = pytest.importorskip("zenoh")
     cfg = zenoh.Config.from_file(str(ROOT / "deploy" / "zenoh" / name))
     assert cfg.get_json("scouting/multicast/enabled") == "false"
     assert '"user"' in cfg.get_json("transport/auth/usrpwd")
@@ -121,7 +121,6 @@ def test_zenoh_configs_load(name: str, tmp_path: Path) -> None:
 
 
 def test_vehicle_router_denies_by_default() -> None:
-    zenoh = pytest.importorskip("zenoh")
     cfg = zenoh.Config.from_file(str(ROOT / "deploy" / "zenoh" / "vehicle.json5"))
     assert cfg.get_json("access_control/enabled") == "true"
     assert cfg.get_json("access_control/default_permission") == '"deny"'

@@ -2,8 +2,8 @@
 
 The world runs in real time in its own process; this is the drone's code path (`uamflight run`'s
 mavsdk + feetech backends, RealClock, its telemetry and flight log). One run (~150 s wall) checks the
-landing, the telemetry a real Zenoh subscriber on loopback receives, and the flight log. CI target:
-under 3 minutes of wall time on a loaded 2-core machine.
+landing, the telemetry a real Zenoh subscriber on loopback receives, and the flight log. Its wall time
+(~150 s) is a figure for docs/figures.md, not an assertion: `--max-wall-s` is only the hang guard.
 """
 
 from __future__ import annotations
@@ -25,7 +25,7 @@ from uamflight.telemetry.zenoh import TelemetryError
 
 pytestmark = [pytest.mark.sitl, pytest.mark.slow]
 
-WALL_LIMIT_S = 180.0
+WALL_LIMIT_S = 600.0  # a hang guard, far above the ~150 s the run takes on a loaded 2-core machine
 
 
 def _free_port() -> int:
@@ -84,14 +84,16 @@ def test_wire_sitl_lands_on_the_20_6_deg_roof_with_telemetry_and_flight_log(tmp_
     )
     assert s["landed"], {k: s[k] for k in ("outcome", "reason", "message", "phases", "rejected_contacts")}
     assert proc.returncode == 0
-    assert abs(s["incline_error_deg"]) <= 1.5, s
+    # The in-process runs are bound at the README's 0.5 deg; the wire run is real time, so its sample
+    # timing moves with the host's stalls (20-370 ms measured on CI) and it is not repeatable: measured
+    # 0.42 deg once under load. 1.0 deg keeps it at twice the target without failing on one slow sample.
+    assert abs(s["incline_error_deg"]) <= 1.0, s
     assert s["false_contacts"] == 0, s
     assert s["disarmed"] and s["final_tilt_deg"] < 5.0
     assert w["arm_force_commands"] == 0 and w["link_losses"] == 0
     # the observer ran on the wire's samples: ~250 Hz body rates, ~100 Hz motors over the whole flight
     assert w["gyro_samples"] > 0.9 * 250 * s["sim_time_s"]
     assert w["motor_samples"] > 0.9 * 100 * s["sim_time_s"]
-    assert wall_s < WALL_LIMIT_S + 30.0  # the run's own budget, plus the subscriber's start and the drain
 
     # Telemetry: the subscriber got the state and observer streams at their configured rates (vehicle
     # clock; the observer is DROP QoS, so some loss on a loaded machine), and every registered contact.

@@ -6,6 +6,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import pyulog  # a core dependency: missing is a failure (test_core_dependencies), not a skip
 
 from sim.core import SimCore
 from sim.scenario import Scenario
@@ -18,7 +19,6 @@ HOVER_S = (17.0, 44.0)  # steady hover in the real log (seed-system notes)
 
 
 def real_residual_std(vehicle, gain: float) -> np.ndarray:  # type: ignore[no-untyped-def]
-    pyulog = pytest.importorskip("pyulog")
     ulog = pyulog.ULog(str(LOG), ["sensor_combined", "actuator_motors"])
     sc = ulog.get_dataset("sensor_combined").data
     am = ulog.get_dataset("actuator_motors").data
