@@ -101,16 +101,12 @@ class Lifecycle:
                     raise
             else:
                 return
-        res = mission.result
-        res.end_open_phase(mission.ctx.clock.now())
-        res.outcome, res.reason = "aborted", Reason.SHUTDOWN_SIGNAL
-        res.message = f"{self.stop_signal} on the ground: stopped before take-off"
-        ctx = mission.ctx
-        res.disarmed = await stop_on_ground(ctx.flight, ctx.arms, ctx.clock)
+        ports = mission.ports
+        disarmed = await stop_on_ground(ports.flight, ports.arms, ports.clock)
+        mission.stopped_on_ground(f"{self.stop_signal} on the ground: stopped before take-off", disarmed)
 
     async def watchdog(self, mission: Mission) -> None:
-        guidance = mission.ctx.guidance
-        await watchdog_loop(self.notify, lambda: guidance.last_beat_s)
+        await watchdog_loop(self.notify, lambda: mission.status().last_beat_s)
 
 
 async def stop_on_ground(flight: Flight, arms: Arms, clock: Clock) -> bool:

@@ -227,7 +227,7 @@ def run_sim(
     if error is not None:
         result.outcome, result.reason = "failed", error
     summary = summarize(sc, result, episodes, gt, wall)
-    tr = mission.ctx.pipeline.trace
+    tr = mission.observer_trace()
     trace = {
         "observer": {"t_s": tr.t_s, "tau_nm": tr.tau_nm, "armed": tr.armed},
         "threshold_nm": cfg.detector.threshold_nm,

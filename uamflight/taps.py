@@ -1,9 +1,11 @@
 """Feed telemetry and the flight log from a running mission, off the control path.
 
 A composition-level piece (it knows the mission and the telemetry adapters; neither knows the other):
-the raw pipeline inputs go to the flight log through the pipeline's taps, everything else is sampled
-by one task on the mission clock. Publishing and logging are bounded hand-offs that never block, and
-any failure here is logged and counted, never raised into the flight.
+the raw pipeline inputs go to the flight log through `Mission.tap_raw`; the streams (state, observer,
+arms, health) are sampled from `Mission.status()` by one task on the mission clock, and the events
+(phases, contacts, rejections, plane, plan) come from the mission's event queue, drained at each sample.
+Publishing and logging are bounded hand-offs that never block, and any failure here is logged and
+counted, never raised into the flight.
 """
 
 from __future__ import annotations
@@ -13,6 +15,14 @@ import math
 from typing import TYPE_CHECKING
 
 from uamflight.mission.pipeline import DetectorMarker, StrokeMarker
+from uamflight.mission.status import (
+    ContactRegistered,
+    ContactRejected,
+    LandingPlanned,
+    MissionEvent,
+    PhaseBegan,
+    PlaneEstimated,
+)
 from uamflight.ports import ArmsSample, GyroSample, MotorSample
 from uamflight.telemetry.messages import (
     ArmsMsg,
@@ -46,16 +56,14 @@ class MissionTap:
         self._m = mission
         self._pub = publisher
         self._log = log
-        self._phase = ""
-        self._n_contacts = 0
-        self._n_rejected = 0
-        self._plane_sent = False
-        self._plan_sent = False
+        self._events = mission.events()  # subscribed before the run: every event of it
+        self._events_dropped = 0
+        self._clock = mission.ports.clock
+        self._flight = mission.ports.flight  # the raw pose beside each gyro sample (read there, not here)
         self.errors = 0
-        ctx = mission.ctx
-        self._threshold = ctx.cfg.detector.threshold_nm
+        self._threshold = mission.config.detector.threshold_nm
         if log is not None:
-            ctx.pipeline.taps.append(self._raw)
+            mission.tap_raw(self._raw)
         if publisher is not None:
             publisher.on_command("abort", self._cmd_abort)
             publisher.on_command("confirm", self._cmd_confirm)
@@ -66,7 +74,7 @@ class MissionTap:
         self._m.abort()
         self._emit(
             "log",
-            LogMsg(t_s=self._m.ctx.clock.now(), level="warning", text=f"abort by {cmd.ground_station_id}"),
+            LogMsg(t_s=self._clock.now(), level="warning", text=f"abort by {cmd.ground_station_id}"),
         )
         return CommandReply(ok=True, command="abort", message="aborting: the vehicle flies home and lands")
 
@@ -75,18 +83,18 @@ class MissionTap:
         return CommandReply(ok=True, command="confirm", message="landing confirmed")
 
     def _cmd_status(self, cmd: Command) -> CommandReply:
-        st = self._m.ctx.flight.state()
-        res = self._m.result
+        status = self._m.status()
+        st = status.vehicle
         return CommandReply(
             ok=True,
             command="status",
             data={
-                "phase": self._phase,
+                "phase": status.phase,
                 "mode": st.mode,
                 "armed": st.armed,
                 "landed": st.landed,
-                "contacts": len(res.contacts),
-                "outcome": res.outcome if self._phase == "done" else "",
+                "contacts": status.contacts,
+                "outcome": status.outcome,
             },
         )
 
@@ -108,7 +116,7 @@ class MissionTap:
         try:
             if isinstance(sample, GyroSample):
                 log.write("raw/gyro", GyroMsg.from_sample(sample))
-                log.write("raw/pose", PoseMsg.from_vehicle_state(self._m.ctx.flight.state()))
+                log.write("raw/pose", PoseMsg.from_vehicle_state(self._flight.state()))
             elif isinstance(sample, MotorSample):
                 log.write("raw/motors", MotorsMsg.from_sample(sample))
             elif isinstance(sample, ArmsSample):
@@ -123,28 +131,38 @@ class MissionTap:
             logger.exception("flight log tap dropped a sample")
 
     def sample(self) -> None:
-        """One sampling step: streams at their rates, events when they appear."""
-        ctx = self._m.ctx
-        res = self._m.result
-        t = ctx.clock.now()
-        phase = res.phases[-1].name if res.phases else "idle"
-        if phase != self._phase:
-            self._phase = phase
-            self._emit("log", LogMsg(t_s=t, level="info", text=f"phase {phase}"))
+        """One sampling step: streams at their rates, the events since the last step."""
+        status = self._m.status()
+        t = status.t_s
+        events = self._events.drain()
+        if self._events.dropped != self._events_dropped:
+            n, self._events_dropped = self._events.dropped - self._events_dropped, self._events.dropped
+            self._emit("log", LogMsg(t_s=t, level="warning", text=f"telemetry: {n} mission events dropped"))
+        for ev in events:
+            if isinstance(ev, PhaseBegan):
+                self._emit("log", LogMsg(t_s=t, level="info", text=f"phase {ev.name}"))
         # Stamped with the sampling time (the estimate itself updates at the autopilot's 50 Hz), so the
         # publisher's rate limit sees an even stream.
-        st = ctx.flight.state()
-        self._emit("state", StateMsg.from_vehicle_state(st, phase).model_copy(update={"t_s": t}))
-        tau = ctx.pipeline.tau_nm
+        state = StateMsg.from_vehicle_state(status.vehicle, status.phase)
+        self._emit("state", state.model_copy(update={"t_s": t}))
         self._emit(
             "observer",
             ObserverMsg.model_construct(
-                t_s=t, tau_body_nm=tau, threshold_nm=self._threshold, armed=ctx.pipeline.detector.armed
+                t_s=t,
+                tau_body_nm=status.tau_body_nm,
+                threshold_nm=self._threshold,
+                armed=status.detector_armed,
             ),
         )
-        if ctx.pipeline.last_arms is not None:
-            self._emit("arms", ArmsMsg.from_sample(ctx.pipeline.last_arms))
-        for c in res.contacts[self._n_contacts :]:
+        if status.arms is not None:
+            self._emit("arms", ArmsMsg.from_sample(status.arms))
+        for ev in events:
+            self._event(t, ev)
+
+    def _event(self, t: float, ev: MissionEvent) -> None:
+        """A mission event as its messages (the plane and the plan stamped with the sampling time)."""
+        if isinstance(ev, ContactRegistered):
+            c = ev.contact
             self._emit(
                 "contact",
                 ContactMsg(
@@ -156,17 +174,15 @@ class MissionTap:
                     onset_t_s=c.onset_t_s,
                 ),
             )
-        self._n_contacts = len(res.contacts)
-        for r in res.rejected[self._n_rejected :]:
+        elif isinstance(ev, ContactRejected):
+            r = ev.rejected
             self._emit(
                 "contact",
                 ContactMsg(t_s=r.t_s, arm=None, point_world_m=None, tau_body_nm=r.tau_nm, angle_deg=None),
             )
             self._emit("log", LogMsg(t_s=r.t_s, level="warning", text=f"contact rejected: {r.why}"))
-        self._n_rejected = len(res.rejected)
-        if res.plane is not None and not self._plane_sent:
-            self._plane_sent = True
-            p = res.plane
+        elif isinstance(ev, PlaneEstimated):
+            p = ev.plane
             self._emit(
                 "surface",
                 SurfaceMsg(
@@ -179,9 +195,8 @@ class MissionTap:
                     n_points=p.n_points,
                 ),
             )
-        if res.plan is not None and not self._plan_sent:
-            self._plan_sent = True
-            lp = res.plan
+        elif isinstance(ev, LandingPlanned):
+            lp = ev.plan
             self._emit(
                 "landing",
                 LandingMsg(
@@ -196,24 +211,23 @@ class MissionTap:
             )
 
     def health(self) -> None:
-        ctx = self._m.ctx
-        st = ctx.flight.state()
+        status = self._m.status()
         drops = dict(self._pub.stats.dropped) if self._pub is not None else {}
         log_drops = self._log.stats.dropped if self._log is not None else 0
         self._emit(
             "health",
             HealthMsg(
-                t_s=ctx.clock.now(),
-                links_ok={"flight": st.healthy, "mission": ctx.guidance.streaming},
+                t_s=status.t_s,
+                links_ok={"flight": status.vehicle.healthy, "mission": status.streaming},
                 drops=drops,
                 log_drops=log_drops,
-                gyro_dropped=ctx.pipeline.counters()["gyro_dropped"],
+                gyro_dropped=status.counters["gyro_dropped"],
             ),
         )
 
     async def run(self) -> None:
         """Sample until cancelled (the composition root cancels it after the mission)."""
-        clock = self._m.ctx.clock
+        clock = self._clock
         n = 0
         while True:
             self.sample()

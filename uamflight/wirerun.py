@@ -197,7 +197,7 @@ def run_wire(
         "plan": None if result.plan is None else asdict(result.plan),
     }
     if flown.mission is not None:
-        tr = flown.mission.ctx.pipeline.trace
+        tr = flown.mission.observer_trace()
         trace["observer"] = {"t_s": [t - offset_s for t in tr.t_s], "tau_nm": tr.tau_nm, "armed": tr.armed}
     return SimReport(summary, result, trace)
 

@@ -10,7 +10,7 @@ from typing import Any, cast
 from uamflight.clock import RealClock
 from uamflight.errors import FlightError
 from uamflight.mission.result import MissionResult
-from uamflight.mission.runner import Mission
+from uamflight.mission.runner import Mission, MissionPorts
 from uamflight.ports import VehicleState
 from uamflight.sdnotify import SdNotify
 from uamflight.service import Lifecycle, stop_on_ground
@@ -62,30 +62,27 @@ class FakeArms:
             raise FlightError("bus gone")
 
 
-@dataclass
-class FakeCtx:
-    flight: FakeFlight
-    arms: FakeArms
-    clock: RealClock
-
-
 class FakeMission:
-    """Hangs in preflight until cancelled; records aborts."""
+    """Hangs in preflight until cancelled; records aborts and ground stops."""
 
     def __init__(self, flight: FakeFlight, arms: FakeArms) -> None:
         self.result = MissionResult()
-        self.ctx = FakeCtx(flight, arms, RealClock())
+        self.ports = MissionPorts(cast(Any, flight), cast(Any, arms), RealClock())
         self.aborts: list[tuple[str, str]] = []
+        self.stops: list[tuple[str, bool]] = []
         self.started = asyncio.Event()
 
     async def run(self) -> MissionResult:
-        self.result.begin("preflight", self.ctx.clock.now())
+        self.result.begin("preflight", self.ports.clock.now())
         self.started.set()
         await asyncio.Event().wait()
         return self.result
 
     def abort(self, reason: str, message: str) -> None:
         self.aborts.append((reason, message))
+
+    def stopped_on_ground(self, message: str, disarmed: bool) -> None:
+        self.stops.append((message, disarmed))
 
 
 def test_ready_once_preflight_passed_status_for_every_other_phase() -> None:
@@ -115,9 +112,8 @@ async def test_a_stop_on_the_ground_stops_the_mission_torque_off_and_disarm() ->
     life._on_signal(signal.SIGTERM)
     async with asyncio.timeout(5.0):
         await task
-    res = m.result
-    assert (res.outcome, res.reason) == ("aborted", "shutdown_signal")
-    assert "SIGTERM on the ground" in res.message and res.disarmed
+    # Recorded by the mission (tests/mission/test_status.py checks what Mission.stopped_on_ground records).
+    assert m.stops == [("SIGTERM on the ground: stopped before take-off", True)]
     assert arms.calls == ["torque off"] and flight.calls == ["disarm"]
     assert released == [True] and ("stopping", "SIGTERM: stopping on the ground") in notes.sent
 

@@ -23,7 +23,7 @@ from sim.scenario import BatteryFaults, FaultsConfig, Scenario, ServoBusFaults
 from uamflight.config import MissionConfig
 from uamflight.config.loader import read_yaml
 from uamflight.errors import MissionAborted
-from uamflight.mission.context import Ctx
+from uamflight.mission.vehicle_io import VehicleIO
 from uamflight.ports import FAULT_LOST, ArmsSample, JointState
 
 FAULTS_YAML = Path(__file__).resolve().parents[2] / "sim" / "scenarios" / "faults.yaml"
@@ -83,47 +83,44 @@ def test_bus_faults_retries_absorb_rare_failures_and_latch_frequent_ones() -> No
     assert dead.cycle(4.99) is None and dead.cycle(5.0) == ("timeout", 13)
 
 
-# --- the mission's health checks (a Ctx with stand-ins for the ports) --------------------------------------
+# --- the mission's health checks (a VehicleIO with stand-ins for the ports) ---------------------------------
 
 
-def _ctx(remaining: float, flags: tuple[int, int, int] = (0, 0, 0), low: float = 0.2) -> Ctx:
+def _io(remaining: float, flags: tuple[int, int, int] = (0, 0, 0), low: float = 0.2) -> VehicleIO:
     state = SimpleNamespace(battery_remaining=remaining, battery_v=21.0)
     js = JointState("right", 0.0, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), fault_flags=flags)
     arms = ArmsSample(0.0, js, JointState("left", 0.0, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0)))
     cfg = MissionConfig.model_validate({"battery": {"min_remaining": low}})
-    return Ctx(
+    return VehicleIO(
         flight=SimpleNamespace(state=lambda: state),
-        arms=None,  # type: ignore[arg-type]
         clock=None,  # type: ignore[arg-type]
-        vehicle=None,  # type: ignore[arg-type]
-        cfg=cfg,
         guidance=None,  # type: ignore[arg-type]
-        pipeline=SimpleNamespace(last_arms=arms),  # type: ignore[arg-type]
-        result=None,  # type: ignore[arg-type]
+        battery=cfg.battery,
+        arms_sample=lambda: arms,
     )
 
 
 @pytest.mark.parametrize("remaining", [1.0, 0.21, 0.2, math.nan, -1.0])
 def test_battery_above_the_threshold_or_unknown_keeps_flying(remaining: float) -> None:
-    _ctx(remaining)._check_health()
+    _io(remaining).check_health()
 
 
 @pytest.mark.parametrize("remaining", [0.19, 0.05, 0.0])
 def test_low_battery_aborts_to_fly_home(remaining: float) -> None:
     with pytest.raises(MissionAborted) as info:
-        _ctx(remaining)._check_health()
+        _io(remaining).check_health()
     assert info.value.reason == "low_battery"
 
 
 def test_battery_check_can_be_switched_off() -> None:
-    _ctx(0.0, low=0.0)._check_health()
+    _io(0.0, low=0.0).check_health()
 
 
 def test_a_lost_servo_aborts_into_the_failsafe() -> None:
     with pytest.raises(MissionAborted) as info:
-        _ctx(1.0, flags=(0, 0, FAULT_LOST))._check_health()
+        _io(1.0, flags=(0, 0, FAULT_LOST)).check_health()
     assert info.value.reason == "servo_lost" and "right q3" in str(info.value)
-    _ctx(1.0, flags=(0x20, 0, 0))._check_health()  # an overload bit alone is not a lost servo
+    _io(1.0, flags=(0x20, 0, 0)).check_health()  # an overload bit alone is not a lost servo
 
 
 def test_the_fault_campaign_file_is_a_campaign_plus_expectations() -> None:

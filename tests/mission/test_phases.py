@@ -11,21 +11,20 @@ from tests.fakes import FakeWorld
 from uamflight.config import MissionConfig, VehicleConfig
 from uamflight.errors import FlightError, MissionAborted
 from uamflight.mission import phases
-from uamflight.mission.context import Ctx
 from uamflight.mission.runner import Mission
 
 
-def _setup(vehicle: VehicleConfig, mission: MissionConfig) -> tuple[FakeWorld, Ctx]:
+def _setup(vehicle: VehicleConfig, mission: MissionConfig) -> tuple[FakeWorld, Mission]:
     w = FakeWorld({s: vehicle.arms[s].stowed_q_rad for s in ("right", "left")})
-    return w, Mission(w.flight, w.arms, w.clock, vehicle, mission).ctx
+    return w, Mission(w.flight, w.arms, w.clock, vehicle, mission)
 
 
-def _run(w: FakeWorld, ctx: Ctx, phase: Callable[[], Awaitable[None]], max_s: float = 300.0) -> None:
+def _run(w: FakeWorld, m: Mission, phase: Callable[[], Awaitable[None]], max_s: float = 300.0) -> None:
     """The phase with the setpoint streamer running, as Mission.run runs them."""
 
     async def main() -> None:
         async with asyncio.TaskGroup() as tg:
-            stream = tg.create_task(ctx.guidance.run(), name="guidance.stream")
+            stream = tg.create_task(m.io.guidance.run(), name="guidance.stream")
             try:
                 await phase()
             finally:
@@ -34,7 +33,7 @@ def _run(w: FakeWorld, ctx: Ctx, phase: Callable[[], Awaitable[None]], max_s: fl
     w.run_until_complete(main, max_s)
 
 
-def _raised(w: FakeWorld, ctx: Ctx, phase: Callable[[], Awaitable[None]]) -> Exception:
+def _raised(w: FakeWorld, m: Mission, phase: Callable[[], Awaitable[None]]) -> Exception:
     """The exception the phase ended with (it must end with one)."""
     box: list[Exception] = []
 
@@ -44,7 +43,7 @@ def _raised(w: FakeWorld, ctx: Ctx, phase: Callable[[], Awaitable[None]]) -> Exc
         except Exception as exc:
             box.append(exc)
 
-    _run(w, ctx, guarded)
+    _run(w, m, guarded)
     assert box, "the phase ended without an error"
     return box[0]
 
@@ -52,67 +51,67 @@ def _raised(w: FakeWorld, ctx: Ctx, phase: Callable[[], Awaitable[None]]) -> Exc
 def test_preflight_passes_on_the_ground_and_stows_the_arms(
     vehicle: VehicleConfig, mission: MissionConfig
 ) -> None:
-    w, ctx = _setup(vehicle, mission)
-    _run(w, ctx, lambda: phases.preflight(ctx))
+    w, m = _setup(vehicle, mission)
+    _run(w, m, lambda: phases.preflight(m.io, m.arms, mission))
     assert w.flight.called("connect") and w.arms.enabled
-    assert ctx.home_ned_m == w.flight.pos_ned_m
+    assert m.io.home_ned_m == w.flight.pos_ned_m
 
 
 def test_preflight_refuses_in_the_air(vehicle: VehicleConfig, mission: MissionConfig) -> None:
-    w, ctx = _setup(vehicle, mission)
+    w, m = _setup(vehicle, mission)
     w.flight.put_in_air((0.0, 0.0, -1.0), mode="hold")
-    exc = _raised(w, ctx, lambda: phases.preflight(ctx))
+    exc = _raised(w, m, lambda: phases.preflight(m.io, m.arms, mission))
     assert isinstance(exc, MissionAborted) and exc.reason == "not_on_ground"
     assert not w.arms.enabled  # refused before the arms got torque
 
 
 def test_preflight_waits_for_health_until_its_timeout(vehicle: VehicleConfig, mission: MissionConfig) -> None:
-    w, ctx = _setup(vehicle, mission)
+    w, m = _setup(vehicle, mission)
     w.flight.healthy = False
-    exc = _raised(w, ctx, lambda: phases.preflight(ctx))
+    exc = _raised(w, m, lambda: phases.preflight(m.io, m.arms, mission))
     assert isinstance(exc, TimeoutError)
     assert w.clock.now() == pytest.approx(mission.timeouts.preflight_s, abs=0.021)
     assert w.flight.called("arm") == [] and not w.arms.enabled
 
 
 def test_a_failing_connect_is_a_flight_error(vehicle: VehicleConfig, mission: MissionConfig) -> None:
-    w, ctx = _setup(vehicle, mission)
+    w, m = _setup(vehicle, mission)
     w.flight.fail["connect"] = FlightError("no heartbeat")
-    exc = _raised(w, ctx, lambda: phases.preflight(ctx))
+    exc = _raised(w, m, lambda: phases.preflight(m.io, m.arms, mission))
     assert isinstance(exc, FlightError)
 
 
 def test_takeoff_climbs_then_starts_offboard(vehicle: VehicleConfig, mission: MissionConfig) -> None:
-    w, ctx = _setup(vehicle, mission)
-    _run(w, ctx, lambda: phases.takeoff(ctx))
+    w, m = _setup(vehicle, mission)
+    _run(w, m, lambda: phases.takeoff(m.io, mission))
     st = w.flight.state()
-    assert st.mode == "offboard" and ctx.expect_offboard
+    assert st.mode == "offboard" and m.io.checks.offboard
     assert st.pos_ned_m[2] == pytest.approx(-mission.takeoff_altitude_m, abs=0.1)
-    assert ctx.guidance.streaming
+    assert m.io.guidance.streaming
 
 
 def test_takeoff_times_out_on_the_mission_clock(vehicle: VehicleConfig, mission: MissionConfig) -> None:
-    w, ctx = _setup(vehicle, mission)
+    w, m = _setup(vehicle, mission)
     w.flight.takeoff_ceiling_m = 0.5  # the climb stalls below the take-off altitude
-    exc = _raised(w, ctx, lambda: phases.takeoff(ctx))
+    exc = _raised(w, m, lambda: phases.takeoff(m.io, mission))
     assert isinstance(exc, TimeoutError)
     assert w.clock.now() == pytest.approx(mission.timeouts.takeoff_s, abs=0.021)
     assert w.flight.called("start_offboard") == []
 
 
-def _hover_over(w: FakeWorld, ctx: Ctx, roof_z_ned_m: float) -> None:
+def _hover_over(w: FakeWorld, m: Mission, roof_z_ned_m: float) -> None:
     w.flight.ground_z_ned_m = roof_z_ned_m
     w.flight.put_in_air((1.0, 0.0, roof_z_ned_m - 1.0))
-    ctx.guidance.hold_here()
-    ctx.expect_offboard = True
+    m.io.guidance.hold_here()
+    m.io.checks.offboard_started()
 
 
 def test_touchdown_on_a_roof_lands_and_disarms(vehicle: VehicleConfig, mission: MissionConfig) -> None:
-    w, ctx = _setup(vehicle, mission)
+    w, m = _setup(vehicle, mission)
     roof_z = -0.6
-    _hover_over(w, ctx, roof_z)
-    _run(w, ctx, lambda: phases.descend_and_touch_down(ctx, (1.0, 0.0, roof_z), None, 30.0))
-    assert ctx.result.touched_down and ctx.result.disarmed
+    _hover_over(w, m, roof_z)
+    _run(w, m, lambda: phases.descend_and_touch_down(m.io, m.record, mission, (1.0, 0.0, roof_z), None, 30.0))
+    assert m.result.touched_down and m.result.disarmed
     st = w.flight.state()
     assert st.landed and not st.armed and st.pos_ned_m[2] == pytest.approx(roof_z)
     # Supported for TOUCHDOWN_HOLD_S on the roof before the autopilot landing is commanded.
@@ -124,10 +123,10 @@ def test_no_touchdown_while_the_vehicle_follows_its_setpoint(
     vehicle: VehicleConfig, mission: MissionConfig
 ) -> None:
     """No roof where it was expected: the vehicle follows the setpoint below the target, never supported."""
-    w, ctx = _setup(vehicle, mission)
-    _hover_over(w, ctx, 0.0)
+    w, m = _setup(vehicle, mission)
+    _hover_over(w, m, 0.0)
     target = (1.0, 0.0, -0.6)  # the roof was estimated 0.6 m above the ground
-    exc = _raised(w, ctx, lambda: phases.descend_and_touch_down(ctx, target, None, 10.0))
+    exc = _raised(w, m, lambda: phases.descend_and_touch_down(m.io, m.record, mission, target, None, 10.0))
     assert isinstance(exc, TimeoutError)
-    assert w.flight.called("land") == [] and not ctx.result.touched_down
+    assert w.flight.called("land") == [] and not m.result.touched_down
     assert w.flight.state().pos_ned_m[2] == pytest.approx(target[2] + 0.3, abs=1e-6)

@@ -76,19 +76,18 @@ def _fly(
     """Run a mission whose sequence is: in the air over the roof (or on the ground), 0.5 s, then `end`."""
     w = _world(vehicle)
     m = Mission(w.flight, w.arms, w.clock, vehicle, cfg)
-    ctx = m.ctx
 
     async def sequence() -> None:
-        ctx.home_ned_m = HOME
+        m.io.home_ned_m = HOME
         await w.arms.enable()
         if in_air:
             w.flight.put_in_air(OVER_ROOF, mode)  # type: ignore[arg-type]
             if mode == "offboard":
-                ctx.guidance.hold_here()
-                ctx.expect_offboard = True
+                m.io.guidance.hold_here()
+                m.io.checks.offboard_started()
         else:
             await w.flight.arm()
-        await ctx.wait(0.5)
+        await m.io.wait(0.5)
         raise end
 
     m._sequence = sequence  # type: ignore[method-assign]
@@ -146,13 +145,13 @@ def test_an_error_ends_on_its_class_reason(
         m = Mission(w.flight, w.arms, w.clock, vehicle, _cfg(mission, "land_in_place"))
 
         async def sequence() -> None:
-            m.ctx.home_ned_m = HOME
+            m.io.home_ned_m = HOME
             await w.arms.enable()
             w.flight.put_in_air(OVER_ROOF)
-            m.ctx.guidance.hold_here()
+            m.io.guidance.hold_here()
 
             async def probe() -> None:
-                await m.ctx.wait(0.5)
+                await m.io.wait(0.5)
                 raise error
 
             await m._phase("probe", probe())
@@ -171,14 +170,14 @@ def test_an_operator_abort_reports_the_first_request(vehicle: VehicleConfig, mis
     m = Mission(w.flight, w.arms, w.clock, vehicle, mission)
 
     async def sequence() -> None:
-        m.ctx.home_ned_m = HOME
+        m.io.home_ned_m = HOME
         await w.arms.enable()
         w.flight.put_in_air(OVER_ROOF)
-        m.ctx.guidance.hold_here()
-        await m.ctx.wait(0.5)
+        m.io.guidance.hold_here()
+        await m.io.wait(0.5)
         m.abort(Reason.SHUTDOWN_SIGNAL, "SIGTERM in flight")
         m.abort()  # a second request does not replace the first one's reason
-        await m.ctx.wait(10.0)
+        await m.io.wait(10.0)
 
     m._sequence = sequence  # type: ignore[method-assign]
     res = w.run_until_complete(m.run, max_s=300.0)
@@ -205,12 +204,12 @@ def test_a_failed_way_home_lands_in_place(vehicle: VehicleConfig, mission: Missi
     w.arms.stuck.add("right")  # the arms cannot stow: return_and_land times out on set_arms_s
 
     async def sequence() -> None:
-        m.ctx.home_ned_m = HOME
+        m.io.home_ned_m = HOME
         await w.arms.enable()
         w.arms.q_rad["right"] = tuple(q + 0.3 for q in w.arms.q_rad["right"])  # type: ignore[assignment]
         w.flight.put_in_air(OVER_ROOF)
-        m.ctx.guidance.hold_here()
-        await m.ctx.wait(0.5)
+        m.io.guidance.hold_here()
+        await m.io.wait(0.5)
         raise MissionAborted(Reason.NO_ROOF, "test")
 
     m._sequence = sequence  # type: ignore[method-assign]

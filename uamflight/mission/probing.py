@@ -14,11 +14,13 @@ import math
 
 import numpy as np
 
-from uamflight.config import ARM_SIDES, ArmSide
+from uamflight.config import ARM_SIDES, ArmSide, MissionConfig, VehicleConfig
 from uamflight.errors import MissionAborted
-from uamflight.mission.context import TICK_S, Ctx
-from uamflight.mission.pipeline import DetectedContact, StrokeMarker
-from uamflight.mission.result import ConfirmedBy, ContactRecord, RejectedContact
+from uamflight.mission.arm_motion import ArmMotion
+from uamflight.mission.pipeline import DetectedContact, Pipeline, StrokeMarker
+from uamflight.mission.record import MissionRecord
+from uamflight.mission.result import ConfirmedBy, ContactRecord
+from uamflight.mission.vehicle_io import TICK_S, VehicleIO
 from uamflight.model.blocked import BlockedChannel
 from uamflight.model.frames import quat_to_matrix
 from uamflight.model.registration import Contact, Rejection, register_blocked, register_contact
@@ -33,232 +35,254 @@ def _add(a: Vec3, b: Vec3, k: float = 1.0) -> Vec3:
     return (a[0] + k * b[0], a[1] + k * b[1], a[2] + k * b[2])
 
 
-def contacts_needed(ctx: Ctx) -> int:
-    return 2 if ctx.cfg.mode_3d.enabled == "off" else 3
-
-
 def _record(c: Contact) -> ContactRecord:
     return ContactRecord(
         c.arm, c.t_s, c.onset_t_s, c.point_world_m, c.p_e_body_m, c.tau_nm, c.angle_deg, c.method
     )
 
 
-def _register(ctx: Ctx, detected: DetectedContact, active: list[ArmSide]) -> ContactRecord | None:
-    """Localize an event; return the contact, or None (and keep why) when it must be rejected."""
-    arms, st = detected.arms, detected.state
-    joints = None if arms is None else {s: (arms.side(s).q_rad, arms.side(s).qdot_rad_s) for s in ARM_SIDES}
-    got = register_contact(
-        detected.event, joints, st.pos_ned_m, st.q_wxyz, ctx.vehicle, ctx.cfg, active, _points(ctx)
-    )
-    if isinstance(got, Rejection):
-        ctx.result.rejected.append(RejectedContact(got.t_s, got.why, got.tau_nm))
+class Prober:
+    """The probing phase: the vehicle, the arms, the pipeline's events and the contacts being recorded."""
+
+    def __init__(
+        self,
+        io: VehicleIO,
+        arms: ArmMotion,
+        pipeline: Pipeline,
+        record: MissionRecord,
+        vehicle: VehicleConfig,
+        cfg: MissionConfig,
+    ) -> None:
+        self._io, self._arms, self._pipeline, self._record = io, arms, pipeline, record
+        self._vehicle, self._cfg = vehicle, cfg
+
+    def contacts_needed(self) -> int:
+        return 2 if self._cfg.mode_3d.enabled == "off" else 3
+
+    def _register(self, detected: DetectedContact, active: list[ArmSide]) -> ContactRecord | None:
+        """Localize an event; return the contact, or None (and keep why) when it must be rejected."""
+        arms, st = detected.arms, detected.state
+        joints = (
+            None if arms is None else {s: (arms.side(s).q_rad, arms.side(s).qdot_rad_s) for s in ARM_SIDES}
+        )
+        got = register_contact(
+            detected.event,
+            joints,
+            st.pos_ned_m,
+            st.q_wxyz,
+            self._vehicle,
+            self._cfg,
+            active,
+            self._record.points(),
+        )
+        if isinstance(got, Rejection):
+            self._record.reject(got.t_s, got.why, got.tau_nm)
+            return None
+        return _record(got)
+
+    def _hold_arms(self, sides: list[ArmSide]) -> None:
+        for s in sides:
+            self._arms.command(s, self._arms.q_rad(s))
+
+    def _next_contact(self, active: list[ArmSide]) -> tuple[ContactRecord, DetectedContact] | None:
+        """The first queued event that localizes to an active arm (the others are rejected on the way)."""
+        while not self._pipeline.events.empty():
+            detected = self._pipeline.events.get_nowait()
+            rec = self._register(detected, active)
+            if rec is not None:
+                return rec, detected
         return None
-    return _record(got)
 
+    def _confirmed(self, rec: ContactRecord, by: ConfirmedBy) -> ContactRecord:
+        t = self._pipeline.confirmer.decided_t_s if by == "residual" else None
+        rec.confirmed_t_s = self._io.clock.now() if t is None else t
+        rec.confirmed_by = by
+        return rec
 
-def _points(ctx: Ctx) -> list[Vec3]:
-    return [c.point_world_m for c in ctx.result.contacts]
+    async def stroke(self, active: list[ArmSide]) -> ContactRecord | None:
+        """Advance the active end-effectors to a confirmed, localized contact (returned) or the workspace end.
 
-
-def _hold_arms(ctx: Ctx, sides: list[ArmSide]) -> None:
-    for s in sides:
-        ctx.command(s, ctx.arms.state(s).q_rad)
-
-
-def _next_contact(ctx: Ctx, active: list[ArmSide]) -> tuple[ContactRecord, DetectedContact] | None:
-    """The first queued event that localizes to an active arm (the others are rejected on the way)."""
-    while not ctx.pipeline.events.empty():
-        detected = ctx.pipeline.events.get_nowait()
-        rec = _register(ctx, detected, active)
-        if rec is not None:
-            return rec, detected
-    return None
-
-
-def _confirmed(ctx: Ctx, rec: ContactRecord, by: ConfirmedBy) -> ContactRecord:
-    t = ctx.pipeline.confirmer.decided_t_s if by == "residual" else None
-    rec.confirmed_t_s = ctx.clock.now() if t is None else t
-    rec.confirmed_by = by
-    return rec
-
-
-async def stroke(ctx: Ctx, active: list[ArmSide]) -> ContactRecord | None:
-    """Advance the active end-effectors until a confirmed, localized contact (returned) or the workspace end.
-
-    A torque contact is not taken at once: the stroke goes on, so the arm keeps pressing on what it
-    touched, while the pipeline's confirmer watches the residual for probing.confirm_s (or the arm stops
-    advancing: the blocked channel confirms it). An impulse in free air decays meanwhile: that event is
-    rejected ("unconfirmed"), the detector re-armed, and the stroke goes on listening.
-    """
-    speed = ctx.cfg.probing.speed_m_s
-    confirm = ctx.cfg.probing.confirm_s > 0.0
-    targets: dict[ArmSide, Vec3] = {s: ctx.ee_body(s) for s in active}
-    dirs = {s: ctx.probe_direction(s) for s in active}
-    moving = list(active)
-    ended_at: float | None = None
-    progress = {s: BlockedChannel(ctx.cfg.probing, ctx.ee_body(s), dirs[s]) for s in active}
-    for s in active:
-        ctx.pipeline.mark(StrokeMarker(ctx.clock.now(), "begin", s, ctx.ee_body(s), dir_body=dirs[s]))
-    pending: tuple[ContactRecord, DetectedContact] | None = None
-    ctx.pipeline.arm_detector()
-    try:
-        while True:
-            if pending is None:
-                pending = _next_contact(ctx, active)
-                if pending is not None and not confirm:
-                    _hold_arms(ctx, active)
-                    return pending[0]
-            if pending is not None:
-                verdict = ctx.pipeline.verdict(pending[1].event)
-                if verdict:
-                    _hold_arms(ctx, active)
-                    return _confirmed(ctx, pending[0], "residual")
-                if verdict is not None:
-                    rec = pending[0]
-                    ctx.result.rejected.append(RejectedContact(rec.t_s, "unconfirmed", rec.tau_nm))
-                    pending = None
-                    ctx.pipeline.arm_detector()  # not latched on the impulse: the next touch counts
-            for s in moving:
-                blocked = _blocked(ctx, s, progress[s])
-                if blocked is not None:
-                    _hold_arms(ctx, active)
-                    return blocked if pending is None else _confirmed(ctx, pending[0], "blocked")
-            for s in list(moving):
-                nxt = _add(targets[s], dirs[s], speed * TICK_S)
-                pivot = ctx.vehicle.arms[s].pivot_body_m
-                q = None if math.dist(nxt, pivot) > ctx.ee_reach_limit_m(s) else ctx.ik(s, nxt)
-                if q is None:
-                    moving.remove(s)
-                    continue
-                targets[s] = nxt
-                ctx.command(s, q)
-            if not moving and pending is None:
-                ended_at = ctx.clock.now() if ended_at is None else ended_at
-                if ctx.clock.now() - ended_at > LATE_EVENT_WAIT_S:
-                    return None
-            await ctx.tick()
-    finally:
-        ctx.pipeline.disarm_detector()
-
-
-def _blocked(ctx: Ctx, side: ArmSide, channel: BlockedChannel) -> ContactRecord | None:
-    """A contact on the joint side (see `model.blocked`): the arm extends, the end-effector stays put."""
-    if not channel.enabled:
-        return None
-    now, p_w, p_b = ctx.clock.now(), ctx.ee_world(side), ctx.ee_body(side)
-    ctx.pipeline.mark(StrokeMarker(now, "check", side, p_b, p_w))  # the exact replay re-runs the channel
-    if not channel.update(now, p_w, p_b):
-        return None
-    onset = now if channel.still_since_s is None else channel.still_since_s
-    got = register_blocked(side, now, onset, p_w, p_b, ctx.pipeline.tau_nm, ctx.cfg, _points(ctx))
-    return None if got is None else _record(got)
-
-
-async def _move_ee(ctx: Ctx, side: ArmSide, p_body_m: Vec3, timeout_s: float) -> None:
-    q = ctx.ik(side, p_body_m)
-    if q is None:
-        raise MissionAborted(Reason.ARM_UNREACHABLE, f"{side} end-effector target {p_body_m} is unreachable")
-    await ctx.move_joints({side: q}, timeout_s)
-
-
-async def _lift_clear(ctx: Ctx, rec: ContactRecord, base: Vec3, yaw: float) -> float:
-    """Climb, raise the contacted arm, return to the probing location; return the raised clearance [m]."""
-    t = ctx.cfg.timeouts
-    ac = ctx.cfg.after_contact
-    tol = t.setpoint_tolerance_m
-    here = ctx.flight.state().pos_ned_m
-    await ctx.goto((here[0], here[1], here[2] - ac.climb_m), yaw, tol, t.probe_s)
-    # Straight up from the contact runs into the workspace's inner hole; the raised pose (arm up and
-    # to its side) is always reachable and clears the roof even on the uphill side of a steep roof.
-    q_up = ctx.cfg.after_contact.raised_q_rad[rec.arm]
-    other: ArmSide = "left" if rec.arm == "right" else "right"
-    other_q1 = ctx.q_cmd.get(other, ctx.arms.state(other).q_rad)[0]
-    if abs(other_q1 - ctx.cfg.after_contact.raised_q_rad[other][0]) < 0.05:
-        # Both arms up would put the pivots closer than the ring gear allows; the probing pose (arm
-        # out to its side, end-effector near body level) still clears this arm's own contact.
-        q_up = ctx.cfg.probing.pose_q_rad[rec.arm]
-    await ctx.move_joints({rec.arm: q_up}, t.set_arms_s)
-    raised_z = ctx.ee_body(rec.arm)[2]
-    clearance = rec.p_e_body_m[2] - raised_z
-    if clearance < ac.raise_arm_m - 1e-3:
-        raise MissionAborted(Reason.RAISE_ARM_FAILED, f"{rec.arm} arm raised only {clearance:.2f} m")
-    await ctx.goto(base, yaw, tol, t.probe_s)
-    return clearance
-
-
-async def probe(ctx: Ctx) -> None:
-    """Gather the contacts (2, or 3 in 3-D mode) into ctx.result.contacts."""
-    t = ctx.cfg.timeouts
-    search = ctx.cfg.search
-    tol = t.setpoint_tolerance_m
-    yaw = math.radians(ctx.cfg.approach.yaw_deg)
-    start = ctx.cfg.approach.probe_start_ned_m
-    base: Vec3 = ctx.guidance.goal
-    need = contacts_needed(ctx)
-    first: ArmSide = "right" if ctx.cfg.probing.first_arm == "auto" else ctx.cfg.probing.first_arm
-    # One arm at a time: two arms touching together give opposite roll torques that cancel (a level
-    # roof touched by both end-effectors at once shows almost no residual), and one moving arm keeps
-    # the localization unambiguous.
-    pending: list[ArmSide] = [first, "left" if first == "right" else "right"]
-    tried: set[ArmSide] = set()  # arms whose stroke at this height found nothing
-    clearance: dict[ArmSide, float] = {}
-    depth_at_contact: dict[ArmSide, float] = {}
-    shifted = False
-    async with ctx.clock.timeout(t.probe_s):
-        while len(ctx.result.contacts) < need:
-            untried = [a for a in pending if a not in tried]
-            depth = base[2] - start[2]
-            if not untried:
-                # Search pattern: one step lower, as far as the depth and the raised arms allow.
-                limit = search.max_depth_m
-                for s_, c in clearance.items():
-                    limit = min(limit, depth_at_contact[s_] + c - _LOWEST_CLEARANCE_M)
-                if depth + search.step_down_m > limit + 1e-9:
-                    if len(ctx.result.contacts) >= 2 and ctx.cfg.mode_3d.enabled == "auto":
-                        return  # fall back to the paper's heading-aligned 2-point plane
-                    raise MissionAborted(
-                        Reason.NO_ROOF,
-                        f"no contact within the search depth ({depth:.2f} of {search.max_depth_m} m)",
+        A torque contact is not taken at once: the stroke goes on, so the arm keeps pressing on what it
+        touched, while the pipeline's confirmer watches the residual for probing.confirm_s (or the arm stops
+        advancing: the blocked channel confirms it). An impulse in free air decays meanwhile: that event is
+        rejected ("unconfirmed"), the detector re-armed, and the stroke goes on listening.
+        """
+        speed = self._cfg.probing.speed_m_s
+        confirm = self._cfg.probing.confirm_s > 0.0
+        targets: dict[ArmSide, Vec3] = {s: self._arms.ee_body(s) for s in active}
+        dirs = {s: self._arms.probe_direction(s) for s in active}
+        moving = list(active)
+        ended_at: float | None = None
+        progress = {s: BlockedChannel(self._cfg.probing, self._arms.ee_body(s), dirs[s]) for s in active}
+        for s in active:
+            self._pipeline.mark(
+                StrokeMarker(self._io.clock.now(), "begin", s, self._arms.ee_body(s), dir_body=dirs[s])
+            )
+        pending: tuple[ContactRecord, DetectedContact] | None = None
+        self._pipeline.arm_detector()
+        try:
+            while True:
+                if pending is None:
+                    pending = self._next_contact(active)
+                    if pending is not None and not confirm:
+                        self._hold_arms(active)
+                        return pending[0]
+                if pending is not None:
+                    verdict = self._pipeline.verdict(pending[1].event)
+                    if verdict:
+                        self._hold_arms(active)
+                        return self._confirmed(pending[0], "residual")
+                    if verdict is not None:
+                        rec = pending[0]
+                        self._record.reject(rec.t_s, "unconfirmed", rec.tau_nm)
+                        pending = None
+                        self._pipeline.arm_detector()  # not latched on the impulse: the next touch counts
+                for s in moving:
+                    blocked = self._blocked(s, progress[s])
+                    if blocked is not None:
+                        self._hold_arms(active)
+                        return blocked if pending is None else self._confirmed(pending[0], "blocked")
+                for s in list(moving):
+                    nxt = _add(targets[s], dirs[s], speed * TICK_S)
+                    pivot = self._arms.pivot_body_m(s)
+                    q = (
+                        None
+                        if math.dist(nxt, pivot) > self._arms.ee_reach_limit_m(s)
+                        else self._arms.ik(s, nxt)
                     )
-                base = (base[0], base[1], base[2] + search.step_down_m)
-                await ctx.goto(base, yaw, tol, t.probe_s)
-                tried.clear()
-                continue
-            arm = untried[0]
-            rec = await stroke(ctx, [arm])
-            if rec is None:
-                # The other arm may still reach the roof from here: the uphill side is higher.
-                await _move_ee(ctx, arm, ctx.cfg.probing.start_body_m[arm], t.set_arms_s)
-                tried.add(arm)
-                continue
-            ctx.result.contacts.append(rec)
-            pending.remove(rec.arm)
-            clearance[rec.arm] = await _lift_clear(ctx, rec, base, yaw)
-            depth_at_contact[rec.arm] = depth
-            if len(ctx.result.contacts) >= need:
-                break
-            if not pending and not shifted:
-                # 3-D mode: move along the body x axis and probe again with the arm that touched first
-                # (the shallower side), starting a little above the height where it touched.
-                shifted = True
-                again = ctx.result.contacts[0].arm
-                R = quat_to_matrix(ctx.flight.state().q_wxyz)
-                fwd = np.array([R[0, 0], R[1, 0], 0.0])
-                fwd /= float(np.linalg.norm(fwd))
-                s_m = ctx.cfg.mode_3d.shift_m
-                z = max(start[2], start[2] + depth_at_contact[again] - 2 * search.step_down_m)
-                base = (base[0] + s_m * float(fwd[0]), base[1] + s_m * float(fwd[1]), z)
-                await _lift_all(ctx)
-                await ctx.goto(base, yaw, tol, t.probe_s)
-                await ctx.wait(0.5)
-                pending = [again]
-                tried.clear()
-                clearance.clear()
-                depth_at_contact.clear()
+                    if q is None:
+                        moving.remove(s)
+                        continue
+                    targets[s] = nxt
+                    self._arms.command(s, q)
+                if not moving and pending is None:
+                    ended_at = self._io.clock.now() if ended_at is None else ended_at
+                    if self._io.clock.now() - ended_at > LATE_EVENT_WAIT_S:
+                        return None
+                await self._io.tick()
+        finally:
+            self._pipeline.disarm_detector()
 
+    def _blocked(self, side: ArmSide, channel: BlockedChannel) -> ContactRecord | None:
+        """A contact on the joint side (see `model.blocked`): the arm extends, the end-effector stays put."""
+        if not channel.enabled:
+            return None
+        now, p_w, p_b = self._io.clock.now(), self._arms.ee_world(side), self._arms.ee_body(side)
+        self._pipeline.mark(
+            StrokeMarker(now, "check", side, p_b, p_w)
+        )  # the exact replay re-runs the channel
+        if not channel.update(now, p_w, p_b):
+            return None
+        onset = now if channel.still_since_s is None else channel.still_since_s
+        got = register_blocked(
+            side, now, onset, p_w, p_b, self._pipeline.tau_nm, self._cfg, self._record.points()
+        )
+        return None if got is None else _record(got)
 
-async def _lift_all(ctx: Ctx) -> None:
-    """Both end-effectors back to their stroke start points (before moving sideways)."""
-    t = ctx.cfg.timeouts
-    for s in ARM_SIDES:
-        await _move_ee(ctx, s, ctx.cfg.probing.start_body_m[s], t.set_arms_s)
+    async def _move_ee(self, side: ArmSide, p_body_m: Vec3, timeout_s: float) -> None:
+        q = self._arms.ik(side, p_body_m)
+        if q is None:
+            raise MissionAborted(
+                Reason.ARM_UNREACHABLE, f"{side} end-effector target {p_body_m} is unreachable"
+            )
+        await self._arms.move_joints({side: q}, timeout_s)
+
+    async def _lift_clear(self, rec: ContactRecord, base: Vec3, yaw: float) -> float:
+        """Climb, raise the contacted arm, return to the probing location; return the raised clearance [m]."""
+        t = self._cfg.timeouts
+        ac = self._cfg.after_contact
+        tol = t.setpoint_tolerance_m
+        here = self._io.flight.state().pos_ned_m
+        await self._io.goto((here[0], here[1], here[2] - ac.climb_m), yaw, tol, t.probe_s)
+        # Straight up from the contact runs into the workspace's inner hole; the raised pose (arm up and
+        # to its side) is always reachable and clears the roof even on the uphill side of a steep roof.
+        q_up = self._cfg.after_contact.raised_q_rad[rec.arm]
+        other: ArmSide = "left" if rec.arm == "right" else "right"
+        other_q1 = self._arms.q_target(other)[0]
+        if abs(other_q1 - self._cfg.after_contact.raised_q_rad[other][0]) < 0.05:
+            # Both arms up would put the pivots closer than the ring gear allows; the probing pose (arm
+            # out to its side, end-effector near body level) still clears this arm's own contact.
+            q_up = self._cfg.probing.pose_q_rad[rec.arm]
+        await self._arms.move_joints({rec.arm: q_up}, t.set_arms_s)
+        raised_z = self._arms.ee_body(rec.arm)[2]
+        clearance = rec.p_e_body_m[2] - raised_z
+        if clearance < ac.raise_arm_m - 1e-3:
+            raise MissionAborted(Reason.RAISE_ARM_FAILED, f"{rec.arm} arm raised only {clearance:.2f} m")
+        await self._io.goto(base, yaw, tol, t.probe_s)
+        return clearance
+
+    async def run(self) -> None:
+        """Gather the contacts (2, or 3 in 3-D mode) into the record."""
+        t = self._cfg.timeouts
+        search = self._cfg.search
+        tol = t.setpoint_tolerance_m
+        yaw = math.radians(self._cfg.approach.yaw_deg)
+        start = self._cfg.approach.probe_start_ned_m
+        base: Vec3 = self._io.guidance.goal
+        need = self.contacts_needed()
+        first: ArmSide = "right" if self._cfg.probing.first_arm == "auto" else self._cfg.probing.first_arm
+        # One arm at a time: two arms touching together give opposite roll torques that cancel (a level
+        # roof touched by both end-effectors at once shows almost no residual), and one moving arm keeps
+        # the localization unambiguous.
+        pending: list[ArmSide] = [first, "left" if first == "right" else "right"]
+        tried: set[ArmSide] = set()  # arms whose stroke at this height found nothing
+        clearance: dict[ArmSide, float] = {}
+        depth_at_contact: dict[ArmSide, float] = {}
+        shifted = False
+        async with self._io.clock.timeout(t.probe_s):
+            while len(self._record.result.contacts) < need:
+                untried = [a for a in pending if a not in tried]
+                depth = base[2] - start[2]
+                if not untried:
+                    # Search pattern: one step lower, as far as the depth and the raised arms allow.
+                    limit = search.max_depth_m
+                    for s_, c in clearance.items():
+                        limit = min(limit, depth_at_contact[s_] + c - _LOWEST_CLEARANCE_M)
+                    if depth + search.step_down_m > limit + 1e-9:
+                        if len(self._record.result.contacts) >= 2 and self._cfg.mode_3d.enabled == "auto":
+                            return  # fall back to the paper's heading-aligned 2-point plane
+                        raise MissionAborted(
+                            Reason.NO_ROOF,
+                            f"no contact within the search depth ({depth:.2f} of {search.max_depth_m} m)",
+                        )
+                    base = (base[0], base[1], base[2] + search.step_down_m)
+                    await self._io.goto(base, yaw, tol, t.probe_s)
+                    tried.clear()
+                    continue
+                arm = untried[0]
+                rec = await self.stroke([arm])
+                if rec is None:
+                    # The other arm may still reach the roof from here: the uphill side is higher.
+                    await self._move_ee(arm, self._cfg.probing.start_body_m[arm], t.set_arms_s)
+                    tried.add(arm)
+                    continue
+                self._record.add_contact(rec)
+                pending.remove(rec.arm)
+                clearance[rec.arm] = await self._lift_clear(rec, base, yaw)
+                depth_at_contact[rec.arm] = depth
+                if len(self._record.result.contacts) >= need:
+                    break
+                if not pending and not shifted:
+                    # 3-D mode: move along the body x axis and probe again with the arm that touched first
+                    # (the shallower side), starting a little above the height where it touched.
+                    shifted = True
+                    again = self._record.result.contacts[0].arm
+                    R = quat_to_matrix(self._io.flight.state().q_wxyz)
+                    fwd = np.array([R[0, 0], R[1, 0], 0.0])
+                    fwd /= float(np.linalg.norm(fwd))
+                    s_m = self._cfg.mode_3d.shift_m
+                    z = max(start[2], start[2] + depth_at_contact[again] - 2 * search.step_down_m)
+                    base = (base[0] + s_m * float(fwd[0]), base[1] + s_m * float(fwd[1]), z)
+                    await self._lift_all()
+                    await self._io.goto(base, yaw, tol, t.probe_s)
+                    await self._io.wait(0.5)
+                    pending = [again]
+                    tried.clear()
+                    clearance.clear()
+                    depth_at_contact.clear()
+
+    async def _lift_all(self) -> None:
+        """Both end-effectors back to their stroke start points (before moving sideways)."""
+        t = self._cfg.timeouts
+        for s in ARM_SIDES:
+            await self._move_ee(s, self._cfg.probing.start_body_m[s], t.set_arms_s)

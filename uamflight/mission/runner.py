@@ -3,21 +3,28 @@
 Every phase runs under a timeout on the mission clock. Whatever ends the sequence early, the vehicle
 ends on the ground and disarmed if it can be: a refusal or an empty search returns to the take-off
 point; a fault or timeout runs the configured failsafe (hold, then land in place or return and land).
+
+Outside the mission (telemetry, the watchdog, the SITL reports) read `status()`, `events()` and
+`observer_trace()`; the parts (`io`, `arms`, `pipeline`, `record`) are the phases' and the unit tests'.
 """
 
 from __future__ import annotations
 
 import asyncio
 from collections.abc import Awaitable, Callable
+from dataclasses import dataclass
 
 from uamflight.config import MissionConfig, VehicleConfig
 from uamflight.errors import LinkError, MissionAborted, ModelError, UamError
 from uamflight.mission import phases
-from uamflight.mission.context import Ctx
+from uamflight.mission.arm_motion import ArmMotion
 from uamflight.mission.guidance import Guidance, GuidanceLimits
 from uamflight.mission.pipeline import Pipeline
-from uamflight.mission.probing import probe
+from uamflight.mission.probing import Prober
+from uamflight.mission.record import MissionRecord
 from uamflight.mission.result import MissionResult, PhaseName
+from uamflight.mission.status import EVENT_QUEUE_SIZE, EventFeed, EventQueue, MissionStatus, ObserverTrace
+from uamflight.mission.vehicle_io import VehicleIO
 from uamflight.ports import Arms, Clock, Flight
 from uamflight.reasons import Reason
 
@@ -66,6 +73,15 @@ TIMED_OUT: dict[PhaseName, Reason] = {
 PhaseHook = Callable[[str, float], None]
 
 
+@dataclass(frozen=True)
+class MissionPorts:
+    """The ports the mission was built on (the service's ground stop acts on them once it is cancelled)."""
+
+    flight: Flight
+    arms: Arms
+    clock: Clock
+
+
 class Mission:
     def __init__(
         self,
@@ -76,17 +92,59 @@ class Mission:
         cfg: MissionConfig,
         on_phase: PhaseHook | None = None,
     ) -> None:
+        self.config = cfg
+        self.ports = MissionPorts(flight, arms, clock)
+        self._vehicle = vehicle
+        self.pipeline = Pipeline(flight, arms, clock, vehicle, cfg)
         guidance = Guidance(flight, clock, cfg.geofence, GuidanceLimits())
-        pipeline = Pipeline(flight, arms, clock, vehicle, cfg)
-        self.ctx = Ctx(flight, arms, clock, vehicle, cfg, guidance, pipeline, MissionResult())
+        self.io = VehicleIO(flight, clock, guidance, cfg.battery, lambda: self.pipeline.last_arms)
+        self.arms = ArmMotion(arms, vehicle, cfg.probing, self.io)
+        self._feed = EventFeed()
+        self.record = MissionRecord(clock, self._feed)
+        self._confirmed = asyncio.Event()
         self._on_phase = on_phase
         self._abort_why: tuple[Reason, str] | None = None
         self._ending = False
+        self._ended = False
 
+    # --- what the outside reads --------------------------------------------------------------------
     @property
     def result(self) -> MissionResult:
-        return self.ctx.result
+        return self.record.result
 
+    def status(self) -> MissionStatus:
+        res, p, g = self.record.result, self.pipeline, self.io.guidance
+        return MissionStatus(
+            t_s=self.io.clock.now(),
+            phase=res.phases[-1].name if res.phases else "idle",
+            outcome=res.outcome if self._ended else "",
+            reason=res.reason,
+            vehicle=self.io.flight.state(),
+            last_beat_s=g.last_beat_s,
+            streaming=g.streaming,
+            setpoints_sent=g.sent,
+            detector_armed=p.detector.armed,
+            tau_body_nm=p.tau_nm,
+            arms=p.last_arms,
+            contacts=len(res.contacts),
+            rejected=len(res.rejected),
+            counters=p.counters(),
+        )
+
+    def events(self, maxlen: int = EVENT_QUEUE_SIZE) -> EventQueue:
+        """A queue of the mission's events from now on (see `mission.status` for why it drops the oldest)."""
+        return self._feed.subscribe(maxlen)
+
+    def observer_trace(self) -> ObserverTrace:
+        """The observer's residual and the detector state so far, decimated (a copy)."""
+        tr = self.pipeline.trace
+        return ObserverTrace(tuple(tr.t_s), tuple(tr.tau_nm), tuple(tr.armed))
+
+    def tap_raw(self, tap: Callable[[object], None]) -> None:
+        """Call `tap` with every raw pipeline input and mission marker (the flight log); must not block."""
+        self.pipeline.taps.append(tap)
+
+    # --- what the outside asks ---------------------------------------------------------------------
     def abort(
         self, reason: Reason = Reason.OPERATOR_ABORT, message: str = "abort requested by the operator"
     ) -> None:
@@ -97,16 +155,29 @@ class Mission:
         """
         if self._ending:
             return
-        if not self.ctx.abort_request.is_set():
+        if not self.io.abort_request.is_set():
             self._abort_why = (reason, message)
-        self.ctx.abort_request.set()
+        self.io.abort_request.set()
 
     def confirm(self) -> None:
-        self.ctx.confirm.set()
+        self._confirmed.set()
 
+    def stopped_on_ground(self, message: str, disarmed: bool) -> None:
+        """The service stopped the mission before take-off (a stop signal): record it as the outcome."""
+        res = self.record.result
+        self.record.end_open_phase()
+        res.outcome, res.reason, res.message, res.disarmed = (
+            "aborted",
+            Reason.SHUTDOWN_SIGNAL,
+            message,
+            disarmed,
+        )
+        self._ended = True
+        self.record.ended()
+
+    # --- the run -----------------------------------------------------------------------------------
     def _begin(self, name: PhaseName) -> None:
-        now = self.ctx.clock.now()
-        self.ctx.result.begin(name, now)
+        now = self.record.begin(name)
         if self._on_phase is not None:
             self._on_phase(name, now)
 
@@ -118,58 +189,57 @@ class Mission:
             raise MissionAborted(TIMED_OUT[name], f"phase '{name}' timed out") from exc
 
     async def _sequence(self) -> None:
-        ctx = self.ctx
-        await self._phase("preflight", phases.preflight(ctx))
-        await self._phase("takeoff", phases.takeoff(ctx))
-        await self._phase("approach", phases.approach(ctx))
-        await self._phase("probe", probe(ctx))
-        lp = await self._phase("plan", phases.plan(ctx))
-        if ctx.cfg.require_confirmation:
-            await self._phase("confirm", phases.confirmation(ctx))
-        await self._phase("align", phases.align(ctx, lp))  # type: ignore[arg-type]
-        await self._phase("set_arms", phases.set_arms(ctx, lp))  # type: ignore[arg-type]
-        await self._phase("land", phases.land(ctx, lp))  # type: ignore[arg-type]
+        io, arms, rec, cfg, vehicle = self.io, self.arms, self.record, self.config, self._vehicle
+        await self._phase("preflight", phases.preflight(io, arms, cfg))
+        await self._phase("takeoff", phases.takeoff(io, cfg))
+        await self._phase("approach", phases.approach(io, arms, self.pipeline, rec, cfg))
+        await self._phase("probe", Prober(io, arms, self.pipeline, rec, vehicle, cfg).run())
+        lp = await self._phase("plan", phases.plan(io, rec, vehicle, cfg))
+        if cfg.require_confirmation:
+            await self._phase("confirm", phases.confirmation(io, self._confirmed, cfg))
+        await self._phase("align", phases.align(io, cfg, lp))  # type: ignore[arg-type]
+        await self._phase("set_arms", phases.set_arms(arms, cfg, lp))  # type: ignore[arg-type]
+        await self._phase("land", phases.land(io, rec, cfg, lp))  # type: ignore[arg-type]
         self._begin("done")
-        ctx.result.outcome = "landed"
+        rec.result.outcome = "landed"
 
     async def _safe_ending(self, reason: Reason) -> None:
-        ctx = self.ctx
+        io, cfg, res = self.io, self.config, self.record.result
         self._ending = True
-        ctx.health_checks = False
-        ctx.pipeline.disarm_detector()
-        ctx.abort_request.clear()
-        ctx.expect_offboard = False
-        if not ctx.in_air():
-            if ctx.flight.state().armed:
-                await ctx.flight.disarm()
-            ctx.result.disarmed = not ctx.flight.state().armed
+        io.checks.safe_ending()
+        self.pipeline.disarm_detector()
+        io.abort_request.clear()
+        if not io.in_air():
+            if io.flight.state().armed:
+                await io.flight.disarm()
+            res.disarmed = not io.flight.state().armed
             return
         self._begin("failsafe")
-        if ctx.guidance.streaming or ctx.flight.state().mode == "offboard":
-            ctx.guidance.hold_here()
+        if io.guidance.streaming or io.flight.state().mode == "offboard":
+            io.guidance.hold_here()
         # Over a roof, the take-off point is the only ground known to be flat: the mission's own
         # decisions and timeouts fly home; a lost or refusing link follows the configured failsafe.
-        go_home = reason in GO_HOME or ctx.cfg.failsafe.action == "return_and_land"
+        go_home = reason in GO_HOME or cfg.failsafe.action == "return_and_land"
         if not go_home:
-            hold_until = ctx.clock.now() + ctx.cfg.failsafe.hold_s
-            while ctx.clock.now() < hold_until:
-                ctx.guidance.beat()
-                await ctx.clock.sleep(0.05)
-        if go_home and ctx.flight.state().mode == "offboard":
+            hold_until = io.clock.now() + cfg.failsafe.hold_s
+            while io.clock.now() < hold_until:
+                io.guidance.beat()
+                await io.clock.sleep(0.05)
+        if go_home and io.flight.state().mode == "offboard":
             try:
-                await phases.return_and_land(ctx)
+                await phases.return_and_land(io, self.arms, self.record, cfg)
             except (UamError, TimeoutError) as exc:
                 # Blocked on the way home (under an unexpected roof, a stuck arm): an autopilot landing
                 # where it is beats hovering until the battery is empty.
-                ctx.result.message += f"; return home failed ({exc or type(exc).__name__}), landing in place"
-                if not ctx.in_air():
+                res.message += f"; return home failed ({exc or type(exc).__name__}), landing in place"
+                if not io.in_air():
                     return
             else:
                 return
-        await phases.land_in_place(ctx)
+        await phases.land_in_place(io, self.arms, self.record, cfg)
 
     async def _main(self) -> None:
-        res = self.ctx.result
+        res = self.record.result
         try:
             await self._sequence()
         except MissionAborted as exc:
@@ -187,23 +257,25 @@ class Mission:
         except (UamError, TimeoutError) as exc:
             res.outcome = "failed"
             res.message += f"; the safe ending failed too: {exc}"
-            self.ctx.result.end_open_phase(self.ctx.clock.now())
+            self.record.end_open_phase()
 
     async def run(self) -> MissionResult:
         """Fly the mission; returns when the vehicle is down (or the world ended)."""
-        ctx = self.ctx
+        p = self.pipeline
         async with asyncio.TaskGroup() as tg:
             helpers = [
-                tg.create_task(ctx.pipeline.run_gyro(), name="pipeline.gyro"),
-                tg.create_task(ctx.pipeline.run_motors(), name="pipeline.motors"),
-                tg.create_task(ctx.pipeline.run_arms(), name="pipeline.arms"),
-                tg.create_task(ctx.guidance.run(), name="guidance.stream"),
+                tg.create_task(p.run_gyro(), name="pipeline.gyro"),
+                tg.create_task(p.run_motors(), name="pipeline.motors"),
+                tg.create_task(p.run_arms(), name="pipeline.arms"),
+                tg.create_task(self.io.guidance.run(), name="guidance.stream"),
             ]
             try:
                 await self._main()
             finally:
-                ctx.result.end_open_phase(ctx.clock.now())
-                ctx.result.pipeline = ctx.pipeline.counters()
+                self.record.end_open_phase()
+                self.record.result.pipeline = p.counters()
                 for t in helpers:
                     t.cancel()
-        return ctx.result
+        self._ended = True
+        self.record.ended()
+        return self.record.result
