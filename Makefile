@@ -14,21 +14,23 @@ $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
 
-$(STAMP_RUN): pyproject.toml | $(BIN)/python
-	$(BIN)/python -m pip install --quiet -e ".[sim,plot]"
+# Two distributions: the drone (uamflight, the root) and the simulator (uamflight-sim in sim/, which brings
+# pybullet); one pip call, so uamflight-sim's dependency on uamflight is the editable checkout.
+$(STAMP_RUN): pyproject.toml sim/pyproject.toml | $(BIN)/python
+	$(BIN)/python -m pip install --quiet -e ".[plot]" -e "./sim"
 	@touch $@
 
-$(STAMP_DEV): pyproject.toml | $(BIN)/python
-	$(BIN)/python -m pip install --quiet -e ".[dev]"
+$(STAMP_DEV): pyproject.toml sim/pyproject.toml | $(BIN)/python
+	$(BIN)/python -m pip install --quiet -e ".[dev]" -e "./sim[cluster]"
 	@touch $@ $(STAMP_RUN)
 
 sim: $(STAMP_RUN)
 	$(BIN)/uamflight sim --slope $(SLOPE)
 
 lint: $(STAMP_DEV)
-	$(BIN)/ruff check uamflight sim tests
-	$(BIN)/ruff format --check uamflight sim tests
-	$(BIN)/mypy uamflight sim
+	$(BIN)/ruff check uamflight sim/uamflight_sim tests
+	$(BIN)/ruff format --check uamflight sim/uamflight_sim tests
+	$(BIN)/mypy uamflight sim/uamflight_sim
 	$(BIN)/lint-imports
 
 test: lint

@@ -2,7 +2,9 @@
 
 Each command module defines `add_parser(subparsers)`, which registers its parser and sets
 `func=run` with `run(args) -> int`. Top-level imports in those modules stay cheap (no pybullet,
-matplotlib or mavsdk): heavy packages are imported inside `run`.
+matplotlib or mavsdk): heavy packages are imported inside `run`. Other distributions add commands by
+entry point (group `uamflight.commands`: the simulator's `sim`, `campaign`, `plot`); when the simulator
+is not installed, its commands say how to install it (exit 2).
 """
 
 from __future__ import annotations
@@ -11,13 +13,13 @@ import argparse
 import importlib
 import sys
 from collections.abc import Sequence
+from typing import Any
 
-from uamflight import __version__
+from uamflight import __version__, plugins
 from uamflight.errors import ConfigError, UamError
 
-# (module defining add_parser) in the order `--help` lists them.
+# (module defining add_parser) in the order `--help` lists them, after the simulator's commands.
 COMMAND_MODULES = (
-    "uamflight.commands.sim",
     "uamflight.commands.run",
     "uamflight.commands.config",
     "uamflight.commands.workspace",
@@ -26,8 +28,6 @@ COMMAND_MODULES = (
     "uamflight.commands.telemetry",
     "uamflight.commands.monitor",
     "uamflight.commands.replay",
-    "uamflight.commands.campaign",
-    "uamflight.commands.plot",
 )
 
 EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
@@ -46,6 +46,15 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("--version", action="version", version=f"uamflight {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+    found = plugins.entries("uamflight.commands")
+    for name in plugins.SIM_COMMANDS:
+        if name in found:
+            found[name].load().add_parser(sub)
+        else:
+            _add_missing(sub, name)
+    for name, ep in found.items():
+        if name not in plugins.SIM_COMMANDS:
+            ep.load().add_parser(sub)
     for name in COMMAND_MODULES:
         try:
             module = importlib.import_module(name)
@@ -55,6 +64,18 @@ def build_parser() -> argparse.ArgumentParser:
             continue  # a command whose module is not built yet is simply not offered
         module.add_parser(sub)
     return parser
+
+
+def _add_missing(sub: Any, name: str) -> None:
+    """`uamflight NAME ...` of the simulator without it installed: the install hint, exit 2."""
+    p = sub.add_parser(name, help=f"(needs {plugins.SIM_DIST})", add_help=False)
+    p.add_argument("rest", nargs=argparse.REMAINDER)
+
+    def run(_args: argparse.Namespace) -> int:
+        print(f"uamflight {name}: {plugins.sim_missing(f'`uamflight {name}`')}", file=sys.stderr)
+        return EXIT_USAGE
+
+    p.set_defaults(func=run)
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -12,7 +12,8 @@ from uamflight.model.arm import workspace
 from uamflight.model.frames import FloatArray
 
 
-def _pyplot() -> Any:
+def pyplot() -> Any:
+    """matplotlib.pyplot on the Agg backend (no display; files only)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -55,7 +56,7 @@ def _outline(ax, a: FloatArray, b: FloatArray, cell_m: float = 0.01) -> None:  #
 
 def workspace_figures(vehicle: VehicleConfig, out_dir: Path, n: int = 200_000) -> list[Path]:
     """Write the YZ (pivot plane, 360 deg) and XZ (out-of-plane reach) workspace figures."""
-    plt = _pyplot()
+    plt = pyplot()
     from matplotlib.patches import Rectangle
 
     out_dir.mkdir(parents=True, exist_ok=True)

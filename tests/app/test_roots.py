@@ -27,9 +27,8 @@ from uamflight.service import Lifecycle
 def test_the_drones_root_imports_neither_the_simulator_nor_the_debug_hooks() -> None:
     code = (
         "import sys, uamflight.app, uamflight.commands.run\n"
-        "bad = [m for m in sys.modules if m == 'sim' or m.startswith(('sim.', 'pybullet'))"
-        " or m in ('uamflight.simrun', 'uamflight.wirerun', 'uamflight.backends.sitl', 'uamflight.debug')"
-        " or m.startswith('uamflight.debug.')]\n"
+        "bad = [m for m in sys.modules if m in ('sim', 'uamflight_sim', 'uamflight.debug')"
+        " or m.startswith(('sim.', 'uamflight_sim.', 'pybullet', 'uamflight.debug.'))]\n"
         "print(bad)\n"
     )
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60, check=True)
@@ -54,8 +53,8 @@ async def test_the_sim_config_opens_the_in_process_world_and_its_mission_config(
             coro.close()
     assert list(helpers) == ["sim.physics"]
     assert be.hold_torque is False
-    from sim.scenario import Scenario
-    from uamflight.backends.sitl import PROBE_HEIGHT_ABOVE_ROOF_M
+    from uamflight_sim.inprocess.sitl import PROBE_HEIGHT_ABOVE_ROOF_M
+    from uamflight_sim.scenario import Scenario
 
     cx, cy, cz = Scenario().roof.center_ned_m
     assert be.mission_config(mission).approach.probe_start_ned_m == pytest.approx(
@@ -71,8 +70,8 @@ def test_the_bus_margin_defaults_to_the_drivers_and_is_bounded() -> None:
 
 
 def test_the_wire_run_is_an_app_config_of_uamflight_run(tmp_path: Path) -> None:
-    from uamflight.simrun import RunOptions
-    from uamflight.wirerun import WIRE_BUS_MARGIN_S, wire_app_config
+    from uamflight_sim.inprocess.run import RunOptions
+    from uamflight_sim.wire.run import WIRE_BUS_MARGIN_S, wire_app_config
 
     tel = TelemetryConfig(enabled=True, listen=("tcp/127.0.0.1:7999",))
     app = wire_app_config(14999, "/dev/pts/7", RunOptions(telemetry=tel, mcap_path=tmp_path / "flight.mcap"))

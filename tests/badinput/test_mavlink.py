@@ -1,4 +1,5 @@
-"""MAVLink garbage on the sim bridge's port: `sim.px4_mavlink.Px4Link.receive`, the bridge's datagram handler.
+"""MAVLink garbage on the sim bridge's port: `uamflight_sim.wire.mavlink.link.Px4Link.receive`, the bridge's
+datagram handler.
 
 Random bytes, mutated valid frames and well-formed messages with hostile fields (NaN, inf, out-of-range
 indices, unknown commands) are dropped or answered (COMMAND_ACK with a refusal); the handler never raises,
@@ -17,9 +18,9 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from pymavlink.dialects.v20 import common as mav
 
-from sim.autopilot import Autopilot
-from sim.px4_mavlink import Px4Link
 from uamflight.config import load_vehicle
+from uamflight_sim.px4.autopilot import Autopilot
+from uamflight_sim.wire.mavlink.link import Px4Link
 
 VEHICLE = load_vehicle()
 

@@ -20,10 +20,10 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from pydantic import BaseModel
 
-from sim.scenario import Scenario
 from uamflight.config import CONFIG_DIR, AppConfig, MissionConfig, VehicleConfig, load_model
 from uamflight.config.loader import MAX_DEPTH, MAX_EXPANDED_NODES, parse_value
 from uamflight.errors import ConfigError
+from uamflight_sim.scenario import Scenario
 
 SHIPPED: dict[str, tuple[Path, type[BaseModel]]] = {
     "mission": (CONFIG_DIR / "mission.yaml", MissionConfig),

@@ -12,8 +12,8 @@ from pathlib import Path
 import pytest
 import yaml
 
-from uamflight.campaign.results import parse_table_errors, read_records
 from uamflight.cli import main
+from uamflight_sim.campaign.results import parse_table_errors, read_records
 
 pytestmark = [pytest.mark.sitl, pytest.mark.slow]
 
@@ -116,7 +116,7 @@ def test_unreachable_scheduler_is_a_clear_error(
     tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
 ) -> None:
     pytest.importorskip("distributed", reason="Dask not installed (extra `cluster`)")
-    from uamflight.campaign import runner
+    from uamflight_sim.campaign import runner
 
     monkeypatch.setattr(runner, "SCHEDULER_TIMEOUT_S", 1.0)
     f = _campaign_file(tmp_path, 1, SHORT)

@@ -11,14 +11,14 @@ from typing import Any
 import pytest
 import yaml
 
-from uamflight.campaign.expect import assess, counts, crashed, mismatches, unsafe_ending
-from uamflight.campaign.report import fault_table_md
-from uamflight.campaign.results import parse_table_errors, summarize, table_md
-from uamflight.campaign.runner import RESULTS_FILE, fault_keys, plan, record_for, refresh
-from uamflight.campaign.spec import Campaign, Expect, expand, load_and_expand
 from uamflight.cli import main
-from uamflight.commands.campaign import exit_code
 from uamflight.errors import ConfigError
+from uamflight_sim.campaign.expect import assess, counts, crashed, mismatches, unsafe_ending
+from uamflight_sim.campaign.report import fault_table_md
+from uamflight_sim.campaign.results import parse_table_errors, summarize, table_md
+from uamflight_sim.campaign.runner import RESULTS_FILE, fault_keys, plan, record_for, refresh
+from uamflight_sim.campaign.spec import Campaign, Expect, expand, load_and_expand
+from uamflight_sim.commands.campaign import exit_code
 
 REPO = Path(__file__).parents[2]
 LANDED = {"outcome": "landed", "reason": "", "on_ground": True, "max_abs_incline_error_deg": 3.0}

@@ -9,9 +9,9 @@ from typing import Any
 import pytest
 import yaml
 
-from uamflight.campaign.logcheck import check_log
-from uamflight.campaign.results import read_records
 from uamflight.cli import main
+from uamflight_sim.campaign.logcheck import check_log
+from uamflight_sim.campaign.results import read_records
 
 pytestmark = [pytest.mark.sitl, pytest.mark.slow]
 

@@ -8,9 +8,9 @@ from typing import Any
 
 import pytest
 
-from uamflight.campaign.logcheck import check_log
 from uamflight.telemetry.log import FlightLog
 from uamflight.telemetry.messages import HealthMsg, StateMsg
+from uamflight_sim.campaign.logcheck import check_log
 
 END = {"sim_time_s": 2.0}
 

@@ -60,7 +60,7 @@ def test_plot_command_bad_run_dir_is_a_clear_error(
 
 
 def test_campaign_figures(tmp_path: Path) -> None:
-    from uamflight.plots_campaign import campaign_figures
+    from uamflight_sim.campaign.plots import campaign_figures
 
     recs = [
         {

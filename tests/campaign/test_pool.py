@@ -6,7 +6,7 @@ import multiprocessing
 import time
 from typing import Any
 
-from uamflight.campaign.pool import run_local
+from uamflight_sim.campaign.pool import run_local
 
 from .pool_workers import work
 

@@ -8,10 +8,10 @@ from typing import Any
 
 import pytest
 
-from uamflight.campaign.results import ordered, parse_table_errors, read_records, summarize, table_md
-from uamflight.campaign.runner import RESULTS_FILE, plan, record_for
-from uamflight.campaign.spec import Campaign, expand
 from uamflight.errors import ConfigError
+from uamflight_sim.campaign.results import ordered, parse_table_errors, read_records, summarize, table_md
+from uamflight_sim.campaign.runner import RESULTS_FILE, plan, record_for
+from uamflight_sim.campaign.spec import Campaign, expand
 
 
 def _rec(set_name: str, i: int, err: float | None, landed: bool = True, **kw: Any) -> dict[str, Any]:

@@ -6,9 +6,9 @@ from pathlib import Path
 
 import pytest
 
-from uamflight.campaign.spec import Campaign, expand, load_and_expand
 from uamflight.cli import main
 from uamflight.errors import ConfigError
+from uamflight_sim.campaign.spec import Campaign, expand, load_and_expand
 
 REPO = Path(__file__).parents[2]
 

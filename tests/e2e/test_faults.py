@@ -17,14 +17,14 @@ import jsonschema
 import pytest
 from pydantic import ValidationError
 
-from sim.bus_faults import BusFaults, battery
-from sim.faults import world_scenario
-from sim.scenario import BatteryFaults, FaultsConfig, Scenario, ServoBusFaults
 from uamflight.config import MissionConfig
 from uamflight.config.loader import read_yaml
 from uamflight.errors import MissionAborted
 from uamflight.mission.context import Ctx
 from uamflight.ports import FAULT_LOST, ArmsSample, JointState
+from uamflight_sim.inprocess.bus_faults import BusFaults, battery
+from uamflight_sim.plant.faults import world_scenario
+from uamflight_sim.scenario import BatteryFaults, FaultsConfig, Scenario, ServoBusFaults
 
 FAULTS_YAML = Path(__file__).resolve().parents[2] / "sim" / "scenarios" / "faults.yaml"
 SCHEMA = json.loads((Path(__file__).resolve().parents[2] / "docs" / "sim-summary.schema.json").read_text())
@@ -127,7 +127,7 @@ def test_a_lost_servo_aborts_into_the_failsafe() -> None:
 
 
 def test_the_fault_campaign_file_is_a_campaign_plus_expectations() -> None:
-    from uamflight.campaign.spec import Campaign, expand
+    from uamflight_sim.campaign.spec import Campaign, expand
 
     data, _ = read_yaml(FAULTS_YAML)
     expects = {s["name"]: s.pop("expect") for s in data["sets"]}
@@ -143,7 +143,7 @@ def test_the_fault_campaign_file_is_a_campaign_plus_expectations() -> None:
 
 def _reduced_set() -> list[tuple[str, dict[str, Any], dict[str, Any]]]:
     """The first run of each set of faults.yaml (its seed, its draws), without the duplicate kinds."""
-    from uamflight.campaign.spec import Campaign, expand
+    from uamflight_sim.campaign.spec import Campaign, expand
 
     data, _ = read_yaml(FAULTS_YAML)
     expects = {s["name"]: s.pop("expect") for s in data["sets"]}
@@ -181,7 +181,7 @@ def test_fault_outcome_is_the_expected_one(
 ) -> None:
     if name in OPEN:
         request.applymarker(pytest.mark.xfail(reason=OPEN[name], strict=True))
-    from uamflight.simrun import run_sim
+    from uamflight_sim.inprocess.run import run_sim
 
     s = run_sim(scenario=Scenario.model_validate(scenario), max_wall_s=300.0).summary
     what = f"{s['outcome']} {s['reason']}: {s['message']}"

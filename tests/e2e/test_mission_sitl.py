@@ -10,7 +10,7 @@ from pathlib import Path
 import jsonschema
 import pytest
 
-from uamflight.simrun import run_sim
+from uamflight_sim.inprocess.run import run_sim
 
 pytestmark = [pytest.mark.sitl, pytest.mark.slow]
 

@@ -8,8 +8,8 @@ import pytest
 import yaml
 
 from uamflight.config import load_mission, load_vehicle
-from uamflight.simrun import RunOptions, run_sim
 from uamflight.telemetry.replay_exact import replay_exact
+from uamflight_sim.inprocess.run import RunOptions, run_sim
 
 pytestmark = [pytest.mark.sitl, pytest.mark.slow]
 CONFIG = Path(__file__).resolve().parents[2] / "config"
@@ -40,8 +40,8 @@ def test_replay_of_a_sitl_log_reproduces_contacts_and_plane(tmp_path: Path) -> N
 def test_replay_reproduces_the_confirmation_and_the_spike_filter(fault_set: str, tmp_path: Path) -> None:
     """The flight's unconfirmed rejection (a false impulse on the probing arm) and its dropped gyro spikes
     come out of the log the same: the replay runs the same filter and confirmer on the logged samples."""
-    from uamflight.campaign.spec import Campaign, expand
     from uamflight.config.loader import read_yaml
+    from uamflight_sim.campaign.spec import Campaign, expand
 
     faults = Path(__file__).resolve().parents[2] / "sim" / "scenarios" / "faults.yaml"
     data, _ = read_yaml(faults)

@@ -17,11 +17,11 @@ from pathlib import Path
 
 import pytest
 
-from uamflight.campaign.logcheck import check_log
 from uamflight.telemetry.ground import GroundStation, GroundStationConfig
 from uamflight.telemetry.log import read_log
 from uamflight.telemetry.messages import ContactMsg, LogMsg, ObserverMsg, StateMsg
 from uamflight.telemetry.zenoh import TelemetryError
+from uamflight_sim.campaign.logcheck import check_log
 
 pytestmark = [pytest.mark.sitl, pytest.mark.slow]
 

@@ -11,8 +11,8 @@ from pathlib import Path
 import yaml
 
 from uamflight import errors
-from uamflight.campaign.expect import CRASH_REASONS
 from uamflight.reasons import Reason
+from uamflight_sim.campaign.expect import CRASH_REASONS
 
 ROOT = Path(__file__).resolve().parents[2]
 

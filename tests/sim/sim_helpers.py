@@ -6,9 +6,9 @@ import math
 
 import numpy as np
 
-from sim.core import SimCore
-from sim.scenario import Scenario
 from uamflight.config import VehicleConfig
+from uamflight_sim.scenario import Scenario
+from uamflight_sim.system import SimulatedSystem
 
 
 def no_roof(**kw: object) -> Scenario:
@@ -16,7 +16,7 @@ def no_roof(**kw: object) -> Scenario:
 
 
 def fly_offboard(
-    core: SimCore,
+    core: SimulatedSystem,
     duration_s: float,
     pos_ned_m: tuple[float, float, float],
     yaw_rad: float = 0.0,
@@ -46,8 +46,8 @@ def fly_offboard(
 
 def hover_core(
     vehicle: VehicleConfig, altitude_m: float = 1.5, settle_s: float = 6.0, **kw: object
-) -> SimCore:
-    core = SimCore(vehicle, no_roof(**kw))
+) -> SimulatedSystem:
+    core = SimulatedSystem(vehicle, no_roof(**kw))
     core.ap.arm(0.0)
     core.ap.takeoff(0.0, altitude_m)
     core.run_for(settle_s)

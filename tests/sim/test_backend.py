@@ -9,10 +9,10 @@ import numpy as np
 import pytest
 from sim_helpers import no_roof
 
-from sim.scenario import Scenario
-from uamflight.backends.sim import SimBackend, run_until
 from uamflight.clock import SimEnded
 from uamflight.errors import FlightError, JointLimitError
+from uamflight_sim.inprocess.backend import SimBackend, run_until
+from uamflight_sim.scenario import Scenario
 
 pytestmark = pytest.mark.sitl
 

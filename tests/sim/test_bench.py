@@ -7,7 +7,7 @@ import json
 
 import pytest
 
-from sim.bench import _median_of, run_bench
+from uamflight_sim.inprocess.bench import _median_of, run_bench
 
 
 def test_median_and_spread_of_repeated_runs() -> None:

@@ -1,11 +1,12 @@
-"""sim.faults on its own (no PyBullet): the injector's effects per step and its gyro faults."""
+"""uamflight_sim.plant.faults on its own (no PyBullet): the injector's effects per step and its gyro
+faults."""
 
 from __future__ import annotations
 
 import pytest
 
-from sim.faults import NO_EFFECTS, FaultInjector, injector_for
-from sim.scenario import FaultsConfig, Scenario
+from uamflight_sim.plant.faults import NO_EFFECTS, FaultInjector, injector_for
+from uamflight_sim.scenario import FaultsConfig, Scenario
 
 IDS = (11, 32, 13, 1, 2, 3)
 GYRO_HZ = 250.0

@@ -1,4 +1,4 @@
-"""The one frame conversion (sim.pbframes) and the sign of a body torque in the app frame."""
+"""The one frame conversion (uamflight_sim.physics.frames) and the sign of a body torque in the app frame."""
 
 from __future__ import annotations
 
@@ -9,9 +9,9 @@ import pybullet as p
 import pytest
 from sim_helpers import no_roof
 
-from sim import pbframes as pf
-from sim.world import World
 from uamflight.model.frames import euler_to_matrix, matrix_to_quat, quat_to_matrix
+from uamflight_sim.physics import frames as pf
+from uamflight_sim.physics.world import World
 
 
 def test_level_north_is_180_deg_about_x() -> None:

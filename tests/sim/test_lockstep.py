@@ -1,11 +1,12 @@
-"""sim.lockstep.first_step_at: the step a SimClock deadline falls due at, exactly as SimCore counts time."""
+"""uamflight_sim.inprocess.lockstep.first_step_at: the step a SimClock deadline falls due at, exactly as
+SimulatedSystem counts time."""
 
 from __future__ import annotations
 
 from hypothesis import given
 from hypothesis import strategies as st
 
-from sim.lockstep import first_step_at
+from uamflight_sim.inprocess.lockstep import first_step_at
 
 DT = 0.001
 

@@ -1,4 +1,5 @@
-"""sim.motors on its own (no PyBullet): the first-order motor lag, the command limits, the wrench."""
+"""uamflight_sim.plant.motors on its own (no PyBullet): the first-order motor lag, the command limits, the
+wrench."""
 
 from __future__ import annotations
 
@@ -7,9 +8,9 @@ import math
 import numpy as np
 import pytest
 
-from sim.motors import RotorModel
 from uamflight.config import VehicleConfig
 from uamflight.model.rotors import allocation_matrix, rotor_axes
+from uamflight_sim.plant.motors import RotorModel
 
 DT = 0.002
 ZERO_COM = (0.0, 0.0, 0.0)

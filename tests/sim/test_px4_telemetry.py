@@ -1,4 +1,5 @@
-"""sim.px4_telemetry without a socket: each encoder's bytes, decoded by pymavlink, carry the snapshot.
+"""uamflight_sim.wire.mavlink.streams without a socket: each encoder's bytes, decoded by pymavlink, carry the
+snapshot.
 
 The HEARTBEAT's mode is decoded by the client's own decoder (backends.mavsdk.streams.px4_mode), so the
 simulated PX4 and the drone's MAVSDK backend are checked against each other through px4_modes.
@@ -13,9 +14,10 @@ from typing import Any, get_args
 import pytest
 from pymavlink.dialects.v20 import common as mav
 
-from sim.autopilot import Mode
-from sim.px4_mavlink import _SAMPLE_STREAMS, DEFAULT_INTERVAL_S
-from sim.px4_telemetry import (
+from uamflight.backends.mavsdk.streams import px4_mode
+from uamflight_sim.px4.modes import Mode
+from uamflight_sim.wire.mavlink.link import _SAMPLE_STREAMS, DEFAULT_INTERVAL_S
+from uamflight_sim.wire.mavlink.streams import (
     ENCODERS,
     HOME_LAT_E7,
     AutopilotSnapshot,
@@ -24,7 +26,6 @@ from sim.px4_telemetry import (
     pwm_outputs_us,
     servo_output_raw,
 )
-from uamflight.backends.mavsdk.streams import px4_mode
 
 ROLL, PITCH, YAW = 0.1, -0.2, 0.7
 

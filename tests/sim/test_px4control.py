@@ -1,4 +1,5 @@
-"""sim.px4control, PX4's cascade, as its own library (no PyBullet): position, attitude, rate, allocation.
+"""uamflight_sim.px4.control, PX4's cascade, as its own library (no PyBullet): position, attitude, rate,
+allocation.
 
 Expected values come from the parameters and the vehicle's geometry, like PX4's own gtests.
 """
@@ -10,7 +11,9 @@ import math
 import numpy as np
 import pytest
 
-from sim.px4control import (
+from uamflight.config import VehicleConfig
+from uamflight.model.rotors import controllable_rows, max_thrust_n
+from uamflight_sim.px4.control import (
     Allocator,
     AttitudeControl,
     G,
@@ -20,8 +23,6 @@ from sim.px4control import (
     dcm_z,
     thrust_to_attitude,
 )
-from uamflight.config import VehicleConfig
-from uamflight.model.rotors import controllable_rows, max_thrust_n
 
 P = Px4Params()
 ZERO = (0.0, 0.0, 0.0)

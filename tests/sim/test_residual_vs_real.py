@@ -7,10 +7,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from sim.core import SimCore
-from sim.scenario import Scenario
 from uamflight.config import load_mission
 from uamflight.model.observer import MomentumObserver, replay
+from uamflight_sim.scenario import Scenario
+from uamflight_sim.system import SimulatedSystem
 
 pytestmark = pytest.mark.sitl
 LOG = Path(__file__).resolve().parents[1] / "data" / "px4-real-hover-2025-08-26.ulg"
@@ -35,7 +35,7 @@ def real_residual_std(vehicle, gain: float) -> np.ndarray:  # type: ignore[no-un
 
 
 def sim_residual_std(vehicle, gain: float, seconds: float = 20.0) -> np.ndarray:  # type: ignore[no-untyped-def]
-    core = SimCore(vehicle, Scenario(roof={"present": False}), seed=3)  # type: ignore[arg-type]
+    core = SimulatedSystem(vehicle, Scenario(roof={"present": False}), seed=3)  # type: ignore[arg-type]
     cfg = load_mission().observer.model_copy(update={"gain_rad_s": gain})
     obs = MomentumObserver.from_config(vehicle, cfg)
     core.ap.arm(0.0)

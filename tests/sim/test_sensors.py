@@ -1,4 +1,5 @@
-"""sim.sensors on their own (no PyBullet): noise std, bias, bias random walk, estimate and disturbance
+"""uamflight_sim.plant.sensors on their own (no PyBullet): noise std, bias, bias random walk, estimate and
+disturbance
 statistics for a seed. Expected values come from the NoiseConfig; tolerances are a few standard errors.
 """
 
@@ -9,8 +10,8 @@ import math
 import numpy as np
 import pytest
 
-from sim.scenario import NoiseConfig
-from sim.sensors import BATCH, Disturbance, Estimate, Gyro, NormalStream, VectorStream
+from uamflight_sim.plant.sensors import BATCH, Disturbance, Estimate, Gyro, NormalStream, VectorStream
+from uamflight_sim.scenario import NoiseConfig
 
 RATE_HZ = 250.0
 

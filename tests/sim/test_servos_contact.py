@@ -8,20 +8,20 @@ import numpy as np
 import pytest
 from sim_helpers import no_roof
 
-from sim.core import SimCore
-from sim.poses import landing_joints, rest_on_roof
-from sim.scenario import Scenario, load_scenario
 from uamflight.config import load_mission
 from uamflight.model.arm import inverse_kinematics
 from uamflight.model.observer import MomentumObserver
+from uamflight_sim.plant.poses import landing_joints, rest_on_roof
+from uamflight_sim.scenario import Scenario, load_scenario
+from uamflight_sim.system import SimulatedSystem
 
 pytestmark = pytest.mark.sitl
 
 
 def test_arms_reach_targets_within_half_a_degree_at_the_speed_limit(vehicle) -> None:  # type: ignore[no-untyped-def]
-    core = SimCore(vehicle, no_roof())
+    core = SimulatedSystem(vehicle, no_roof())
     core.ap.pos = (0.0, 0.0, -2.0)
-    from sim.poses import Vec3  # noqa: F401
+    from uamflight_sim.plant.poses import Vec3  # noqa: F401
 
     core.world.place((0.0, 0.0, -2.0), (1.0, 0.0, 0.0, 0.0), {})
     import pybullet as p
@@ -53,7 +53,7 @@ def test_arms_reach_targets_within_half_a_degree_at_the_speed_limit(vehicle) -> 
 
 def test_end_effector_on_a_20_deg_roof_touches_and_rolls_the_body(vehicle) -> None:  # type: ignore[no-untyped-def]
     sc = Scenario.from_slope(20.0, 90.0)
-    core = SimCore(vehicle, sc)
+    core = SimulatedSystem(vehicle, sc)
     mission = load_mission()
     obs = MomentumObserver.from_config(vehicle, mission.observer)
     probe = mission.probing.pose_q_rad
@@ -100,7 +100,7 @@ def test_end_effector_on_a_20_deg_roof_touches_and_rolls_the_body(vehicle) -> No
 
 
 def test_one_newton_metre_external_torque_is_observed_within_5_percent(vehicle) -> None:  # type: ignore[no-untyped-def]
-    core = SimCore(vehicle, no_roof())
+    core = SimulatedSystem(vehicle, no_roof())
     obs = MomentumObserver.from_config(vehicle, load_mission().observer)
     ap = core.ap
     ap.arm(0.0)
@@ -129,7 +129,7 @@ def test_one_newton_metre_external_torque_is_observed_within_5_percent(vehicle) 
 
 def test_resting_on_a_30_deg_roof_does_not_slide(vehicle) -> None:  # type: ignore[no-untyped-def]
     sc = load_scenario("paper-30.5")
-    core = SimCore(vehicle, sc)
+    core = SimulatedSystem(vehicle, sc)
     joints = landing_joints(vehicle, sc.roof.incline_deg)
     origin, q = rest_on_roof(vehicle, sc.roof, joints)
     core.place_at_rest(origin, q, joints)
@@ -148,7 +148,7 @@ def test_resting_on_a_30_deg_roof_does_not_slide(vehicle) -> None:  # type: igno
     slippery = load_scenario("paper-30.5").model_copy(
         update={"roof": sc.roof.model_copy(update={"friction": 0.3})}
     )
-    core = SimCore(vehicle, slippery)
+    core = SimulatedSystem(vehicle, slippery)
     core.place_at_rest(origin, q, joints)
     core.run_for(1.0)
     core.read_state(full=True)

@@ -1,4 +1,5 @@
-"""sim.urdf on its own (no PyBullet): the generated URDF carries the vehicle config's numbers."""
+"""uamflight_sim.physics.urdf on its own (no PyBullet): the generated URDF carries the vehicle config's
+numbers."""
 
 from __future__ import annotations
 
@@ -7,10 +8,10 @@ import xml.etree.ElementTree as ET
 import numpy as np
 import pytest
 
-from sim.scenario import Scenario
-from sim.urdf import SimVehicleParams, build_urdf
-from sim.world import sim_params
 from uamflight.config import VehicleConfig
+from uamflight_sim.physics.urdf import SimVehicleParams, build_urdf
+from uamflight_sim.physics.world import sim_params
+from uamflight_sim.scenario import Scenario
 
 
 def _parse(vehicle: VehicleConfig, params: SimVehicleParams) -> ET.Element:

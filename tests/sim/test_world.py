@@ -7,12 +7,12 @@ import pybullet as p
 import pytest
 from sim_helpers import no_roof
 
-from sim import pbframes as pf
-from sim.poses import roof_frame_ned
-from sim.scenario import Scenario
-from sim.world import World
 from uamflight.model.arm import forward_kinematics, sample_joints
 from uamflight.model.frames import quat_to_matrix
+from uamflight_sim.physics import frames as pf
+from uamflight_sim.physics.world import World
+from uamflight_sim.plant.poses import roof_frame_ned
+from uamflight_sim.scenario import Scenario
 
 pytestmark = pytest.mark.sitl
 

@@ -1,8 +1,8 @@
 """Adapters behind the ports, and `open_backends`: the ONE place that turns an app config into them.
 
 `flight: {type: mavsdk}` + `arms: {type: feetech}` is the drone (and the wire SITL, which serves both on
-loopback); `type: sim` for both is the in-process simulator (tests), resolved lazily in
-`uamflight.backends.sitl` so nothing on the drone imports it.
+loopback); `type: sim` for both is the in-process simulator (tests), found by entry point (group
+`uamflight.backends`, name `sim`, in the distribution uamflight-sim), so nothing here imports it.
 """
 
 from __future__ import annotations
@@ -41,9 +41,11 @@ async def open_backends(app: AppConfig, vehicle: VehicleConfig, stack: contextli
     if app.flight.type == "sim" or app.arms.type == "sim":
         if app.flight.type != app.arms.type:
             raise ConfigError(["flight and arms must both be sim, or both real (mavsdk + feetech)"])
-        from uamflight.backends.sitl import open_sim  # tests only: never imported on the drone
+        from uamflight import plugins
 
-        return open_sim(vehicle, stack)
+        open_sim = plugins.load("uamflight.backends", "sim", "flight: {type: sim} (the in-process simulator)")
+        opened: Backends = open_sim(vehicle, stack)
+        return opened
     from uamflight.backends.feetech.arms import FeetechArms
     from uamflight.backends.feetech.bus import FeetechBus
     from uamflight.backends.mavsdk import MavsdkFlight

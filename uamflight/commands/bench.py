@@ -6,10 +6,12 @@ import argparse
 import importlib
 from typing import Any
 
-# name -> (module with `run_bench(args) -> dict`, help)
+from uamflight import plugins
+
+# name -> (module with `run_bench(args) -> dict`, help); the simulator adds `sim` (the real-time factor of
+# the PyBullet world) by entry point, group `uamflight.bench`.
 BENCHES: dict[str, tuple[str, str]] = {
     "observer": ("uamflight.bench.observer", "observer + detector per-sample cost and replay rate"),
-    "sim": ("sim.bench", "real-time factor of the PyBullet world (hover, resting on a roof)"),
     "servo": ("uamflight.backends.feetech.bench", "servo bus cycle rate against the emulator"),
     "telemetry": ("uamflight.telemetry.bench", "publish hand-off cost and loopback latency at 100 Hz"),
 }
@@ -17,13 +19,16 @@ BENCHES: dict[str, tuple[str, str]] = {
 
 def add_parser(sub: Any) -> None:
     p = sub.add_parser("bench", help="run a benchmark and print its numbers")
-    p.add_argument("name", choices=sorted(BENCHES), help="which benchmark")
+    names = sorted({*BENCHES, *plugins.entries("uamflight.bench"), "sim"})
+    p.add_argument("name", choices=names, help="which benchmark")
     p.add_argument("--json", action="store_true", help="print one JSON object instead of a table")
     p.add_argument("--quick", action="store_true", help="shorter run (less precise)")
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
-    module_name, _ = BENCHES[args.name]
-    module = importlib.import_module(module_name)
+    if args.name in BENCHES:
+        module = importlib.import_module(BENCHES[args.name][0])
+    else:
+        module = plugins.load("uamflight.bench", args.name, f"`uamflight bench {args.name}`")
     return int(module.run_bench(args))

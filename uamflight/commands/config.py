@@ -18,15 +18,15 @@ from uamflight.errors import ConfigError
 _KINDS: tuple[tuple[str, str, type[BaseModel] | None], ...] = (
     ("app", "flight", AppConfig),
     ("vehicle", "arms", VehicleConfig),
-    ("scenario", "roof", None),  # the scenario model lives in the sim package
+    ("scenario", "roof", None),  # the simulator's model, by entry point (uamflight.models)
     ("mission", "", MissionConfig),
 )
 
 
 def _scenario_model() -> type[BaseModel]:
-    from sim.scenario import Scenario  # the sim package's model; importing it does not import pybullet
+    from uamflight import plugins  # the model imports no pybullet
 
-    model: type[BaseModel] = Scenario
+    model: type[BaseModel] = plugins.load("uamflight.models", "scenario", "checking a scenario file")
     return model
 
 
@@ -93,7 +93,7 @@ def run_schema(args: argparse.Namespace) -> int:
         "mission": MissionConfig,
         "app": AppConfig,
     }
-    with contextlib.suppress(ImportError):
+    with contextlib.suppress(ConfigError):  # the simulator is not installed: no scenario schema
         models["scenario"] = _scenario_model()
     out = {name: model.model_json_schema() for name, model in models.items()}
     print(json.dumps(out, indent=2))

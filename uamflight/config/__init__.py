@@ -18,7 +18,7 @@ from uamflight.config.app import (
     TelemetryConfig,
 )
 from uamflight.config.base import Strict
-from uamflight.config.loader import load_model, read_yaml
+from uamflight.config.loader import load_model, read_yaml, shipped_dir
 from uamflight.config.mission import (
     DetectorConfig,
     GyroFilterConfig,
@@ -41,8 +41,8 @@ from uamflight.config.vehicle import (
     VehicleConfig,
 )
 
-#: The directory of the default configs shipped with the repository.
-CONFIG_DIR = Path(__file__).resolve().parents[2] / "config"
+#: The default configs (config/ in the repository), shipped in the package as `uamflight/defaults`.
+CONFIG_DIR = shipped_dir("uamflight", "defaults")
 
 
 def load_vehicle(path: str | Path = CONFIG_DIR / "vehicle.yaml") -> VehicleConfig:
@@ -88,4 +88,5 @@ __all__ = [
     "load_model",
     "load_vehicle",
     "read_yaml",
+    "shipped_dir",
 ]

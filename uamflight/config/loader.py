@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from importlib import resources
 from pathlib import Path
 from typing import Any, TypeVar
 
@@ -14,6 +15,18 @@ M = TypeVar("M", bound=BaseModel)
 MAX_FILE_BYTES = 1_000_000
 MAX_DEPTH = 64  # our deepest file nests 5 levels
 MAX_EXPANDED_NODES = 200_000  # values after alias expansion; the biggest shipped file has ~2 000
+
+
+def shipped_dir(package: str, name: str) -> Path:
+    """The data folder `name` shipped inside `package`, found by importlib.resources (wheel or editable).
+
+    In the repository the folder is a relative symlink (uamflight/defaults -> ../config); a wheel copies
+    the files. Resolved, so messages name the file users edit.
+    """
+    found = resources.files(package) / name
+    if not isinstance(found, Path):  # a zipped install: the loaders need real files
+        raise ConfigError([f"{package}/{name}: not on the file system ({found!r})"])
+    return found.resolve()
 
 
 def _line_index(node: yaml.Node, prefix: tuple[Any, ...], out: dict[tuple[Any, ...], int]) -> None:

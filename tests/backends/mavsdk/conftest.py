@@ -13,11 +13,11 @@ from collections.abc import AsyncIterator
 import pytest
 from mavsdk.asyncio.plugins.action import ActionAsync
 
-from sim.bridge_client import BridgeProcess, free_udp_port
 from uamflight.backends.mavsdk import MavsdkFlight
 from uamflight.clock import RealClock
 from uamflight.config import VehicleConfig
 from uamflight.config.app import MavsdkFlightBackend
+from uamflight_sim.wire.process import BridgeProcess, free_udp_port
 
 COMMAND_TIMEOUT_S = 2.0
 

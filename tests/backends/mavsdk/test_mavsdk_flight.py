@@ -15,9 +15,9 @@ from typing import Any, TypeVar
 
 import pytest
 
-from sim.bridge_client import BridgeProcess
 from uamflight.backends.mavsdk import MavsdkFlight
 from uamflight.errors import FlightError
+from uamflight_sim.wire.process import BridgeProcess
 
 pytestmark = [pytest.mark.sitl, pytest.mark.slow]
 

@@ -7,7 +7,6 @@ import contextlib
 
 import pytest
 
-from sim.bridge_client import BridgeProcess, free_udp_port
 from uamflight.backends.feetech.arms import FeetechArms
 from uamflight.backends.feetech.bus import FeetechBus
 from uamflight.backends.mavsdk import MavsdkFlight
@@ -15,7 +14,8 @@ from uamflight.clock import RealClock
 from uamflight.config import MissionConfig, VehicleConfig
 from uamflight.config.app import FeetechArmsBackend, MavsdkFlightBackend
 from uamflight.mission.runner import Mission
-from uamflight.wirerun import WIRE_BUS_MARGIN_S
+from uamflight_sim.wire.process import BridgeProcess, free_udp_port
+from uamflight_sim.wire.run import WIRE_BUS_MARGIN_S
 
 pytestmark = [pytest.mark.sitl, pytest.mark.slow]
 

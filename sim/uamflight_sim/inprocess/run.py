@@ -1,0 +1,317 @@
+"""Composition root of a SITL run: the PyBullet backend, the mission, ground truth, the report.
+
+`uamflight sim` and the campaign runner call `run_sim`; its `summary` is the documented `--json` object.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import json
+import math
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+from uamflight.clock import SimEnded, wall_time_s
+from uamflight.config import (
+    CONFIG_DIR,
+    MissionConfig,
+    TelemetryConfig,
+    VehicleConfig,
+    load_mission,
+    load_vehicle,
+)
+from uamflight.mission.result import MissionResult
+from uamflight.mission.runner import Mission, PhaseHook
+from uamflight.model.frames import matrix_to_euler, quat_to_matrix, wrap_pi
+from uamflight.ports import Clock, Flight
+from uamflight.reasons import Reason
+from uamflight.runtime import PortsHook, fly, open_outputs
+from uamflight.service import Lifecycle
+from uamflight_sim.inprocess.backend import SimBackend
+from uamflight_sim.inprocess.sitl import PROBE_HEIGHT_ABOVE_ROOF_M, mission_for
+from uamflight_sim.scenario import Scenario, load_scenario
+
+__all__ = [
+    "PROBE_HEIGHT_ABOVE_ROOF_M",  # the campaign's scenario checks read it here
+    "ContactEpisodes",
+    "RunOptions",
+    "SimReport",
+    "build_scenario",
+    "mission_for",
+    "run_sim",
+    "summarize",
+    "write_run_dir",
+]
+
+TRUTH_PERIOD_S = 0.005  # ground-truth contact sampling for detection latencies
+PATH_DECIMATION = 4  # the true path is kept at 50 Hz
+# A registered contact counts as true when its arm touched the roof at most this long before.
+LATENCY_WINDOW_S = 10.0
+
+
+@dataclass
+class ContactEpisodes:
+    """Ground-truth onsets of each arm's contact with the roof."""
+
+    onsets: dict[str, list[float]] = field(default_factory=lambda: {"right": [], "left": []})
+    touching: dict[str, bool] = field(default_factory=lambda: {"right": False, "left": False})
+
+    def update(self, t_s: float, links: set[str]) -> None:
+        for side in ("right", "left"):
+            now = any(name.startswith(side) for name in links)
+            if now and not self.touching[side]:
+                self.onsets[side].append(t_s)
+            self.touching[side] = now
+
+    def latency(self, side: str, t_s: float) -> float | None:
+        before = [t for t in self.onsets.get(side, []) if t <= t_s + 1e-9]
+        if not before or t_s - before[-1] > LATENCY_WINDOW_S:
+            return None
+        return t_s - before[-1]
+
+
+@dataclass
+class SimReport:
+    summary: dict[str, Any]
+    result: MissionResult
+    trace: dict[str, Any]
+
+
+def build_scenario(
+    scenario: str | Path | Scenario | None,
+    slope_deg: float | None,
+    roof_heading_deg: float | None,
+    seed: int | None,
+) -> Scenario:
+    if isinstance(scenario, Scenario):
+        sc = scenario  # in memory (the campaign runner): already validated, no file to read
+    elif scenario is not None:
+        sc = load_scenario(scenario)
+    else:
+        sc = Scenario()
+        roof = sc.roof.model_copy(
+            update={
+                k: v
+                for k, v in (("incline_deg", slope_deg), ("heading_deg", roof_heading_deg))
+                if v is not None
+            }
+        )
+        name = f"slope-{roof.incline_deg:g}" + (
+            "" if roof_heading_deg is None else f"-heading-{roof_heading_deg:g}"
+        )
+        sc = Scenario.model_validate({**sc.model_dump(), "name": name, "roof": roof.model_dump()})
+    if seed is not None:
+        sc = sc.model_copy(update={"seed": seed})
+    return sc
+
+
+@dataclass
+class Path3:
+    """Decimated true vehicle path for the figures."""
+
+    t_s: list[float] = field(default_factory=list)
+    pos_ned_m: list[tuple[float, float, float]] = field(default_factory=list)
+
+
+@dataclass(frozen=True)
+class RunOptions:
+    """What a SITL run opens beside the mission: Zenoh telemetry and an MCAP flight log (never needed to
+    fly), and whether it runs as a service."""
+
+    telemetry: TelemetryConfig | None = None
+    vehicle_id: str = "sim"
+    mcap_path: Path | None = None
+    # As a service (the CLI, not the campaign's workers): SIGTERM/SIGINT land or stop, sd_notify.
+    service: bool = False
+    ports_hook: PortsHook | None = None  # wraps the mission's ports (the CLI's hidden debug stall)
+
+
+async def _fly(
+    backend: SimBackend,
+    vehicle: VehicleConfig,
+    cfg: MissionConfig,
+    live: PhaseHook | None,
+    max_wall_s: float,
+    options: RunOptions = RunOptions(),
+) -> tuple[Mission, ContactEpisodes, Path3, str | None]:
+    life = Lifecycle() if options.service else None
+    m_flight: Flight = backend.flight
+    m_clock: Clock = backend.clock
+    if life is not None and options.ports_hook is not None:
+        m_flight, m_clock = options.ports_hook(m_flight, m_clock, life)
+    hook = live if life is None else life.phase_hook(live)
+    mission = Mission(m_flight, backend.arms, m_clock, vehicle, cfg, on_phase=hook)
+    episodes = ContactEpisodes()
+    path = Path3()
+    error: str | None = None
+
+    async def watch_truth() -> None:
+        clock = backend.clock
+        n = 0
+        try:
+            while True:
+                gt = backend.truth()
+                episodes.update(gt.t_s, {c.link for c in gt.contacts if c.other == "roof"})
+                if n % PATH_DECIMATION == 0:
+                    path.t_s.append(gt.t_s)
+                    path.pos_ned_m.append(gt.pos_ned_m)
+                n += 1
+                await clock.sleep(TRUTH_PERIOD_S)
+        except SimEnded:
+            return  # the world stopped after the mission: nothing more to watch
+
+    try:
+        # A wall-clock backstop only: every phase has its own timeout on sim time.
+        async with contextlib.AsyncExitStack() as stack:
+            if life is not None:
+                life.install_signals()
+                stack.callback(life.remove_signals)
+            outputs = await open_outputs(
+                mission,
+                stack,
+                vehicle_id=options.vehicle_id,
+                telemetry=options.telemetry,
+                log_path=options.mcap_path,
+                # Faster than real time the raw inputs arrive ~10x faster than on the drone: a deep queue
+                # (and a long final drain) keeps every sample instead of dropping the oldest.
+                log_queue_depth=2_000_000,
+                log_drain_s=120.0,
+                log_metadata={"vehicle": vehicle.name},
+            )
+            async with asyncio.timeout(max_wall_s):
+                await fly(
+                    mission,
+                    {"sim.physics": backend.run(), "sim.truth": watch_truth()},
+                    outputs=outputs,
+                    lifecycle=life,
+                    guard_helpers=False,  # the world itself: if it fails, the run has failed
+                    on_mission_end=backend.stop,
+                )
+    except* SimEnded:
+        error = Reason.SIM_TIME_EXCEEDED
+    except* TimeoutError:
+        error = Reason.WALL_TIME_EXCEEDED
+    return mission, episodes, path, error
+
+
+def run_sim(
+    *,
+    scenario: str | Path | Scenario | None = None,
+    slope_deg: float | None = None,
+    roof_heading_deg: float | None = None,
+    seed: int | None = None,
+    mode_3d: str | None = None,
+    gui: bool = False,
+    vehicle_path: str | Path = CONFIG_DIR / "vehicle.yaml",
+    mission_path: str | Path = CONFIG_DIR / "mission.yaml",
+    max_wall_s: float = 600.0,
+    live: PhaseHook | None = None,
+    options: RunOptions = RunOptions(),
+) -> SimReport:
+    vehicle = load_vehicle(vehicle_path)
+    sc = build_scenario(scenario, slope_deg, roof_heading_deg, seed)
+    cfg = mission_for(sc, load_mission(mission_path), mode_3d)
+    t0 = wall_time_s()
+    backend = SimBackend(vehicle, sc, seed=sc.seed, gui=gui)
+    try:
+        mission, episodes, path, error = asyncio.run(_fly(backend, vehicle, cfg, live, max_wall_s, options))
+        result = mission.result
+        gt = backend.truth()
+    finally:
+        backend.close()
+    wall = wall_time_s() - t0
+    if error is not None and result.outcome == "landed":
+        result.outcome = "failed"
+    if error is not None:
+        result.outcome, result.reason = "failed", error
+    summary = summarize(sc, result, episodes, gt, wall)
+    tr = mission.ctx.pipeline.trace
+    trace = {
+        "observer": {"t_s": tr.t_s, "tau_nm": tr.tau_nm, "armed": tr.armed},
+        "threshold_nm": cfg.detector.threshold_nm,
+        "detector_axes": list(cfg.detector.axes),
+        "path": {"t_s": path.t_s, "pos_ned_m": path.pos_ned_m},
+        "true_roof": {
+            "present": gt.roof.present,
+            "normal_ned": list(gt.roof.normal_ned),
+            "point_ned_m": list(gt.roof.point_ned_m),
+        },
+        "estimated_plane": None if result.plane is None else asdict(result.plane),
+        "plan": None if result.plan is None else asdict(result.plan),
+    }
+    return SimReport(summary, result, trace)
+
+
+def _heading_deg(v: float) -> float:
+    return v % 360.0
+
+
+def summarize(
+    sc: Scenario, result: MissionResult, episodes: ContactEpisodes, gt: Any, wall_s: float
+) -> dict[str, Any]:
+    roof = gt.roof
+    plane = result.plane
+    true_incline = roof.incline_deg if roof.present else None
+    true_heading = _heading_deg(roof.heading_deg) if roof.present and roof.incline_deg > 0 else None
+    est_incline = plane.incline_deg if plane is not None else None
+    est_heading = plane.downhill_heading_deg if plane is not None else None
+    err = None if true_incline is None or est_incline is None else true_incline - est_incline
+    herr = None
+    if true_heading is not None and est_heading is not None:
+        herr = math.degrees(wrap_pi(math.radians(est_heading - true_heading)))
+    contacts = []
+    false_contacts = 0
+    for c in result.contacts:
+        lat = episodes.latency(c.arm, c.t_s)
+        false_contacts += lat is None
+        contacts.append(
+            {
+                "arm": c.arm,
+                "t_s": c.t_s,
+                "point_world_m": list(c.point_world_m),
+                "detection_latency_s": lat,
+                "angle_deg": c.angle_deg,
+                "method": c.method,
+                "tau_nm": list(c.tau_nm),
+                "confirmed_t_s": c.confirmed_t_s,
+                "confirmed_by": c.confirmed_by,
+            }
+        )
+    roll, pitch, _ = matrix_to_euler(quat_to_matrix(gt.q_wxyz))
+    on_roof = result.outcome == "landed"
+    return {
+        "schema_version": 1,
+        "scenario": sc.name,
+        "seed": sc.seed,
+        "landed": bool(on_roof and result.touched_down),
+        "outcome": result.outcome,
+        "reason": result.reason,
+        "message": result.message,
+        "true_incline_deg": true_incline,
+        "estimated_incline_deg": est_incline,
+        "incline_error_deg": err,
+        "true_roof_heading_deg": true_heading,
+        "estimated_roof_heading_deg": est_heading,
+        "heading_error_deg": herr,
+        "mode_3d": result.mode_3d,
+        "contacts": contacts,
+        "false_contacts": false_contacts,
+        "rejected_contacts": [{"t_s": r.t_s, "why": r.why} for r in result.rejected],
+        "pipeline": dict(result.pipeline),
+        "phases": [{"name": p.name, "start_s": p.start_s, "end_s": p.end_s} for p in result.phases],
+        "bias_nm": list(result.bias_nm),
+        "final_pos_ned_m": list(gt.pos_ned_m),
+        "final_tilt_deg": math.degrees(math.hypot(roll, pitch)),
+        "disarmed": result.disarmed,
+        "sim_time_s": gt.t_s,
+        "wall_time_s": wall_s,
+    }
+
+
+def write_run_dir(out: Path, report: SimReport) -> None:
+    """summary.json (the --json object) and trace.json (residual, phases, path, planes) for the figures."""
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "summary.json").write_text(json.dumps(report.summary, indent=2))
+    (out / "trace.json").write_text(json.dumps(report.trace, default=list))

@@ -1,0 +1,50 @@
+"""The in-process simulator as an app backend (`flight: {type: sim}`, `arms: {type: sim}`; tests only).
+
+`uamflight.backends.open_backends` finds `open_sim` by entry point (group `uamflight.backends`, name
+`sim`), never on the drone. `mission_for` is the scenario's part of the mission config (the probing start
+above its roof), for every SITL root.
+"""
+
+from __future__ import annotations
+
+import contextlib
+from typing import Any
+
+from uamflight.backends import Backends
+from uamflight.config import MissionConfig, VehicleConfig
+from uamflight_sim.inprocess.backend import SimBackend
+from uamflight_sim.scenario import Scenario
+
+# Default probing start above the roof's top-surface centre: high enough that the arms' probing pose
+# clears a 45 deg roof on the uphill side (0.52 m at the end-effector); the search pattern comes down.
+PROBE_HEIGHT_ABOVE_ROOF_M = 0.8
+
+
+def mission_for(scenario: Scenario, cfg: MissionConfig, mode_3d: str | None) -> MissionConfig:
+    """The mission config with the scenario's probing start (above the roof) and an optional 3-D mode."""
+    if scenario.probe_start_ned_m is not None:
+        start = scenario.probe_start_ned_m
+    else:
+        cx, cy, cz = scenario.roof.center_ned_m
+        start = (cx, cy, cz - PROBE_HEIGHT_ABOVE_ROOF_M)
+    approach = cfg.approach.model_copy(update={"probe_start_ned_m": start, "yaw_deg": scenario.start.yaw_deg})
+    update: dict[str, Any] = {"approach": approach}
+    if mode_3d is not None:
+        update["mode_3d"] = cfg.mode_3d.model_copy(update={"enabled": mode_3d})
+    return MissionConfig.model_validate(
+        {**cfg.model_dump(), **{k: v.model_dump() for k, v in update.items()}}
+    )
+
+
+def open_sim(vehicle: VehicleConfig, stack: contextlib.AsyncExitStack) -> Backends:
+    """The default scenario's world, lockstep on sim time; its physics is the one helper task."""
+    scenario = Scenario()
+    sb = SimBackend(vehicle, scenario)
+    stack.callback(sb.close)
+    return Backends(
+        sb.flight,
+        sb.arms,
+        sb.clock,
+        {"sim.physics": sb.run()},
+        mission_config=lambda cfg: mission_for(scenario, cfg, None),
+    )

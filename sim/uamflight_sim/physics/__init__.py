@@ -1,0 +1,1 @@
+"""PyBullet physics: frames, URDF, world, servos. The only modules of the simulator that import pybullet."""

@@ -1,0 +1,232 @@
+"""Composition root of a wire-level SITL run (`uamflight sim --wire`): the drone's code path on a simulator.
+
+The world (uamflight_sim.wire.server) runs in real time in a child process: a PX4-like autopilot on
+MAVLink/UDP
+and six servos on a pty. This process runs what the drone runs: an app config with `flight: mavsdk` on
+the bridge's UDP port and `arms: feetech` on its pty, opened by `uamflight.backends.open_backends` and
+flown by `uamflight.app.fly_config` (real MAVSDK, the real serial driver, RealClock; telemetry and the
+flight log as `uamflight run` has them). Only the mission config comes from the scenario. At the end the
+child hands over its ground truth, and the report is `uamflight_sim.inprocess.run.summarize`'s, so `--json`
+is the same.
+
+Times in the report are on the autopilot's clock (sim time), like `uamflight sim`: the app's RealClock
+times are shifted by the offset the backend measured between the two clocks (`AutopilotTime`). The
+flight log and telemetry stay on the app's clock (`wire.clock_offset_s` in the summary maps them).
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import tempfile
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from types import SimpleNamespace
+from typing import Any, cast
+
+import yaml
+
+from uamflight.app import fly_config
+from uamflight.backends import open_backends
+from uamflight.backends.mavsdk import MavsdkFlight, Stats
+from uamflight.clock import wall_time_s
+from uamflight.config import (
+    CONFIG_DIR,
+    AppConfig,
+    MissionConfig,
+    TelemetryConfig,
+    VehicleConfig,
+    load_mission,
+    load_vehicle,
+)
+from uamflight.config.app import FeetechArmsBackend, MavsdkFlightBackend
+from uamflight.errors import UamError
+from uamflight.mission.result import MissionResult
+from uamflight.mission.runner import Mission, PhaseHook
+from uamflight.reasons import Reason
+from uamflight.service import Lifecycle
+from uamflight_sim.inprocess.run import (
+    ContactEpisodes,
+    RunOptions,
+    SimReport,
+    build_scenario,
+    mission_for,
+    summarize,
+)
+from uamflight_sim.wire.process import BridgeProcess, free_udp_port
+
+# The servos are a Python thread in a busy child process, not a servo 1 m of cable away, and on a loaded
+# 2-core machine either process is descheduled for 30-100 ms now and then (measured): a reply can then
+# be that late, so the bus gets far more slack than DEFAULT_MARGIN_S (4 ms, sized for a real adapter).
+WIRE_BUS_MARGIN_S = 0.25
+
+
+def _shift_result(result: MissionResult, offset_s: float) -> None:
+    """App-clock times -> autopilot (sim) time, in place."""
+    for ph in result.phases:
+        ph.start_s -= offset_s
+        if ph.end_s is not None:
+            ph.end_s -= offset_s
+    for c in result.contacts:
+        c.t_s -= offset_s
+        c.onset_t_s -= offset_s
+        if c.confirmed_t_s is not None:
+            c.confirmed_t_s -= offset_s
+    for r in result.rejected:
+        r.t_s -= offset_s
+
+
+@dataclass
+class _Flown:
+    mission: Mission | None  # None when the backends never opened
+    flight: MavsdkFlight | None
+    offset_s: float
+    error: Reason | None
+
+
+def wire_app_config(port: int, pty: str, options: RunOptions) -> AppConfig:
+    """The app config of a wire run: `uamflight run`'s mavsdk + feetech backends on the bridge's ports."""
+    mcap = options.mcap_path
+    return AppConfig(
+        vehicle_id=options.vehicle_id,
+        flight=MavsdkFlightBackend(url=f"udpin://127.0.0.1:{port}"),
+        arms=FeetechArmsBackend(port=pty, bus_margin_s=WIRE_BUS_MARGIN_S),
+        telemetry=options.telemetry if options.telemetry is not None else TelemetryConfig(),
+        log_dir=None if mcap is None else str(mcap.parent),
+    )
+
+
+async def _fly_wire(
+    app: AppConfig,
+    vehicle: VehicleConfig,
+    mission_cfg: MissionConfig,
+    live: PhaseHook | None,
+    max_wall_s: float,
+    options: RunOptions,
+) -> _Flown:
+    life = Lifecycle()
+    t_start = asyncio.get_running_loop().time()  # the bridge's sim time is ~0 now: until a sample tells
+    flown = _Flown(None, None, t_start, None)
+
+    def offset() -> float:
+        tm = None if flown.flight is None else flown.flight.time_map.offset_s
+        return tm if tm is not None else t_start
+
+    def on_phase(name: str, t_s: float) -> None:
+        if live is not None:
+            live(name, t_s - offset())
+
+    try:
+        async with asyncio.timeout(max_wall_s), contextlib.AsyncExitStack() as stack:
+            if options.service:
+                life.install_signals()
+                stack.callback(life.remove_signals)
+            be = await open_backends(app, vehicle, stack)
+            flown.flight = cast(MavsdkFlight, be.flight)
+            log_name = None if options.mcap_path is None else options.mcap_path.name
+            flown.mission = await fly_config(
+                app,
+                be,
+                vehicle,
+                mission_cfg,
+                life,
+                stack,
+                on_phase=on_phase,
+                ports_hook=options.ports_hook,
+                log_name=log_name,
+            )
+    except* TimeoutError:
+        flown.error = Reason.WALL_TIME_EXCEEDED
+    except* UamError as eg:
+        # The error's own reason, as the mission reports it. Only a ConfigError has none, and the wire run
+        # validated the config it built itself before the world started.
+        error: Reason = getattr(eg.exceptions[0], "reason", Reason.LINK_ERROR)
+        flown.error = error
+    flown.offset_s = offset()
+    return flown
+
+
+def run_wire(
+    *,
+    scenario: str | Path | None = None,
+    slope_deg: float | None = None,
+    roof_heading_deg: float | None = None,
+    seed: int | None = None,
+    mode_3d: str | None = None,
+    vehicle_path: str | Path = CONFIG_DIR / "vehicle.yaml",
+    mission_path: str | Path = CONFIG_DIR / "mission.yaml",
+    max_wall_s: float = 600.0,
+    live: PhaseHook | None = None,
+    port: int | None = None,
+    options: RunOptions | None = None,
+) -> SimReport:
+    options = options if options is not None else RunOptions()
+    sc = build_scenario(scenario, slope_deg, roof_heading_deg, seed)
+    cfg = mission_for(sc, load_mission(mission_path), mode_3d)
+    vehicle = load_vehicle(vehicle_path)
+    t0 = wall_time_s()
+    with tempfile.TemporaryDirectory(prefix="uamflight-wire-") as tmp:
+        sc_path = Path(tmp) / "scenario.yaml"
+        sc_path.write_text(yaml.safe_dump(sc.model_dump(mode="json")))
+        flown, truth = asyncio.run(
+            _run(sc_path, Path(vehicle_path), vehicle, cfg, live, max_wall_s, port, options)
+        )
+    wall = wall_time_s() - t0
+    result = flown.mission.result if flown.mission is not None else MissionResult()
+    offset_s = flown.offset_s
+    _shift_result(result, offset_s)
+    if flown.error is not None:
+        result.outcome, result.reason = "failed", flown.error
+    roof = SimpleNamespace(**truth["roof"])
+    gt = SimpleNamespace(
+        t_s=truth["t_s"], pos_ned_m=tuple(truth["pos_ned_m"]), q_wxyz=tuple(truth["q_wxyz"]), roof=roof
+    )
+    episodes = ContactEpisodes(onsets={k: list(v) for k, v in truth["onsets"].items()})
+    summary = summarize(sc, result, episodes, gt, wall)
+    stats = flown.flight.stats if flown.flight is not None else Stats()
+    summary["wire"] = {
+        "gyro_samples": stats.gyro_samples,
+        "motor_samples": stats.motor_samples,
+        "setpoints_sent": stats.setpoints_sent,
+        "setpoints_stale": stats.setpoints_stale,
+        "link_losses": stats.link_losses,
+        "bridge_slip_s": truth["status"]["slip_s"],
+        "bridge_max_lag_s": truth["status"]["max_lag_s"],
+        "arm_force_commands": truth["status"]["arm_force_commands"],
+        # app clock - autopilot clock [s]: the flight log and telemetry are stamped on the app's clock
+        "clock_offset_s": offset_s,
+    }
+    trace = {
+        "observer": {"t_s": [], "tau_nm": [], "armed": []},
+        "threshold_nm": cfg.detector.threshold_nm,
+        "detector_axes": list(cfg.detector.axes),
+        "path": truth["path"],
+        "true_roof": {k: truth["roof"][k] for k in ("present", "normal_ned", "point_ned_m")},
+        "estimated_plane": None if result.plane is None else asdict(result.plane),
+        "plan": None if result.plan is None else asdict(result.plan),
+    }
+    if flown.mission is not None:
+        tr = flown.mission.ctx.pipeline.trace
+        trace["observer"] = {"t_s": [t - offset_s for t in tr.t_s], "tau_nm": tr.tau_nm, "armed": tr.armed}
+    return SimReport(summary, result, trace)
+
+
+async def _run(
+    sc_path: Path,
+    vehicle_path: Path,
+    vehicle: VehicleConfig,
+    cfg: MissionConfig,
+    live: PhaseHook | None,
+    max_wall_s: float,
+    port: int | None,
+    options: RunOptions,
+) -> tuple[_Flown, dict[str, Any]]:
+    port = port or free_udp_port()
+    bridge = await BridgeProcess.start(port, scenario=sc_path, vehicle=vehicle_path)
+    try:
+        app = wire_app_config(port, bridge.pty, options)
+        flown = await _fly_wire(app, vehicle, cfg, live, max_wall_s, options)
+        truth = await bridge.stop()
+    finally:
+        await bridge.kill()
+    return flown, truth
