@@ -68,7 +68,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 def _add_missing(sub: Any, name: str) -> None:
     """`uamflight NAME ...` of the simulator without it installed: the install hint, exit 2."""
-    p = sub.add_parser(name, help=f"(needs {plugins.SIM_DIST})", add_help=False)
+    # No option characters: every argument (`--slope 20`, `--help`) lands in `rest`, none is an error.
+    p = sub.add_parser(name, help=f"(needs {plugins.SIM_DIST})", add_help=False, prefix_chars="\0")
     p.add_argument("rest", nargs=argparse.REMAINDER)
 
     def run(_args: argparse.Namespace) -> int:
