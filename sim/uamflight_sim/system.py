@@ -101,7 +101,7 @@ class SimulatedSystem:
         # Initial estimate so that arm() records the resting pose as home.
         self.read_state(full=True)
         self.ap.pos, self.ap.vel, self.ap.q = self.true_pos, self.true_vel, self.true_q
-        # Injected faults (sim/faults.py); None unless the scenario has one, so the default step runs none.
+        # Injected faults (plant/faults.py); None unless the scenario has one, so the default step runs none.
         servo_ids = tuple(s.id for side in ARM_SIDES for s in vehicle.arms[side].servos)
         self.faults = injector_for(scenario, servo_ids, self.rng_seed)
         self._fault_effects = NO_EFFECTS

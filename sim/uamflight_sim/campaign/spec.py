@@ -211,7 +211,9 @@ def _set_key(d: dict[str, Any], key: str, value: Any) -> None:
 
 
 def _default_probe_start(sc: dict[str, Any]) -> list[float]:
-    from uamflight_sim.inprocess.run import PROBE_HEIGHT_ABOVE_ROOF_M  # lazy: simrun imports the simulator
+    from uamflight_sim.inprocess.run import (
+        PROBE_HEIGHT_ABOVE_ROOF_M,  # lazy: spec stays pure (the run imports the physics)
+    )
 
     if sc.get("probe_start_ned_m") is not None:
         return list(sc["probe_start_ned_m"])

@@ -117,7 +117,7 @@ class StartConfig(Strict):
         return self
 
 
-# --- fault injection (all off by default; see sim/faults.py and docs/reliability.md) ----------------------
+# --- fault injection (all off by default; see plant/faults.py and docs/reliability.md) --------------------
 
 SimTime = Annotated[float, Field(ge=0.0, le=36000.0, description="sim time [s]")]
 Newton = Annotated[float, Field(ge=-100.0, le=100.0, allow_inf_nan=False)]
