@@ -97,7 +97,8 @@ if ! getent passwd uamflight >/dev/null 2>&1; then
     --shell /usr/sbin/nologin --comment "uamflight flight software" uamflight
 fi
 
-# 2. The application: a venv with the package (no extras: no pybullet or matplotlib on the drone).
+# 2. The application: a venv with the drone distribution only (no extras: no matplotlib; the simulator,
+# uamflight-sim in sim/, is its own distribution and never installed here: no pybullet on the drone).
 if [ "$VENV" -eq 1 ]; then
   if [ ! -x "$OPT/venv/bin/python" ]; then
     say "create venv $OPT/venv"

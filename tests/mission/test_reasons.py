@@ -73,7 +73,7 @@ def test_each_error_class_names_its_own_reason() -> None:
 
 
 def _sources() -> list[Path]:
-    return sorted((ROOT / "uamflight").rglob("*.py"))
+    return sorted([*(ROOT / "uamflight").rglob("*.py"), *(ROOT / "sim" / "uamflight_sim").rglob("*.py")])
 
 
 def _is_member(node: ast.expr) -> bool:
