@@ -9,7 +9,7 @@ never imports the simulator by name: without it installed, the names below are s
 from __future__ import annotations
 
 from functools import cache
-from importlib.metadata import EntryPoint, EntryPoints, entry_points
+from importlib.metadata import EntryPoint, entry_points
 from typing import Any
 
 from uamflight.errors import ConfigError
@@ -21,13 +21,10 @@ SIM_COMMANDS = ("sim", "campaign", "plot")
 
 
 @cache
-def _installed() -> EntryPoints:
-    return entry_points()  # one scan of the installed metadata per process (a few ms): CLI start-up
-
-
 def entries(group: str) -> dict[str, EntryPoint]:
-    """The entry points of `group` by name."""
-    return {ep.name: ep for ep in _installed().select(group=group)}
+    """The entry points of `group` by name: one scan of the installed metadata per group and process (a
+    few ms; the CLI reads two groups at start-up)."""
+    return {ep.name: ep for ep in entry_points(group=group)}
 
 
 def sim_missing(what: str) -> str:

@@ -6,7 +6,6 @@ Absence is made by emptying what `uamflight.plugins` read from the installed met
 
 from __future__ import annotations
 
-import importlib.metadata as md
 import json
 import sys
 from pathlib import Path
@@ -23,7 +22,7 @@ HINT = "pip install -e ./sim"
 
 @pytest.fixture
 def no_sim(monkeypatch: pytest.MonkeyPatch) -> None:
-    monkeypatch.setattr(plugins, "_installed", lambda: md.EntryPoints(()))
+    monkeypatch.setattr(plugins, "entries", lambda group: {})
 
 
 def test_the_simulators_entry_points_are_installed() -> None:
