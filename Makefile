@@ -34,7 +34,8 @@ lint: $(STAMP_DEV)
 	$(BIN)/lint-imports
 
 test: lint
-	$(BIN)/python -m pytest -q -n 2 --dist loadgroup
+	$(BIN)/python -m pytest -q -n 2 --dist loadgroup -m "not alone"
+	$(BIN)/python -m pytest -q -m alone
 
 # The README's cheap figures (benches, one mission, the bad-input count) measured on this machine into
 # docs/figures.md, with commit, host and load average; a few minutes. The campaigns are not run here.

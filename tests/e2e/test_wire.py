@@ -23,7 +23,9 @@ from uamflight.telemetry.messages import ContactMsg, LogMsg, ObserverMsg, StateM
 from uamflight.telemetry.zenoh import TelemetryError
 from uamflight_sim.campaign.logcheck import check_log
 
-pytestmark = [pytest.mark.sitl, pytest.mark.slow]
+# `alone`: the world runs in real time, so a second xdist worker flying a SITL mission beside it starves
+# it (seen: servo_lost / offboard loss at load average 5-6); make test runs it by itself after the rest.
+pytestmark = [pytest.mark.sitl, pytest.mark.slow, pytest.mark.alone]
 
 WALL_LIMIT_S = 600.0  # a hang guard, far above the ~150 s the run takes on a loaded 2-core machine
 
