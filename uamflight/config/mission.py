@@ -50,6 +50,22 @@ class DetectorConfig(Strict):
     )
     min_duration_s: float = Field(default=0.01, ge=0.0, le=1.0, description="time above threshold [s]")
     refractory_s: float = Field(default=1.2, ge=0.0, le=10.0, description="dead time after a contact [s]")
+    # The seed's contact filter (its launch file): an EWMA with alpha per tick of a fixed-rate loop, here
+    # the equivalent first-order low-pass T = -1 / (rate ln(1 - alpha)) applied at the residual's own
+    # sample times, so the detector (and confirmer) see the seed's lag at any IMU rate.
+    ewma_alpha: float = Field(
+        default=0.0, ge=0.0, le=1.0, description="EWMA weight of a new residual sample [-]; 0 = off, 1 = none"
+    )
+    ewma_rate_hz: float = Field(
+        default=100.0, gt=0.0, le=2000.0, description="loop rate the EWMA weight is meant at [Hz]"
+    )
+
+    @property
+    def ewma_time_constant_s(self) -> float:
+        """The EWMA as a first-order time constant [s]; 0 when off (alpha 0) or a pass-through (alpha 1)."""
+        if self.ewma_alpha <= 0.0 or self.ewma_alpha >= 1.0:
+            return 0.0
+        return -1.0 / (self.ewma_rate_hz * math.log(1.0 - self.ewma_alpha))
 
     @model_validator(mode="after")
     def _check(self) -> Self:
@@ -82,10 +98,22 @@ class LocalizationConfig(Strict):
     min_point_separation_m: float = Field(
         default=0.01, ge=0.0, le=1.0, description="reject closer points [m]"
     )
+    # The seed published the servo state at 25 Hz: the observer's arm terms and the joints a contact is
+    # localized with are the latest sample of that rate. None: every joint sample, as it arrives.
+    joint_state_rate_hz: float | None = Field(
+        default=None, gt=0.0, le=1000.0, description="joint samples used, decimated to this rate [Hz]"
+    )
 
 
 class SurfaceConfig(Strict):
     max_residual_m: float = Field(default=0.02, gt=0.0, le=1.0, description="max RMS fit residual [m]")
+    # world_points: each contact placed in the world with the full pose of its own sample (ours).
+    # yaw_only_body_points: the seed's planner, body-frame contact points rotated to the world by the
+    # heading at planning time only; the roll and pitch at each contact and the vehicle's motion between
+    # contacts are ignored (notes/hardware-errors.md 0.2). A baseline, not a method to fly.
+    planner_frame: Literal["world_points", "yaw_only_body_points"] = Field(
+        default="world_points", description="frame the plane is fitted in"
+    )
 
 
 class LandingConfig(Strict):

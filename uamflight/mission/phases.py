@@ -15,7 +15,7 @@ from uamflight.mission.arm_motion import ArmMotion
 from uamflight.mission.pipeline import Pipeline
 from uamflight.mission.record import MissionRecord
 from uamflight.mission.vehicle_io import TICK_S, VehicleIO
-from uamflight.model.frames import quat_to_matrix
+from uamflight.model.frames import matrix_to_euler, quat_to_matrix
 from uamflight.model.landing import LandingPlan, plan_landing
 from uamflight.model.registration import estimate_plane as estimate_roof_plane
 from uamflight.model.surface import Plane
@@ -100,12 +100,17 @@ def estimate_plane(io: VehicleIO, record: MissionRecord, vehicle: VehicleConfig,
         raise MissionAborted(Reason.TOO_FEW_CONTACTS, f"{n} contacts, need {need}")
     if len(contacts) >= 3:
         record.result.mode_3d = True
-    R = quat_to_matrix(io.flight.state().q_wxyz)
+    st = io.flight.state()
+    R = quat_to_matrix(st.q_wxyz)
     try:
         return estimate_roof_plane(
             [c.point_world_m for c in contacts],
             [vehicle.arms[c.arm].end_effector_radius_m for c in contacts],
             (float(R[0, 0]), float(R[1, 0]), float(R[2, 0])),
+            frame=cfg.surface.planner_frame,
+            body_points_m=[c.p_e_body_m for c in contacts],
+            plan_pos_ned_m=st.pos_ned_m,
+            plan_yaw_rad=matrix_to_euler(R)[2],
         )
     except DegenerateGeometryError as exc:
         raise MissionAborted(Reason.DEGENERATE_CONTACTS, f"contacts do not define a plane: {exc}") from exc

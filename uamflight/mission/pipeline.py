@@ -184,7 +184,7 @@ class Pipeline:
     async def run_arms(self) -> None:
         set_arms = self.model.set_arms
         async for a in self._arms.samples():
-            self.last_arms = a
             for tap in self.taps:
-                tap(a)
-            set_arms(a.t_s, a.right.q_rad, a.right.qdot_rad_s, a.left.q_rad, a.left.qdot_rad_s)
+                tap(a)  # every sample is logged: the replay decimates it again as here
+            if set_arms(a.t_s, a.right.q_rad, a.right.qdot_rad_s, a.left.q_rad, a.left.qdot_rad_s):
+                self.last_arms = a

@@ -40,6 +40,36 @@ class ContactEvent:
     axis: Literal["x", "y", "z", "norm"]
 
 
+class ResidualEwma:
+    """First-order low-pass of the residual before the detector (the seed's EWMA, `DetectorConfig.ewma_*`).
+
+    Exact for any sample spacing: r += (1 - e^(-dt/T)) (tau - r); the first sample starts it. A gap
+    longer than the observer's own re-reference gap restarts it too (the residual restarted there).
+    """
+
+    __slots__ = ("_max_gap", "_t", "_tc", "x", "y", "z")
+
+    def __init__(self, time_constant_s: float, max_gap_s: float) -> None:
+        self._tc = time_constant_s
+        self._max_gap = max_gap_s
+        self._t = -math.inf
+        self.x = self.y = self.z = 0.0
+
+    def update(self, t_s: float, tau: Vec3f) -> Vec3f:
+        dt = t_s - self._t
+        self._t = t_s
+        if dt > self._max_gap or dt < 0.0:
+            self.x, self.y, self.z = tau
+        elif not (math.isfinite(tau[0]) and math.isfinite(tau[1]) and math.isfinite(tau[2])):
+            return tau  # the detector skips it; the filter must not keep it forever
+        else:
+            a = 1.0 - math.exp(-dt / self._tc)
+            self.x += a * (tau[0] - self.x)
+            self.y += a * (tau[1] - self.y)
+            self.z += a * (tau[2] - self.z)
+        return (self.x, self.y, self.z)
+
+
 class ContactDetector:
     """Threshold with hysteresis, minimum duration and refractory time on the configured axes."""
 

@@ -1,4 +1,4 @@
-"""The one per-sample contact chain: rate-step filter -> momentum observer -> detector -> confirmer.
+"""The one per-sample contact chain: rate-step filter -> momentum observer [-> EWMA] -> detector -> confirmer.
 
 The flight's async shell (`uamflight.mission.pipeline`), the exact replay of a flight log and the observer
 bench all drive this object, so what they compute is the same by construction. No clock: every call
@@ -10,7 +10,7 @@ from __future__ import annotations
 import math
 from typing import TYPE_CHECKING
 
-from uamflight.model.contact import ContactConfirmer, ContactDetector, ContactEvent
+from uamflight.model.contact import ContactConfirmer, ContactDetector, ContactEvent, ResidualEwma
 from uamflight.model.gyro_filter import RateStepFilter
 from uamflight.model.observer import MomentumObserver
 
@@ -43,8 +43,8 @@ class ContactPipeline:
     """
 
     __slots__ = (
-        "_accept", "_detect", "_observe", "confirmer", "detector", "gyro_filter", "observer", "samples",
-        "tau_nm",
+        "_accept", "_detect", "_joint_period_s", "_next_joint_s", "_observe", "confirmer", "detector",
+        "ewma", "gyro_filter", "observer", "samples", "tau_nm",
     )  # fmt: skip
 
     def __init__(self, vehicle: VehicleConfig, cfg: MissionConfig) -> None:
@@ -52,12 +52,37 @@ class ContactPipeline:
         self.detector = ContactDetector(cfg.detector)
         self.gyro_filter = RateStepFilter.from_config(cfg.gyro_filter, cfg.observer.max_gap_s)
         self.confirmer = ContactConfirmer.from_config(cfg.probing, cfg.detector)
-        self.tau_nm: Vec3f = (0.0, 0.0, 0.0)  # the latest residual
+        self.tau_nm: Vec3f = (0.0, 0.0, 0.0)  # the latest residual (through the EWMA when it is on)
         self.samples = 0  # gyro samples seen (dropped ones included)
         # Bound once: on_gyro runs at the IMU rate, each attribute hop costs there.
         self._accept = None if self.gyro_filter is None else self.gyro_filter.accept
         self._observe = self.observer.update
         self._detect = self.detector.update
+        tc = cfg.detector.ewma_time_constant_s
+        self.ewma = None if tc <= 0.0 else ResidualEwma(tc, cfg.observer.max_gap_s)
+        if self.ewma is not None:
+            # Composed once here, so with the filter off the hot path is exactly what it was.
+            observe, smooth = self._observe, self.ewma.update
+            def observe_smoothed(t_s: float, wx: float, wy: float, wz: float) -> Vec3f:
+                return smooth(t_s, observe(t_s, wx, wy, wz))
+
+            self._observe = observe_smoothed
+        rate = cfg.localization.joint_state_rate_hz
+        self._joint_period_s = 0.0 if rate is None else 1.0 / rate
+        self._next_joint_s = -math.inf
+
+    def take_joints(self, t_s: float) -> bool:
+        """Whether a joint sample of time t_s is used (`localization.joint_state_rate_hz`): the first one
+        at or after each period mark, as a fixed-rate publisher of the latest state would pass it on."""
+        period = self._joint_period_s
+        if period <= 0.0:
+            return True
+        if t_s < self._next_joint_s:
+            return False
+        nxt = self._next_joint_s + period
+        # On the period grid of the first sample; after a gap (or the first sample), from this one.
+        self._next_joint_s = nxt if t_s < nxt else t_s + period
+        return True
 
     # --- inputs ------------------------------------------------------------------------------------
     def set_motors(self, t_s: float, u: tuple[float, ...]) -> None:
@@ -65,8 +90,12 @@ class ContactPipeline:
 
     def set_arms(
         self, t_s: float, q_right: Vec3f, qdot_right: Vec3f, q_left: Vec3f, qdot_left: Vec3f
-    ) -> None:
+    ) -> bool:
+        """One joint sample; False when the joint-state rate drops it (the caller keeps its previous one)."""
+        if not self.take_joints(t_s):
+            return False
         self.observer.set_arms(t_s, q_right, qdot_right, q_left, qdot_left)
+        return True
 
     def on_gyro(self, t_s: float, wx: float, wy: float, wz: float) -> GyroStep:
         self.samples += 1

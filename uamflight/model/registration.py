@@ -4,7 +4,8 @@ The rules the flight applies to a detector event (and that the replays apply to 
 the joint state of its gyro sample, it must localize to an arm (the virtual-moment test), to an arm that
 was probing, and its world point must be at least `localization.min_point_separation_m` from every
 contact taken before. The plane: three or more points by SVD, two points with the horizontal body x axis
-(the paper's heading-aligned case), then shifted one end-effector radius down to the roof surface.
+(the paper's heading-aligned case), then shifted one end-effector radius down to the roof surface; or,
+as a baseline, the seed's planner (body points turned by the yaw only).
 """
 
 from __future__ import annotations
@@ -107,22 +108,52 @@ def register_blocked(
     return Contact(side, t_s, onset_t_s, p_ee_world_m, p_ee_body_m, tau_nm, -1.0, "blocked")
 
 
+PlannerFrame = Literal["world_points", "yaw_only_body_points"]
+
+
+def yaw_only_points(body_points_m: Sequence[Vec3f], pos_ned_m: Vec3f, yaw_rad: float) -> list[Vec3f]:
+    """The seed planner's world points: body-frame points turned by the heading only, plus one position.
+
+    What the seed did with its contacts (notes/hardware-errors.md 0.2): each body point as measured at its
+    own contact, all placed with the one pose of planning time; roll and pitch are not applied.
+    """
+    c, s = math.cos(yaw_rad), math.sin(yaw_rad)
+    px, py, pz = pos_ned_m
+    return [(px + c * x - s * y, py + s * x + c * y, pz + z) for x, y, z in body_points_m]
+
+
 def estimate_plane(
-    points: Sequence[Vec3f], radii_m: Sequence[float], body_x_world: Vec3f | FloatArray
+    points: Sequence[Vec3f],
+    radii_m: Sequence[float],
+    body_x_world: Vec3f | FloatArray,
+    *,
+    frame: PlannerFrame = "world_points",
+    body_points_m: Sequence[Vec3f] = (),
+    plan_pos_ned_m: Vec3f = (0.0, 0.0, 0.0),
+    plan_yaw_rad: float = 0.0,
 ) -> Plane:
     """The roof plane under the contact points (end-effector sphere centres of radii `radii_m`).
 
     Two points: the roof contains the body x axis at probing time (heading-aligned), taken horizontal;
     its vertical part is the vehicle's pitch, not the roof's. The points are sphere centres, the roof is
     one (mean) radius further along -normal: the slope is unaffected, the height (touchdown) is not.
+    `frame` "yaw_only_body_points" is the seed's planner instead (`surface.planner_frame`): the body
+    points `body_points_m` placed by `yaw_only_points` with the planning pose, the two-point normal
+    (p2 - p1) x x_body turned by the yaw (`body_x_world` is then unused); three or more by SVD.
     Raises DegenerateGeometryError (a ModelError) when the points do not define a plane.
     """
     if len(points) < 2 or len(radii_m) != len(points):
         raise DegenerateGeometryError(f"{len(points)} contact points (and {len(radii_m)} radii)")
+    if frame == "yaw_only_body_points":
+        if len(body_points_m) != len(points):
+            raise DegenerateGeometryError(f"{len(body_points_m)} body points for {len(points)} contacts")
+        points = yaw_only_points(body_points_m, plan_pos_ned_m, plan_yaw_rad)
+        axis: Vec3f = (math.cos(plan_yaw_rad), math.sin(plan_yaw_rad), 0.0)
+    else:
+        axis = (float(body_x_world[0]), float(body_x_world[1]), 0.0)
     if len(points) >= 3:
         plane = fit_plane(list(points))
     else:
-        axis = (float(body_x_world[0]), float(body_x_world[1]), 0.0)
         plane = plane_from_two_points_and_axis(points[0], points[1], axis)
     r = sum(radii_m) / len(radii_m)
     n, c0 = plane.normal, plane.centroid_ned_m

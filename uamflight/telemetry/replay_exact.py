@@ -18,7 +18,7 @@ from uamflight.config import ARM_SIDES, ArmSide, MissionConfig, VehicleConfig
 from uamflight.errors import ModelError
 from uamflight.model.blocked import BlockedChannel
 from uamflight.model.contact import ContactEvent
-from uamflight.model.frames import quat_to_matrix
+from uamflight.model.frames import matrix_to_euler, quat_to_matrix
 from uamflight.model.pipeline import ContactPipeline
 from uamflight.model.registration import (
     Contact,
@@ -76,10 +76,16 @@ class _Replay:
         self.points: list[Vec3] = []
         self.radii: list[float] = []
         self.body_x: Vec3 | None = None
+        # The seed planner's inputs: the contacts' body points, and (the log has no planning instant) the
+        # pose of the last contact for the planning pose. Its incline does not depend on that pose.
+        self.body_points: list[Vec3] = []
+        self.last_pos_ned_m: Vec3 = (0.0, 0.0, 0.0)
+        self.last_yaw_rad = 0.0
 
     def take(self, c: Contact, confirmed_t_s: float | None, by: str) -> None:
         self.contacts.append(_contact(c, confirmed_t_s, by))
         self.points.append(c.point_world_m)
+        self.body_points.append(c.p_e_body_m)
         self.radii.append(self.vehicle.arms[c.arm].end_effector_radius_m)
         self.awaiting, self.done = None, True
 
@@ -115,6 +121,7 @@ class _Replay:
         q = (w, x, y, z)
         R = quat_to_matrix(q)
         self.body_x = (float(R[0, 0]), float(R[1, 0]), float(R[2, 0]))
+        self.last_pos_ned_m, self.last_yaw_rad = _v(d["pos_ned_m"]), matrix_to_euler(R)[2]
         got = register_contact(
             ev,
             joints,
@@ -187,8 +194,8 @@ def replay_exact(path: str | Path, vehicle: VehicleConfig, cfg: MissionConfig) -
             pipe.set_motors(d["t_s"], tuple(d["u"]))
         elif m.topic == "raw/arms":
             a = {s: (_v(d[s]["q_rad"]), _v(d[s]["qdot_rad_s"])) for s in ARM_SIDES}
-            r.joints = a
-            pipe.set_arms(d["t_s"], a["right"][0], a["right"][1], a["left"][0], a["left"][1])
+            if pipe.set_arms(d["t_s"], a["right"][0], a["right"][1], a["left"][0], a["left"][1]):
+                r.joints = a
         elif m.topic == "raw/stroke":
             r.stroke(d)
         elif m.topic == "raw/detector":
@@ -197,7 +204,15 @@ def replay_exact(path: str | Path, vehicle: VehicleConfig, cfg: MissionConfig) -
     error = None
     if len(r.points) >= cfg.landing.min_contacts and r.points:
         try:
-            plane = estimate_plane(r.points, r.radii, r.body_x or (1.0, 0.0, 0.0))
+            plane = estimate_plane(
+                r.points,
+                r.radii,
+                r.body_x or (1.0, 0.0, 0.0),
+                frame=cfg.surface.planner_frame,
+                body_points_m=r.body_points,
+                plan_pos_ned_m=r.last_pos_ned_m,
+                plan_yaw_rad=r.last_yaw_rad,
+            )
         except ModelError as exc:
             error = str(exc)
     return {

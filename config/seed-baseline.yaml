@@ -1,0 +1,122 @@
+# The seed system as a baseline (issue 16, item 2): config/mission.yaml with the authors' method where
+# their flight code differs from ours (shared notes/seed-system.md, notes/hardware-errors.md section 0).
+# `uamflight sim --mission config/seed-baseline.yaml`, `uamflight campaign FILE --mission ...`.
+# Only the keys marked "SEED:" differ from config/mission.yaml (tests/mission/test_seed_baseline.py
+# checks that). Everything else is our pipeline: the observer is ours (the correct discrete momentum
+# observer with its bias calibration, not the seed's unit-gain sum), and the probing start points are ours
+# (the seed's lie inside the workspace's inner hole).
+takeoff_altitude_m: 1.1            # seed mission
+
+approach:
+  # Probing start above the roof, world NED [m] (SITL scenarios override it with the roof's place).
+  probe_start_ned_m: [1.0, 0.0, -1.5]
+  yaw_deg: 0.0
+
+probing:
+  direction_body: [0.0, -0.2, 1.0]   # down, slightly inward; mirrored in y for the left arm
+  speed_m_s: 0.05                     # seed: 0.05 (0.01 in another version)
+  # Stroke start points. The seed's (0, +-0.35, 0.1) lies inside the inner hole of the workspace
+  # (0.455 m from the pivot in the pivot plane), so we start further out and lower.
+  start_body_m:
+    right: [0.0, 0.40, 0.25]
+    left: [0.0, -0.40, 0.25]
+  pose_q_rad:
+    right: [1.0472, 0.0, 1.6]         # (pi/3, 0, 1.6)
+    left: [-1.0472, 0.0, -1.6]
+  workspace_margin_m: 0.02
+  blocked_lag_m: 0.0                  # SEED: no blocked channel (torque contacts only)
+  first_arm: auto
+  # Contact confirmation (docs/reliability.md): after a torque event the stroke goes on for 0.4 s, the arm
+  # presses on; the residual about the event's axis (its sign), averaged over the last 0.1 s, must be at
+  # least 0.4 x threshold and 0.3 x its peak since the event. A real contact's residual stays or grows
+  # (the roof pushes back); a false impulse decays with 1/K = 0.1 s.
+  confirm_s: 0.0                      # SEED: no confirmation, the first event is the contact
+  confirm_fraction: 0.4
+  confirm_peak_ratio: 0.3
+
+search:
+  step_down_m: 0.1                    # seed: hover 0.1 m lower and probe again
+  max_depth_m: 0.6
+
+after_contact:
+  climb_m: 0.4                        # seed: climb 0.4 m
+  raise_arm_m: 0.2                    # seed: raise the contacted arm 0.2 m (at least, here)
+  raised_q_rad:                       # arm up and to its side: clears a 45 deg roof on the uphill side
+    right: [0.35, 0.0, 0.5]
+    left: [-0.35, 0.0, -0.5]
+
+mode_3d:
+  enabled: "off"                      # SEED: 2-point plane only (the 3-point code was not flown)
+  shift_m: 0.25
+
+observer:
+  gain_rad_s: 10.0                    # notes A4: LAAS uses 10 s^-1; latency 51 ms for 0.4 of 1 N m
+  motor_lag: {enabled: true, time_constant_s: 0.04}
+  arm_compensation: true
+  bias_calibration: {enabled: true, window_s: 1.0}
+  max_gap_s: 0.1                      # a longer gyro gap re-references the momentum (no blind integration)
+
+gyro_filter:                          # rate-step filter before the observer: one-sample spikes are dropped
+  max_step_rad_s: 1.0                 # hover sample-to-sample noise 0.02-0.06 rad/s; 0 switches it off
+  rereference_after_samples: 3        # 3 outlying samples that agree with each other: a real step
+
+detector:
+  axes: [x]                           # seed: roll axis only
+  mode: per_axis
+  threshold_nm: 0.75                  # SEED: |tau_x| > 0.75 N m (flight_mission.launch.py)
+  hysteresis_nm: 0.1
+  min_duration_s: 0.01
+  refractory_s: 1.2                   # seed debounce
+  ewma_alpha: 0.15                    # SEED: EWMA alpha 0.15 ...
+  ewma_rate_hz: 100.0                 # SEED: ... at their 100 Hz observer loop (T = 61.5 ms)
+
+localization:
+  angle_gate_deg: 45.0                # seed
+  still_speed_m_s: 0.005
+  min_point_separation_m: 0.01        # seed: reject points closer than 1 cm
+  joint_state_rate_hz: 25.0           # SEED: /servo/out/state at 25 Hz (the driver polls at 50 Hz)
+
+surface:
+  max_residual_m: 0.02
+  planner_frame: yaw_only_body_points # SEED: body points turned by the yaw only (landing_planner 2D)
+
+landing:
+  approach_height_m: 1.0              # seed: start point 1.0 m above the centroid
+  heading: downhill                   # seed: yaw = atan2(n_y, n_x), face downhill
+  ee_forward_m: 0.18                  # seed: end-effectors at body (0.18, +-0.45, z)
+  ee_lateral_m: 0.45
+  ee_forward_reach_m: 0.18
+  # Refuse steeper roofs. The arms reach a 48 deg landing pose, and the SITL lands at 36, 38 and 40 deg
+  # (friction 1.0); 38 keeps 3 deg above the claimed 0-35 deg envelope so an estimate a few tenths of a
+  # degree high on a 35 deg roof is not refused, and stays 2 deg under the steepest landing flown.
+  max_incline_deg: 38.0
+  min_contacts: 2
+  descend_speed_m_s: 0.1              # seed
+  # x = 0.18 is out of reach on flat ground with q2 in +-0.6 rad: step back toward the stowed pose.
+  ee_forward_min_m: 0.05
+  ee_forward_step_m: 0.01
+
+geofence:                             # seed: setpoints clipped to a +-3 m box
+  min_ned_m: [-3.0, -3.0, -3.0]
+  max_ned_m: [3.0, 3.0, 0.5]
+
+timeouts:
+  preflight_s: 30.0
+  takeoff_s: 20.0
+  approach_s: 30.0
+  probe_s: 300.0
+  plan_s: 5.0
+  align_s: 30.0
+  set_arms_s: 30.0
+  land_s: 60.0
+  confirmation_s: 120.0
+  setpoint_tolerance_m: 0.05
+
+failsafe:
+  action: land_in_place
+  hold_s: 2.0
+
+battery:
+  min_remaining: 0.2                  # abort and fly home below 20 % (the report's battery_remaining)
+
+require_confirmation: false           # the seed needed an operator; off by default in SITL
