@@ -53,11 +53,13 @@ def worker_run(payload: dict[str, Any]) -> dict[str, Any]:
             log = tmp / LOG_FILE
     try:
         try:
+            mission = payload.get("mission_path")  # None: the default config/mission.yaml
             rep = run_sim(
                 scenario=sc,
                 mode_3d=payload["mode_3d"],
                 max_wall_s=payload["max_wall_s"],
                 options=RunOptions(mcap_path=log),
+                **({} if mission is None else {"mission_path": mission}),
             )
             out: dict[str, Any] = {"summary": rep.summary, "trace": rep.trace}
         except Exception as exc:  # a bug in one run must not end the campaign: it is recorded and reported
@@ -235,8 +237,11 @@ def execute(
     max_wall_s: float = 600.0,
     hard_timeout_s: float | None = None,
     on_record: Callable[[dict[str, Any]], None] | None = None,
+    mission_path: Path | None = None,
 ) -> list[dict[str, Any]]:
-    """Fly `p.todo`; append each finished run to results.jsonl at once. Returns all records (done + new)."""
+    """Fly `p.todo`; append each finished run to results.jsonl at once. Returns all records (done + new).
+
+    `mission_path`: the mission config every run flies (None: config/mission.yaml)."""
     out_dir.mkdir(parents=True, exist_ok=True)
     by_id = {s.run_id: s for s in p.todo}
     payloads = [
@@ -245,6 +250,7 @@ def execute(
             "scenario": s.scenario.model_dump(mode="json"),
             "mode_3d": s.mode_3d,
             "max_wall_s": max_wall_s,
+            "mission_path": None if mission_path is None else str(mission_path),
             "flight_log": keeps_log(s),
             # A local worker writes the log in place; a cluster's has no shared disk (None: bytes back).
             "log_path": str((out_dir / "runs" / s.run_id / LOG_FILE).resolve())

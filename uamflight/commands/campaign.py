@@ -44,6 +44,14 @@ def add_parser(sub: Any) -> None:
     p.add_argument(
         "--seeds", type=int, default=None, metavar="K", help="runs per variation, overriding the file"
     )
+    p.add_argument(
+        "--mission",
+        type=Path,
+        default=None,
+        metavar="FILE",
+        help="mission config every run flies (default: config/mission.yaml; e.g. config/seed-baseline.yaml); "
+        "the default DIR is then campaigns/NAME-STEM",
+    )
     p.add_argument("--resume", action="store_true", help="keep DIR's finished runs, fly only the others")
     p.add_argument("--scheduler", metavar="ADDRESS", help="submit to a Dask cluster (tcp://host:8786)")
     p.add_argument("--figures-per-run", action="store_true", help="torque and YZ-path figures for every run")
@@ -72,7 +80,14 @@ def run(args: argparse.Namespace) -> int:
     from uamflight.campaign.spec import load_and_expand
 
     campaign, specs = load_and_expand(args.file, args.seeds)  # ConfigError -> the problems, exit 2
-    out_dir: Path = args.out if args.out is not None else Path("campaigns") / campaign.name
+    mission: Path | None = args.mission
+    if mission is not None:
+        from uamflight.config import load_mission
+
+        load_mission(mission)  # ConfigError -> exit 2 before any run flies
+        mission = mission.resolve()  # the workers may run elsewhere than here
+    name = campaign.name if mission is None else f"{campaign.name}-{mission.stem}"
+    out_dir: Path = args.out if args.out is not None else Path("campaigns") / name
     try:
         from uamflight.campaign import runner
         from uamflight.plots_campaign import campaign_figures  # fail before flying, not after
@@ -101,6 +116,7 @@ def run(args: argparse.Namespace) -> int:
                 scheduler=args.scheduler,
                 max_wall_s=args.max_wall_s,
                 on_record=bar.update,
+                mission_path=mission,
             )
     except KeyboardInterrupt:
         interrupted = True

@@ -1,0 +1,39 @@
+"""`uamflight campaign --mission FILE`: a bad file stops before any run; a good one reaches every run."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from uamflight.campaign import runner
+from uamflight.cli import main
+from uamflight.config import CONFIG_DIR
+
+PAPER = Path(__file__).resolve().parents[2] / "sim" / "scenarios" / "paper.yaml"
+
+
+def test_a_bad_mission_file_is_a_usage_error_before_flying(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    bad = tmp_path / "m.yaml"
+    bad.write_text("detector:\n  ewma_alpha: 2.0\n")
+    monkeypatch.setattr(runner, "execute", lambda *a, **k: pytest.fail("flew with a bad mission file"))
+    assert main(["campaign", str(PAPER), "--mission", str(bad), "--out", str(tmp_path / "o")]) == 2
+
+
+def test_the_mission_file_reaches_every_run(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    seen: list[dict[str, Any]] = []
+
+    def fake_local(payloads: list[dict[str, Any]], jobs: int, hard: float) -> Any:
+        seen.extend(payloads)
+        yield from ()  # no run flies
+
+    monkeypatch.setattr(runner, "_local", fake_local)
+    seed = CONFIG_DIR / "seed-baseline.yaml"
+    main(["campaign", str(PAPER), "--mission", str(seed), "--out", str(tmp_path / "o"), "--jobs", "1"])
+    assert len(seen) == 9 and {p["mission_path"] for p in seen} == {str(seed.resolve())}
+    seen.clear()
+    main(["campaign", str(PAPER), "--out", str(tmp_path / "p"), "--jobs", "1"])
+    assert len(seen) == 9 and {p["mission_path"] for p in seen} == {None}  # run_sim's default
