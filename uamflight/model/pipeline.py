@@ -63,6 +63,7 @@ class ContactPipeline:
         if self.ewma is not None:
             # Composed once here, so with the filter off the hot path is exactly what it was.
             observe, smooth = self._observe, self.ewma.update
+
             def observe_smoothed(t_s: float, wx: float, wy: float, wz: float) -> Vec3f:
                 return smooth(t_s, observe(t_s, wx, wy, wz))
 

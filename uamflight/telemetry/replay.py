@@ -25,7 +25,7 @@ from uamflight.config import ARM_SIDES, MissionConfig, VehicleConfig
 from uamflight.config.loader import format_validation, parse_value
 from uamflight.errors import ConfigError, ModelError
 from uamflight.model.contact import ContactDetector, contact_point_world, localize
-from uamflight.model.frames import quat_to_matrix
+from uamflight.model.frames import matrix_to_euler, quat_to_matrix
 from uamflight.model.observer import replay as observer_replay
 from uamflight.model.pipeline import probe_direction
 from uamflight.model.registration import estimate_plane
@@ -145,6 +145,9 @@ def run_replay(
     points: list[Vec3f] = []
     radii: list[float] = []
     body_x: Vec3f = (1.0, 0.0, 0.0)
+    body_points: list[Vec3f] = []  # the seed planner's inputs (`surface.planner_frame`)
+    last_pos: Vec3f = (0.0, 0.0, 0.0)
+    last_yaw = 0.0
     probing = {s: probe_direction(mission.probing, s) for s in ARM_SIDES}
     for k, i in enumerate(idx):
         r = xw[k] - bias
@@ -180,6 +183,8 @@ def run_replay(
                 points.append(_vec3(p))
                 radii.append(vehicle.arms[loc.side].end_effector_radius_m)
                 body_x = _vec3(R[:, 0])
+                body_points.append(loc.p_e_body_m)
+                last_pos, last_yaw = _vec3(inputs.pos_ned_m[i]), matrix_to_euler(R)[2]
         contacts.append(c)
     report: dict[str, Any] = {
         "source": inputs.source,
@@ -200,7 +205,15 @@ def run_replay(
     }
     if len(points) >= mission.landing.min_contacts:
         try:
-            plane = estimate_plane(points, radii, body_x)
+            plane = estimate_plane(
+                points,
+                radii,
+                body_x,
+                frame=mission.surface.planner_frame,
+                body_points_m=body_points,
+                plan_pos_ned_m=last_pos,
+                plan_yaw_rad=last_yaw,
+            )
         except ModelError as exc:
             report["surface"] = {"error": str(exc)}
         else:
