@@ -7,9 +7,9 @@ from typing import Any
 
 import pytest
 
-from uamflight.campaign import runner
 from uamflight.cli import main
 from uamflight.config import CONFIG_DIR
+from uamflight_sim.campaign import runner
 
 PAPER = Path(__file__).resolve().parents[2] / "sim" / "scenarios" / "paper.yaml"
 
