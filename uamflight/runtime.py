@@ -25,9 +25,9 @@ from uamflight.ports import Clock, Flight
 from uamflight.service import Lifecycle
 
 if TYPE_CHECKING:
-    from uamflight.taps import MissionTap
     from uamflight.telemetry.log import FlightLog
     from uamflight.telemetry.zenoh import TelemetryPublisher
+    from uamflight.telemetry_feed import MissionTelemetry
 
 logger = logging.getLogger(__name__)
 
@@ -43,7 +43,7 @@ class Outputs:
 
     publisher: TelemetryPublisher | None = None
     log: FlightLog | None = None
-    tap: MissionTap | None = None
+    tap: MissionTelemetry | None = None
 
     def final_sample(self) -> None:
         """The last phase and the outcome go out too; never raises."""
@@ -94,9 +94,9 @@ async def open_outputs(
         except Exception as exc:
             logger.warning("flight log is off: %s", exc)
     if out.publisher is not None or out.log is not None:
-        from uamflight.taps import MissionTap
+        from uamflight.telemetry_feed import MissionTelemetry
 
-        out.tap = MissionTap(mission, out.publisher, out.log)
+        out.tap = MissionTelemetry(mission, out.publisher, out.log)
     return out
 
 

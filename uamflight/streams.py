@@ -35,7 +35,7 @@ class _Subscriber(Generic[T]):
                 w.set_result(None)
 
 
-class Topic(Generic[T]):
+class FanOut(Generic[T]):
     def __init__(self, queue_size: int = QUEUE_SIZE) -> None:
         self.subscribers: list[_Subscriber[T]] = []
         self.queue_size = queue_size

@@ -17,7 +17,7 @@ from pydantic import ValidationError
 from uamflight.backends import open_backends
 from uamflight.backends.feetech.bus import DEFAULT_MARGIN_S
 from uamflight.config import AppConfig, TelemetryConfig
-from uamflight.config.app import FeetechArmsBackend, MavsdkFlightBackend, SimArmsBackend
+from uamflight.config.app import FeetechArmsConfig, MavsdkFlightConfig, SimArmsConfig
 from uamflight.debug.stall import StallGate, stall_hook
 from uamflight.errors import ConfigError
 from uamflight.sdnotify import SdNotify
@@ -36,7 +36,7 @@ def test_the_drones_root_imports_neither_the_simulator_nor_the_debug_hooks() -> 
 
 
 async def test_mixed_sim_and_real_backends_are_a_config_error(vehicle: Any) -> None:
-    app = AppConfig(flight=MavsdkFlightBackend(), arms=SimArmsBackend())
+    app = AppConfig(flight=MavsdkFlightConfig(), arms=SimArmsConfig())
     async with contextlib.AsyncExitStack() as stack:
         with pytest.raises(ConfigError):
             await open_backends(app, vehicle, stack)
@@ -63,10 +63,10 @@ async def test_the_sim_config_opens_the_in_process_world_and_its_mission_config(
 
 
 def test_the_bus_margin_defaults_to_the_drivers_and_is_bounded() -> None:
-    assert FeetechArmsBackend().bus_margin_s == DEFAULT_MARGIN_S
+    assert FeetechArmsConfig().bus_margin_s == DEFAULT_MARGIN_S
     for bad in (0.0, -0.1, 1.5):
         with pytest.raises(ValidationError):
-            FeetechArmsBackend(bus_margin_s=bad)
+            FeetechArmsConfig(bus_margin_s=bad)
 
 
 def test_the_wire_run_is_an_app_config_of_uamflight_run(tmp_path: Path) -> None:

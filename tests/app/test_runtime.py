@@ -168,8 +168,8 @@ async def _no_watchdog(mission: Any) -> None:
 
 
 def _real_mission(vehicle: Any, mission: Any) -> Mission:
-    # MissionTap reads the config, subscribes to the events, hooks the raw taps: no port is touched until
-    # it samples.
+    # MissionTelemetry reads the config, subscribes to the events, hooks the raw taps: no port is touched
+    # until it samples.
     return Mission(cast(Any, None), cast(Any, None), cast(Any, None), vehicle, mission)
 
 

@@ -1,14 +1,14 @@
-"""uamflight.streams.Topic: fan-out, bounded queues with a drop counter, close after the queued items."""
+"""uamflight.streams.FanOut: fan-out, bounded queues with a drop counter, close after the queued items."""
 
 from __future__ import annotations
 
 import asyncio
 
-from uamflight.streams import Topic
+from uamflight.streams import FanOut
 
 
 async def test_every_subscriber_gets_every_sample_in_order_then_the_end() -> None:
-    topic: Topic[int] = Topic()
+    topic: FanOut[int] = FanOut()
     got: tuple[list[int], list[int]] = ([], [])
 
     async def reader(out: list[int]) -> None:
@@ -29,7 +29,7 @@ async def test_every_subscriber_gets_every_sample_in_order_then_the_end() -> Non
 
 
 async def test_a_full_queue_drops_and_counts_and_close_still_ends_it() -> None:
-    topic: Topic[int] = Topic(queue_size=3)
+    topic: FanOut[int] = FanOut(queue_size=3)
     it = topic.subscribe()
     first = asyncio.ensure_future(it.__anext__())
     await asyncio.sleep(0)
@@ -42,13 +42,13 @@ async def test_a_full_queue_drops_and_counts_and_close_still_ends_it() -> None:
 
 
 async def test_subscribing_to_a_closed_topic_ends_at_once() -> None:
-    topic: Topic[int] = Topic()
+    topic: FanOut[int] = FanOut()
     topic.close()
     assert [x async for x in topic.subscribe()] == []
 
 
 async def test_a_cancelled_subscriber_is_removed_and_publishing_goes_on() -> None:
-    topic: Topic[int] = Topic()
+    topic: FanOut[int] = FanOut()
 
     async def reader() -> None:
         async for _ in topic.subscribe():

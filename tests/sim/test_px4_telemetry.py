@@ -14,7 +14,7 @@ from typing import Any, get_args
 import pytest
 from pymavlink.dialects.v20 import common as mav
 
-from uamflight.backends.mavsdk.streams import px4_mode
+from uamflight.backends.mavsdk.conversions import px4_mode
 from uamflight_sim.px4.modes import Mode
 from uamflight_sim.wire.mavlink.link import _SAMPLE_STREAMS, DEFAULT_INTERVAL_S
 from uamflight_sim.wire.mavlink.streams import (

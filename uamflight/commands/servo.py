@@ -153,7 +153,7 @@ def run(args: argparse.Namespace) -> int:
         job = _job_torque(args.id, args.state == "on")
     else:  # argparse restricts the choices
         return _usage(f"unknown action {action}")
-    if not 9600 <= args.baud <= 3_000_000:  # the range FeetechArmsBackend accepts; 0 would divide by zero
+    if not 9600 <= args.baud <= 3_000_000:  # the range FeetechArmsConfig accepts; 0 would divide by zero
         return _usage(f"--baud must be within 9600..3000000, got {args.baud}")
     retries = args.retries if action == "scan" else 2  # a scan expects silence from most IDs
     margin_s = SCAN_MARGIN_S if action == "scan" else CLI_MARGIN_S

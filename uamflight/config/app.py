@@ -9,13 +9,13 @@ from pydantic import Field
 from uamflight.config.base import Strict
 
 
-class SimFlightBackend(Strict):
+class SimFlightConfig(Strict):
     """The in-process PyBullet world, lockstep on sim time."""
 
     type: Literal["sim"] = "sim"
 
 
-class MavsdkFlightBackend(Strict):
+class MavsdkFlightConfig(Strict):
     """PX4 over MAVSDK 4.x."""
 
     type: Literal["mavsdk"] = "mavsdk"
@@ -27,11 +27,11 @@ class MavsdkFlightBackend(Strict):
     motor_rate_hz: float = Field(default=100.0, gt=0.0, le=1000.0, description="motor output rate [Hz]")
 
 
-class SimArmsBackend(Strict):
+class SimArmsConfig(Strict):
     type: Literal["sim"] = "sim"
 
 
-class FeetechArmsBackend(Strict):
+class FeetechArmsConfig(Strict):
     """Six Feetech STS servos on one half-duplex bus."""
 
     type: Literal["feetech"] = "feetech"
@@ -50,8 +50,8 @@ class FeetechArmsBackend(Strict):
     )
 
 
-FlightBackend = Annotated[SimFlightBackend | MavsdkFlightBackend, Field(discriminator="type")]
-ArmsBackend = Annotated[SimArmsBackend | FeetechArmsBackend, Field(discriminator="type")]
+FlightBackend = Annotated[SimFlightConfig | MavsdkFlightConfig, Field(discriminator="type")]
+ArmsBackend = Annotated[SimArmsConfig | FeetechArmsConfig, Field(discriminator="type")]
 
 
 class TelemetryRates(Strict):
@@ -87,7 +87,7 @@ class AppConfig(Strict):
     vehicle_id: str = Field(default="sim", pattern=r"^[A-Za-z0-9_-]{1,32}$", description="Zenoh key chunk")
     vehicle_file: str = Field(default="vehicle.yaml", min_length=1, description="relative to this file")
     mission_file: str = Field(default="mission.yaml", min_length=1, description="relative to this file")
-    flight: FlightBackend = SimFlightBackend()
-    arms: ArmsBackend = SimArmsBackend()
+    flight: FlightBackend = SimFlightConfig()
+    arms: ArmsBackend = SimArmsConfig()
     telemetry: TelemetryConfig = TelemetryConfig()
     log_dir: str | None = Field(default=None, description="flight logs go here when set")

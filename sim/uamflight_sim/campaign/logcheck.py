@@ -29,7 +29,7 @@ from uamflight.telemetry.log import PROFILE
 LOG_FILE = "flight.mcap"
 # The final state sample is taken after the mission ends (uamflight_sim.inprocess.run); one tap period of
 # slack
-# (uamflight.taps.TAP_PERIOD_S) for a run whose world stopped between two samples.
+# (uamflight.telemetry_feed.TAP_PERIOD_S) for a run whose world stopped between two samples.
 END_TOLERANCE_S = 0.011
 
 

@@ -12,7 +12,7 @@ import math
 
 from uamflight.clock import SimClock
 from uamflight.ports import ArmSide, ArmsSample, GyroSample, JointState, MotorSample
-from uamflight.streams import Topic
+from uamflight.streams import FanOut
 from uamflight_sim.system import SimulatedSystem
 
 #: Longest run of physics steps without a yield to the event loop (I/O polling latency, sim time [ms]).
@@ -48,9 +48,9 @@ class Lockstep:
     def __init__(self, core: SimulatedSystem, clock: SimClock) -> None:
         self.core = core
         self.clock = clock
-        self.gyro: Topic[GyroSample] = Topic()
-        self.motors: Topic[MotorSample] = Topic()
-        self.arms: Topic[ArmsSample] = Topic()
+        self.gyro: FanOut[GyroSample] = FanOut()
+        self.motors: FanOut[MotorSample] = FanOut()
+        self.arms: FanOut[ArmsSample] = FanOut()
         self.latest_arms: ArmsSample = arms_sample(0.0, core.servos.target, [0.0] * 6, [0.0] * 6)
         self._stop = False
 

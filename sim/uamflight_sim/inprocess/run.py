@@ -108,7 +108,7 @@ def build_scenario(
 
 
 @dataclass
-class Path3:
+class TruePath:
     """Decimated true vehicle path for the figures."""
 
     t_s: list[float] = field(default_factory=list)
@@ -135,7 +135,7 @@ async def _fly(
     live: PhaseHook | None,
     max_wall_s: float,
     options: RunOptions = RunOptions(),
-) -> tuple[Mission, ContactEpisodes, Path3, str | None]:
+) -> tuple[Mission, ContactEpisodes, TruePath, str | None]:
     life = Lifecycle() if options.service else None
     m_flight: Flight = backend.flight
     m_clock: Clock = backend.clock
@@ -144,7 +144,7 @@ async def _fly(
     hook = live if life is None else life.phase_hook(live)
     mission = Mission(m_flight, backend.arms, m_clock, vehicle, cfg, on_phase=hook)
     episodes = ContactEpisodes()
-    path = Path3()
+    path = TruePath()
     error: str | None = None
 
     async def watch_truth() -> None:

@@ -130,7 +130,7 @@ class ServoBusFaults(Strict):
 
     timeout_rate: float = Field(default=0.0, ge=0.0, le=1.0, description="P(an attempt times out) [-]")
     corrupt_rate: float = Field(default=0.0, ge=0.0, le=1.0, description="P(a reply has a bad checksum) [-]")
-    retries: int = Field(default=2, ge=0, le=10, description="bus retries per cycle (FeetechArmsBackend)")
+    retries: int = Field(default=2, ge=0, le=10, description="bus retries per cycle (FeetechArmsConfig)")
     dead_servo_id: int | None = Field(default=None, ge=0, le=253, description="this servo dies [bus ID]")
     dead_at_s: SimTime = 0.0
 

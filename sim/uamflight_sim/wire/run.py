@@ -39,7 +39,7 @@ from uamflight.config import (
     load_mission,
     load_vehicle,
 )
-from uamflight.config.app import FeetechArmsBackend, MavsdkFlightBackend
+from uamflight.config.app import FeetechArmsConfig, MavsdkFlightConfig
 from uamflight.errors import UamError
 from uamflight.mission.result import MissionResult
 from uamflight.mission.runner import Mission, PhaseHook
@@ -89,8 +89,8 @@ def wire_app_config(port: int, pty: str, options: RunOptions) -> AppConfig:
     mcap = options.mcap_path
     return AppConfig(
         vehicle_id=options.vehicle_id,
-        flight=MavsdkFlightBackend(url=f"udpin://127.0.0.1:{port}"),
-        arms=FeetechArmsBackend(port=pty, bus_margin_s=WIRE_BUS_MARGIN_S),
+        flight=MavsdkFlightConfig(url=f"udpin://127.0.0.1:{port}"),
+        arms=FeetechArmsConfig(port=pty, bus_margin_s=WIRE_BUS_MARGIN_S),
         telemetry=options.telemetry if options.telemetry is not None else TelemetryConfig(),
         log_dir=None if mcap is None else str(mcap.parent),
     )

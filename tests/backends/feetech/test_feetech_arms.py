@@ -16,7 +16,7 @@ from uamflight.backends.feetech.arms import FeetechArms
 from uamflight.backends.feetech.bus import FeetechBus
 from uamflight.backends.feetech.emulator import FeetechEmulator
 from uamflight.clock import RealClock
-from uamflight.config import FeetechArmsBackend, VehicleConfig
+from uamflight.config import FeetechArmsConfig, VehicleConfig
 from uamflight.config.vehicle import ServoConfig
 from uamflight.errors import JointLimitError, ServoLost
 from uamflight.ports import ArmsSample
@@ -56,8 +56,8 @@ async def _settle(arms: FeetechArms) -> None:
     await arms.bus.ping(arms.servo_ids[0])
 
 
-def _backend(emu: FeetechEmulator, **kw: object) -> FeetechArmsBackend:
-    return FeetechArmsBackend(port=emu.path, **kw)  # type: ignore[arg-type]
+def _backend(emu: FeetechEmulator, **kw: object) -> FeetechArmsConfig:
+    return FeetechArmsConfig(port=emu.path, **kw)  # type: ignore[arg-type]
 
 
 def _arms(vehicle: VehicleConfig, emu: FeetechEmulator, **kw: object) -> FeetechArms:

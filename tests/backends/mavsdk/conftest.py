@@ -16,7 +16,7 @@ from mavsdk.asyncio.plugins.action import ActionAsync
 from uamflight.backends.mavsdk import MavsdkFlight
 from uamflight.clock import RealClock
 from uamflight.config import VehicleConfig
-from uamflight.config.app import MavsdkFlightBackend
+from uamflight.config.app import MavsdkFlightConfig
 from uamflight_sim.wire.process import BridgeProcess, free_udp_port
 
 COMMAND_TIMEOUT_S = 2.0
@@ -48,7 +48,7 @@ async def bridge() -> AsyncIterator[BridgeProcess]:
 
 @pytest.fixture
 async def flight(bridge: BridgeProcess, vehicle: VehicleConfig) -> AsyncIterator[MavsdkFlight]:
-    cfg = MavsdkFlightBackend(
+    cfg = MavsdkFlightConfig(
         url=f"udpin://127.0.0.1:{bridge.port}", command_timeout_s=COMMAND_TIMEOUT_S, connect_timeout_s=20.0
     )
     async with MavsdkFlight(cfg, vehicle, RealClock()) as f:

@@ -12,7 +12,7 @@ from uamflight.backends.feetech.bus import FeetechBus
 from uamflight.backends.mavsdk import MavsdkFlight
 from uamflight.clock import RealClock
 from uamflight.config import MissionConfig, VehicleConfig
-from uamflight.config.app import FeetechArmsBackend, MavsdkFlightBackend
+from uamflight.config.app import FeetechArmsConfig, MavsdkFlightConfig
 from uamflight.mission.runner import Mission
 from uamflight_sim.wire.process import BridgeProcess, free_udp_port
 from uamflight_sim.wire.run import WIRE_BUS_MARGIN_S
@@ -27,9 +27,9 @@ async def test_link_lost_in_flight_mission_fails_over_and_px4_lands(
     bridge = await BridgeProcess.start(port, slope_deg=20.6, seed=5)
     clock = RealClock()
     flight = MavsdkFlight(
-        MavsdkFlightBackend(url=f"udpin://127.0.0.1:{port}", command_timeout_s=2.0), vehicle, clock
+        MavsdkFlightConfig(url=f"udpin://127.0.0.1:{port}", command_timeout_s=2.0), vehicle, clock
     )
-    arms_cfg = FeetechArmsBackend(port=bridge.pty)
+    arms_cfg = FeetechArmsConfig(port=bridge.pty)
     arms = FeetechArms(
         vehicle,
         arms_cfg,

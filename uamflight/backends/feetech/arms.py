@@ -30,7 +30,7 @@ from uamflight.backends.feetech import codec
 from uamflight.backends.feetech import registers as regs
 from uamflight.backends.feetech.bus import FeetechBus
 from uamflight.backends.feetech.codec import Packet
-from uamflight.config.app import FeetechArmsBackend
+from uamflight.config.app import FeetechArmsConfig
 from uamflight.config.vehicle import ARM_SIDES, ServoConfig, VehicleConfig
 from uamflight.errors import (
     ArmsError,
@@ -83,7 +83,7 @@ class FeetechArms:
     """Both arms on one Feetech bus. `async with FeetechArms(...)`, then run `run()` as the cycle task."""
 
     def __init__(
-        self, vehicle: VehicleConfig, backend: FeetechArmsBackend, clock: Clock, bus: FeetechBus | None = None
+        self, vehicle: VehicleConfig, backend: FeetechArmsConfig, clock: Clock, bus: FeetechBus | None = None
     ) -> None:
         self._vehicle = vehicle
         self._backend = backend

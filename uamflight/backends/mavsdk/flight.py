@@ -39,20 +39,20 @@ from mavsdk.asyncio.plugins.action import ActionAsync, ActionError
 from mavsdk.asyncio.plugins.mavlink_direct import MavlinkDirectAsync, MavlinkDirectError, MavlinkMessage
 from mavsdk.asyncio.plugins.telemetry import TelemetryAsync, TelemetryError
 
-from uamflight.backends.mavsdk.executor import install_on_running_loop
-from uamflight.backends.mavsdk.streams import (
+from uamflight.backends.mavsdk.conversions import (
     MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
     MAV_MODE_FLAG_SAFETY_ARMED,
     AutopilotTime,
     MotorMapping,
 )
+from uamflight.backends.mavsdk.executor import install_on_running_loop
 from uamflight.backends.mavsdk.telemetry import READY_NEEDS, Rates, Stats, TelemetryStore, route_mavsdk_log
 from uamflight.backends.px4_modes import PX4_MAIN_OFFBOARD
-from uamflight.config.app import MavsdkFlightBackend
+from uamflight.config.app import MavsdkFlightConfig
 from uamflight.config.vehicle import VehicleConfig
 from uamflight.errors import FlightError
 from uamflight.ports import Clock, GyroSample, MotorSample, Vec3, VehicleState
-from uamflight.streams import Topic
+from uamflight.streams import FanOut
 
 if TYPE_CHECKING:
     from uamflight.ports import Flight
@@ -77,7 +77,7 @@ MAV_FRAME_LOCAL_NED = 1
 class MavsdkFlight(TelemetryStore):
     def __init__(
         self,
-        cfg: MavsdkFlightBackend,
+        cfg: MavsdkFlightConfig,
         vehicle: VehicleConfig,
         clock: Clock,
         *,
@@ -95,8 +95,8 @@ class MavsdkFlight(TelemetryStore):
         self.setpoint_stale_s = setpoint_stale_s
         self.time_map = AutopilotTime()
         self.stats = Stats()
-        self._gyro: Topic[GyroSample] = Topic()
-        self._motors: Topic[MotorSample] = Topic()
+        self._gyro: FanOut[GyroSample] = FanOut()
+        self._motors: FanOut[MotorSample] = FanOut()
         self._mavsdk: Mavsdk | None = None
         self._tel: TelemetryAsync | None = None
         self._action: ActionAsync | None = None

@@ -19,14 +19,14 @@ from mavsdk import logging as mavsdk_logging
 from mavsdk.asyncio.plugins.mavlink_direct import MavlinkMessage
 from mavsdk.asyncio.plugins.telemetry import LandedState
 
-from uamflight.backends.mavsdk.streams import (
+from uamflight.backends.mavsdk.conversions import (
     MAV_MODE_FLAG_SAFETY_ARMED,
     AutopilotTime,
     MotorMapping,
     px4_mode,
 )
 from uamflight.ports import Clock, FlightMode, GyroSample, MotorSample, VehicleState
-from uamflight.streams import Topic
+from uamflight.streams import FanOut
 
 log = logging.getLogger("uamflight.backends.mavsdk")
 READY_NEEDS = frozenset({"heartbeat", "position", "attitude", "landed", "health", "rates"})
@@ -78,8 +78,8 @@ class TelemetryStore:
     link_timeout_s: float
     time_map: AutopilotTime
     stats: Stats
-    _gyro: Topic[GyroSample]
-    _motors: Topic[MotorSample]
+    _gyro: FanOut[GyroSample]
+    _motors: FanOut[MotorSample]
     _ready: asyncio.Event
     _seen: set[str]
     _state: VehicleState

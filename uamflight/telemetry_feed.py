@@ -51,7 +51,7 @@ logger = logging.getLogger(__name__)
 TAP_PERIOD_S = 0.01  # 100 Hz sampling; the publisher's per-topic rate limits decide what goes out
 
 
-class MissionTap:
+class MissionTelemetry:
     def __init__(self, mission: Mission, publisher: TelemetryPublisher | None, log: FlightLog | None) -> None:
         self._m = mission
         self._pub = publisher

@@ -1,4 +1,4 @@
-"""`taps.MissionTap` on the fakes: phases, contacts, rejections, plane and plan from the mission's events."""
+"""`telemetry_feed.MissionTelemetry` on the fakes: phases, contacts, rejections, plane, plan from events."""
 
 from __future__ import annotations
 
@@ -11,8 +11,8 @@ from uamflight.errors import MissionAborted
 from uamflight.mission.runner import Mission
 from uamflight.reasons import Reason
 from uamflight.runtime import Outputs, fly
-from uamflight.taps import MissionTap
 from uamflight.telemetry.messages import ContactMsg, LandingMsg, LogMsg, Msg, StateMsg, SurfaceMsg
+from uamflight.telemetry_feed import MissionTelemetry
 
 
 class Stats:
@@ -37,7 +37,7 @@ def test_the_tap_turns_events_into_messages(vehicle: VehicleConfig, mission: Mis
     w = FakeWorld({s: vehicle.arms[s].stowed_q_rad for s in ("right", "left")})
     m = Mission(w.flight, w.arms, w.clock, vehicle, mission)
     log = RecordingLog()
-    tap = MissionTap(m, None, cast(Any, log))
+    tap = MissionTelemetry(m, None, cast(Any, log))
     c = _contact(0.0)
 
     async def sequence() -> None:
