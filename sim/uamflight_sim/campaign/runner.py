@@ -10,6 +10,7 @@ returns its bytes. Each record then gets the checks of `uamflight_sim.campaign.e
 
 from __future__ import annotations
 
+import hashlib
 import importlib
 import json
 import shutil
@@ -140,8 +141,19 @@ class Plan:
     todo: list[RunSpec]
 
 
-def plan(specs: list[RunSpec], out_dir: Path, resume: bool) -> Plan:
-    """Which runs still have to fly; refuse to mix results of a different campaign into out_dir."""
+def mission_digest(mission_path: Path | None) -> str:
+    """Identity of the mission config the runs fly (its bytes; None: the default config/mission.yaml)."""
+    from uamflight.config import CONFIG_DIR
+
+    path = mission_path if mission_path is not None else CONFIG_DIR / "mission.yaml"
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()[:16]
+
+
+def plan(specs: list[RunSpec], out_dir: Path, resume: bool, mission_path: Path | None = None) -> Plan:
+    """Which runs still have to fly; refuse to mix results of a different campaign into out_dir.
+
+    A run flown with another mission config (`--mission`, or an edited config/mission.yaml) is not reused:
+    the scenario digest alone would let `--resume` mix two methods in one table."""
     existing = read_records(out_dir / RESULTS_FILE)
     if existing and not resume:
         raise ConfigError(
@@ -154,6 +166,13 @@ def plan(specs: list[RunSpec], out_dir: Path, resume: bool) -> Plan:
     if stale:
         runs = ", ".join(stale[:5])
         raise ConfigError([f"{out_dir}: runs {runs} come from a different campaign file; use another --out"])
+    md = mission_digest(mission_path)
+    other = [r["run_id"] for r in existing if r["run_id"] in by_id and r.get("mission_digest", md) != md]
+    if other:
+        runs = ", ".join(other[:5])
+        raise ConfigError(
+            [f"{out_dir}: runs {runs} were flown with another mission config; use another --out"]
+        )
     done = {r["run_id"]: r for r in existing if r["run_id"] in by_id}
     return Plan(specs, refresh(list(done.values()), specs), [s for s in specs if s.run_id not in done])
 
@@ -259,6 +278,7 @@ def execute(
         }
         for s in p.todo
     ]
+    md = mission_digest(mission_path)
     records = list(p.done)
     if not payloads:
         return records
@@ -269,7 +289,7 @@ def execute(
         for run_id, out in stream:
             spec = by_id[run_id]
             write_run(out_dir, spec, out["summary"], out.get("trace"), out.get("log_bytes"))
-            rec = record_for(spec, out["summary"], out_dir)
+            rec = {**record_for(spec, out["summary"], out_dir), "mission_digest": md}
             append_record(f, rec)
             records.append(rec)
             if on_record is not None:

@@ -97,7 +97,7 @@ def run(args: argparse.Namespace) -> int:
             file=sys.stderr,
         )
         return 1
-    plan = runner.plan(specs, out_dir, args.resume)
+    plan = runner.plan(specs, out_dir, args.resume, mission)
     order = [s.run_id for s in specs]
     where = f"Dask at {args.scheduler}" if args.scheduler else f"{jobs} local processes"
     print(
