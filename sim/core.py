@@ -17,10 +17,11 @@ import pybullet as pb
 from sim import pbframes as pf
 from sim.autopilot import Autopilot, AutopilotParams
 from sim.faults import NO_EFFECTS, FaultEffects, injector_for, world_scenario
+from sim.hardware import AttitudeErrors, DelayLine, JointHardware, PositionDelay
 from sim.motors import RotorModel
 from sim.scenario import Scenario
 from sim.sensors import Disturbance, Estimate, Gyro, VectorStream
-from sim.servos import ARM_OFFSET, Servos
+from sim.servos import ARM_OFFSET, DEFAULT_SPEC, SERVO_SPECS, Servos
 from sim.world import World
 from uamflight.config.vehicle import ARM_SIDES, VehicleConfig
 
@@ -65,6 +66,23 @@ class SimCore:
         self.est = Estimate(scenario.noise, self.rng)
         self.dist = Disturbance(scenario.noise, self.dt_s * DISTURBANCE_DIV, self.rng)
         w = self.world
+        self.div_gyro = max(1, round(hz / scenario.gyro_rate_hz))
+        self.div_motor = max(1, round(hz / scenario.motor_rate_hz))
+        self.div_arms = max(1, round(hz / scenario.arms_rate_hz))
+        # The real vehicle's error sources (sim/hardware.py); all None for the ideal simulator.
+        hw = scenario.hardware
+        on = hw.any
+        ratios = [s.gear_ratio for side in ARM_SIDES for s in vehicle.arms[side].servos]
+        stall = [
+            SERVO_SPECS.get(s.model, DEFAULT_SPEC).stall_torque_nm * s.gear_ratio
+            for side in ARM_SIDES
+            for s in vehicle.arms[side].servos
+        ]
+        r_el, l_el = (vehicle.arms[side].link_lengths_m[2] for side in ARM_SIDES)
+        elbows = (r_el, l_el)
+        self.joint_hw = (
+            JointHardware(hw, ratios, stall, elbows, self.rng_seed, self.div_arms * self.dt_s) if on else None
+        )
         self.servos = Servos(
             vehicle,
             w.body,
@@ -73,11 +91,14 @@ class SimCore:
             self.dt_s,
             VectorStream(self.rng, 12),
             scenario.noise.joint_position_counts,
-            scenario.noise.current_a,
+            math.hypot(scenario.noise.current_a, hw.servo_current_noise_a),
+            self.joint_hw,
+            hw.servo_current_lsb_a,
         )
-        self.div_gyro = max(1, round(hz / scenario.gyro_rate_hz))
-        self.div_motor = max(1, round(hz / scenario.motor_rate_hz))
-        self.div_arms = max(1, round(hz / scenario.arms_rate_hz))
+        self._arm_delay = DelayLine[tuple[list[float], list[float], list[float]]](hw.joint_state_latency_s)
+        self._arm_delay_on = hw.joint_state_latency_s > 0.0
+        self._mocap_delay = PositionDelay(hw.mocap_latency_s) if hw.mocap_latency_s > 0.0 else None
+        self._att_err = AttitudeErrors(hw) if on else None
         self.k = 0
         self.t_s = 0.0
         self.est_t_s = 0.0  # when the autopilot's estimate was last updated
@@ -154,11 +175,13 @@ class SimCore:
             self.read_state(full=do_pos)
             if do_pos:
                 self.est_t_s = t
-                ap.pos = self.est.position(self.true_pos)
+                md = self._mocap_delay
+                ap.pos = self.est.position(self.true_pos if md is None else md.push(t, self.true_pos))
                 ap.vel = self.est.velocity(self.true_vel)
                 ap.position_step(t)
             if do_att:
-                ap.q = self.est.attitude(self.true_q)
+                ae = self._att_err
+                ap.q = self.est.attitude(self.true_q if ae is None else ae.apply(self.true_q))
                 ap.attitude_step()
             wx, wy, wz = self.true_rates
             if do_rate:
@@ -179,7 +202,11 @@ class SimCore:
         self._apply_torque(self._body, -1, self._torque, _LINK_FRAME, physicsClientId=self._cid)
         if do_arms:
             self.servos.apply()
+            if self.joint_hw is not None:
+                self._arms_touching(self.joint_hw)
             q, qd, cur = self.servos.read()
+            if self._arm_delay_on:
+                q, qd, cur = self._arm_delay.push(t, (q, qd, cur))
             self.out_arms.append((t, q, qd, cur))
             self._check_first_contacts(t)
         if self.faults is not None:
@@ -229,6 +256,14 @@ class SimCore:
         self._force = (fx, fy, fz)
         self._torque = (mx + dx + ex, my + dy + ey, mz + dz + ez)
 
+    def _arms_touching(self, hw: JointHardware) -> None:
+        """Which arms touch the roof now: their joints take the compliant chain's contact load."""
+        touching = {self._roof_links.get(link) for link in self.world.touching_roof()}
+        for side, first in ARM_OFFSET.items():
+            on = side in touching
+            for j in range(first, first + 3):
+                hw.touching[j] = on
+
     def _check_first_contacts(self, t: float) -> None:
         """First time each arm touched the roof (at the bus rate: 10 ms resolution by default)."""
         if len(self.first_contact_s) == 2:
@@ -255,6 +290,8 @@ class SimCore:
         self._update_wrench()
         self.read_state(full=True)
         ap.pos, ap.vel, ap.q = self.true_pos, self.true_vel, self.true_q
+        if self._mocap_delay is not None:
+            self._mocap_delay.reset()  # a teleport: no interpolation across it
 
     def run_for(self, duration_s: float) -> None:
         """Step synchronously (tests and the benchmark); drops the sample lists as it goes."""

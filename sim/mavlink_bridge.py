@@ -202,7 +202,10 @@ class MavlinkBridge:
         for j, jt in enumerate(self._joints):
             scale = jt.direction * jt.ratio / RAD_PER_STEP
             load = round(1000.0 * max(-1.0, min(1.0, cur[j] / self._stall_a[j])))
-            emu.set_present(jt.id, round(regs.CENTER_STEPS + (q[j] - jt.offset) * scale), qd[j] * scale, load)
+            # Present_Current in its register's unit (6.5 mA): the same current the in-process adapter gives.
+            amps = round(cur[j] / regs.CURRENT_A_PER_COUNT)
+            pos = round(regs.CENTER_STEPS + (q[j] - jt.offset) * scale)
+            emu.set_present(jt.id, pos, qd[j] * scale, load, amps)
         with emu.lock:
             raw = [(emu.servo(jt.id).goal(), emu.servo(jt.id).mem[_TORQUE_ENABLE]) for jt in self._joints]
         servos = self.core.servos

@@ -12,6 +12,7 @@ from typing import Annotated, Self
 
 from pydantic import Field, model_validator
 
+from sim.hardware_config import HardwareConfig, RoofProfile
 from uamflight.config.base import Strict, Vec3
 from uamflight.config.loader import load_model
 
@@ -38,6 +39,9 @@ class RoofConfig(Strict):
         gt=0.0,
         le=3.0,
         description="effective Coulomb friction vehicle-roof (the vehicle side is 1) [-]",
+    )
+    profile: RoofProfile = Field(
+        default=RoofProfile(), description="surface about the plane above (the truth is that mean plane)"
     )
 
     @model_validator(mode="after")
@@ -221,6 +225,10 @@ class Scenario(Strict):
     max_sim_time_s: float = Field(default=600.0, gt=0.0, le=36000.0, description="the run ends here [s]")
     seed: int = Field(default=0, ge=0, le=2**32 - 1, description="noise seed [-]")
     faults: FaultsConfig = Field(default=FaultsConfig(), description="injected faults (none by default)")
+    hardware: HardwareConfig = Field(
+        default=HardwareConfig(),
+        description="the real vehicle's error sources (off by default; sim/hardware.py)",
+    )
 
     @model_validator(mode="after")
     def _rates(self) -> Self:

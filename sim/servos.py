@@ -18,6 +18,7 @@ from dataclasses import dataclass
 
 import pybullet as pb
 
+from sim.hardware import JointHardware, quantize
 from sim.sensors import VectorStream
 from uamflight.config.vehicle import ARM_SIDES, ArmSide, VehicleConfig
 
@@ -63,6 +64,8 @@ class Servos:
         normals: VectorStream,
         position_noise_counts: float,
         current_noise_a: float,
+        hardware: JointHardware | None = None,
+        current_lsb_a: float = 0.0,
     ) -> None:
         self.body, self.joints, self.cid = body, joints, cid
         self.kp = min(1.0, BANDWIDTH_RAD_S * dt_s)
@@ -89,6 +92,8 @@ class Servos:
         self.speed = list(self.v_max)
         self.enabled = [True] * 6
         self._dirty = [True] * 6
+        self.hw = hardware  # None: the ideal servos (the code paths below are then the original ones)
+        self.lsb_a = current_lsb_a
 
     def command(self, first: int, q: tuple[float, float, float], speed_rad_s: float) -> None:
         """Targets for joints first..first+2 (ARM_OFFSET: 0 right arm, 3 left arm) at most at speed_rad_s."""
@@ -110,6 +115,7 @@ class Servos:
 
     def apply(self) -> None:
         """Send changed commands to PyBullet (at the bus rate)."""
+        hw = self.hw
         for j in range(6):
             if not self._dirty[j]:
                 continue
@@ -119,7 +125,7 @@ class Servos:
                     self.body,
                     self.joints[j],
                     pb.POSITION_CONTROL,
-                    targetPosition=self.target[j],
+                    targetPosition=self.target[j] if hw is None else hw.target(j, self.target[j]),
                     targetVelocity=0.0,
                     positionGain=self.kp,
                     velocityGain=1.0,
@@ -148,11 +154,16 @@ class Servos:
         nc, na = self.noise_counts, self.noise_a
         st = pb.getJointStates(self.body, self.joints, physicsClientId=self.cid)
         qs, qds, cur = [], [], []
+        hw = self.hw
         for j, (c_q, c_v, c_i, off, d_res) in enumerate(self._consts):
             s = st[j]
-            counts = round((s[0] - off) * c_q + nc * r12[j])
+            q = s[0] if hw is None else hw.encoder(j, s[0], self.target[j])
+            counts = round((q - off) * c_q + nc * r12[j])
             qs.append(off + counts * d_res)
             qds.append(round(s[1] * c_v) / c_v)
             amps = s[3] * c_i
-            cur.append(amps + (IDLE_CURRENT_A if amps >= 0.0 else -IDLE_CURRENT_A) + na * r12[6 + j])
+            amps = amps + (IDLE_CURRENT_A if amps >= 0.0 else -IDLE_CURRENT_A) + na * r12[6 + j]
+            cur.append(amps if hw is None else quantize(amps, self.lsb_a))
+        if hw is not None and hw.update([s[3] for s in st]):
+            self._dirty = [True] * 6  # the deflections moved the true targets
         return qs, qds, cur

@@ -17,6 +17,7 @@ import pybullet as pb
 
 from sim import pbframes as pf
 from sim.poses import roof_frame_ned
+from sim.roof_profile import grid
 from sim.scenario import RoofConfig, Scenario
 from sim.urdf import SimVehicleParams, build_urdf
 from uamflight.config.vehicle import ARM_SIDES, VehicleConfig
@@ -119,6 +120,8 @@ class World:
         R = C @ np.column_stack([a, b, n])
         w, x, y, z = matrix_to_quat(R)
         half = [roof.size_m[0] / 2.0, roof.size_m[1] / 2.0, roof.thickness_m / 2.0]
+        if roof.profile.kind != "flat":
+            return self._make_profiled_roof(roof, centre_top, n, (x, y, z, w))
         col = pb.createCollisionShape(pb.GEOM_BOX, halfExtents=half, physicsClientId=c)
         vis = pb.createVisualShape(
             pb.GEOM_BOX, halfExtents=half, rgbaColor=[0.7, 0.3, 0.2, 1.0], physicsClientId=c
@@ -128,6 +131,39 @@ class World:
             0.0, col, vis, basePosition=pos, baseOrientation=[x, y, z, w], physicsClientId=c
         )
         pb.changeDynamics(rid, -1, lateralFriction=roof.friction, physicsClientId=c)
+        return int(rid)
+
+    def _make_profiled_roof(
+        self,
+        roof: RoofConfig,
+        centre_top: np.ndarray,
+        n: np.ndarray,
+        q_xyzw: tuple[float, float, float, float],
+    ) -> int:
+        """The roof surface as a heightfield about its mean plane (sim.roof_profile), local x y z = a b n."""
+        c = self.cid
+        n_a, n_b, d_a, d_b, data = grid(roof.profile, roof.size_m)
+        col = pb.createCollisionShape(
+            pb.GEOM_HEIGHTFIELD,
+            meshScale=[d_a, d_b, 1.0],
+            heightfieldData=data,
+            numHeightfieldRows=n_a,
+            numHeightfieldColumns=n_b,
+            physicsClientId=c,
+        )
+        # PyBullet puts the middle of the sampled height range at the body origin: shift to the mean plane.
+        mid = 0.5 * (max(data) + min(data))
+        p = centre_top - n * mid
+        rid = pb.createMultiBody(
+            0.0,
+            col,
+            -1,
+            basePosition=pf.ned_to_pb((float(p[0]), float(p[1]), float(p[2]))),
+            baseOrientation=list(q_xyzw),
+            physicsClientId=c,
+        )
+        pb.changeDynamics(rid, -1, lateralFriction=roof.friction, physicsClientId=c)
+        pb.changeVisualShape(rid, -1, rgbaColor=[0.7, 0.3, 0.2, 1.0], physicsClientId=c)
         return int(rid)
 
     def _load_vehicle(self) -> int:

@@ -183,13 +183,20 @@ class FeetechEmulator:
         return self._servos[servo_id].faults
 
     def set_present(
-        self, servo_id: int, position_steps: float, speed_steps_s: float = 0.0, load_permille: int = 0
+        self,
+        servo_id: int,
+        position_steps: float,
+        speed_steps_s: float = 0.0,
+        load_permille: int = 0,
+        current_counts: int | None = None,
     ) -> None:
         """Drive a servo from outside (SITL joints): it reports these values until `release`."""
         with self.lock:
             s = self._servos[servo_id]
             s.external = True
             s.position_steps, s.speed_steps_s, s.load_permille = position_steps, speed_steps_s, load_permille
+            if current_counts is not None:
+                s.current_counts = current_counts
             s._store(s.mem)
 
     def release(self, servo_id: int) -> None:
