@@ -6,6 +6,8 @@ physics, with the consumers the app has (gyro, motors and arms streams drained) 
 - roof: disarmed, resting on the 30.5 deg roof in the landing pose (four contacts).
 RTF = simulated seconds / wall seconds, the median of REPEATS runs (`*_min`, `*_max`: the spread).
 `cpu_rtf_*` uses process CPU time instead, which is what to compare when other jobs share the machine.
+`--scenario NAME` runs both cases with that scenario's `hardware:` section and roof profile (e.g.
+`hardware`: the cost of the error models); the roof and start stay the cases' own.
 """
 
 from __future__ import annotations
@@ -60,9 +62,17 @@ def _measure(
     return asyncio.run(main())
 
 
-def _hover(seconds: float) -> dict[str, float]:
+def _with_profile(sc: Scenario, profile: Scenario | None) -> Scenario:
+    """`sc` with the profile's hardware section and roof surface (None: `sc` as it is)."""
+    if profile is None:
+        return sc
+    roof = sc.roof.model_copy(update={"profile": profile.roof.profile})
+    return sc.model_copy(update={"hardware": profile.hardware, "roof": roof})
+
+
+def _hover(seconds: float, profile: Scenario | None = None) -> dict[str, float]:
     vehicle = load_vehicle()
-    core = SimCore(vehicle, Scenario.model_validate({"roof": {"present": False}}))
+    core = SimCore(vehicle, _with_profile(Scenario.model_validate({"roof": {"present": False}}), profile))
     ap = core.ap
 
     async def work(clk: SimClock) -> None:
@@ -94,9 +104,9 @@ def _hover(seconds: float) -> dict[str, float]:
     return {"rtf_hover": seconds / wall, "cpu_rtf_hover": seconds / cpu}
 
 
-def _roof(seconds: float) -> dict[str, float]:
+def _roof(seconds: float, profile: Scenario | None = None) -> dict[str, float]:
     vehicle = load_vehicle()
-    sc = load_scenario("paper-30.5")
+    sc = _with_profile(load_scenario("paper-30.5"), profile)
     core = SimCore(vehicle, sc)
     joints = landing_joints(vehicle, sc.roof.incline_deg)
     core.place_at_rest(*rest_on_roof(vehicle, sc.roof, joints), joints)
@@ -126,15 +136,19 @@ def run_bench(args: argparse.Namespace) -> int:
     quick = getattr(args, "quick", False)
     seconds = 5.0 if quick else 20.0
     repeats = 1 if quick else REPEATS
-    out: dict[str, float | bool] = {"physics_hz": 1000.0, "sim_seconds": seconds, "repeats": repeats}
+    name = getattr(args, "scenario", None)
+    profile = None if name is None else load_scenario(name)
+    out: dict[str, float | bool | str] = {"physics_hz": 1000.0, "sim_seconds": seconds, "repeats": repeats}
+    out["profile"] = "ideal" if profile is None else profile.name
     for case in (_hover, _roof):
-        runs = [case(seconds) for _ in range(repeats)]
+        runs = [case(seconds, profile) for _ in range(repeats)]
         for key in runs[0]:
             if key.startswith(("rtf_", "cpu_rtf_")):
                 out.update(_median_of(runs, key))
             else:
                 out[key] = runs[-1][key]
-    out["meets_targets"] = bool(out["rtf_hover"] >= TARGET_HOVER and out["rtf_roof"] >= TARGET_ROOF)
+    hover, roof = float(out["rtf_hover"]), float(out["rtf_roof"])
+    out["meets_targets"] = bool(hover >= TARGET_HOVER and roof >= TARGET_ROOF)
     if getattr(args, "json", False):
         print(json.dumps(out))
     else:

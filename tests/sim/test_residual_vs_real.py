@@ -9,7 +9,7 @@ import pytest
 import pyulog  # a core dependency: missing is a failure (test_core_dependencies), not a skip
 
 from sim.core import SimCore
-from sim.scenario import Scenario
+from sim.scenario import Scenario, load_scenario
 from uamflight.config import load_mission
 from uamflight.model.observer import MomentumObserver, replay
 
@@ -34,8 +34,16 @@ def real_residual_std(vehicle, gain: float) -> np.ndarray:  # type: ignore[no-un
     return np.asarray(tau[m].std(axis=0))
 
 
-def sim_residual_std(vehicle, gain: float, seconds: float = 20.0) -> np.ndarray:  # type: ignore[no-untyped-def]
-    core = SimCore(vehicle, Scenario(roof={"present": False}), seed=3)  # type: ignore[arg-type]
+def hover_scenario(profile: str) -> Scenario:
+    """No roof; `hardware`: with the typical-hardware error sources (sim/scenarios/hardware.yaml)."""
+    sc = Scenario(roof={"present": False})  # type: ignore[arg-type]
+    if profile == "hardware":
+        sc = sc.model_copy(update={"hardware": load_scenario("hardware").hardware})
+    return sc
+
+
+def sim_residual_std(vehicle, gain: float, seconds: float = 20.0, profile: str = "ideal") -> np.ndarray:  # type: ignore[no-untyped-def]
+    core = SimCore(vehicle, hover_scenario(profile), seed=3)
     cfg = load_mission().observer.model_copy(update={"gain_rad_s": gain})
     obs = MomentumObserver.from_config(vehicle, cfg)
     core.ap.arm(0.0)
@@ -56,10 +64,11 @@ def sim_residual_std(vehicle, gain: float, seconds: float = 20.0) -> np.ndarray:
     return np.asarray(np.array(out).std(axis=0))
 
 
+@pytest.mark.parametrize("profile", ["ideal", "hardware"])
 @pytest.mark.parametrize("gain", [5.0, 10.0])
-def test_simulated_hover_residual_is_like_the_real_one(vehicle, gain: float) -> None:  # type: ignore[no-untyped-def]
+def test_simulated_hover_residual_is_like_the_real_one(vehicle, gain: float, profile: str) -> None:  # type: ignore[no-untyped-def]
     real = real_residual_std(vehicle, gain)
-    simulated = sim_residual_std(vehicle, gain)
-    print(f"K={gain:g}: real std {np.round(real, 4)} N m, simulated {np.round(simulated, 4)} N m")
+    simulated = sim_residual_std(vehicle, gain, profile=profile)
+    print(f"K={gain:g} {profile}: real std {np.round(real, 4)} N m, simulated {np.round(simulated, 4)} N m")
     ratio = simulated / real
     assert np.all(ratio > 1 / 1.5) and np.all(ratio < 1.5), ratio

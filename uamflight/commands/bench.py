@@ -20,6 +20,7 @@ def add_parser(sub: Any) -> None:
     p.add_argument("name", choices=sorted(BENCHES), help="which benchmark")
     p.add_argument("--json", action="store_true", help="print one JSON object instead of a table")
     p.add_argument("--quick", action="store_true", help="shorter run (less precise)")
+    p.add_argument("--scenario", help="sim: fly the cases with this scenario's hardware and roof profile")
     p.set_defaults(func=run)
 
 

@@ -1,0 +1,43 @@
+"""The hardware campaign files: the paper protocol on hardware.yaml's profile, and the randomized draws."""
+
+from __future__ import annotations
+
+from sim.scenario import load_scenario
+from uamflight.campaign.spec import load_and_expand
+
+
+def test_paper_hardware_is_the_paper_protocol_on_the_hardware_profile() -> None:
+    _, hw_specs = load_and_expand("sim/scenarios/paper-hardware.yaml")
+    _, paper_specs = load_and_expand("sim/scenarios/paper.yaml")
+    typical = load_scenario("hardware").hardware
+    assert len(hw_specs) == len(paper_specs) == 9
+    for hw, paper in zip(hw_specs, paper_specs, strict=True):
+        assert hw.scenario.hardware == typical
+        # Everything else as the paper protocol: roof, seeds, the mismatch draws.
+        assert hw.scenario.model_copy(update={"hardware": paper.scenario.hardware}) == paper.scenario
+    assert sorted({s.scenario.roof.incline_deg for s in hw_specs}) == [11.3, 20.6, 30.5]
+
+
+def test_randomized_hardware_draws_every_knob_within_its_range() -> None:
+    _, specs = load_and_expand("sim/scenarios/randomized-hardware.yaml")
+    assert len(specs) == 100
+    hw = [s.scenario.hardware for s in specs]
+    ranges = {
+        "joint_zero_offset_deg_std": (0.3, 3.0),
+        "servo_backlash_deg": (0.5, 2.0),
+        "servo_compliance_deg_per_nm": (1.5, 2.5),
+        "ext_stage_backlash_deg": (0.0, 2.0),
+        "ext_stage_compliance_deg_per_nm": (0.1, 1.8),
+        "link_flex_m_per_n": (1e-4, 3e-4),
+        "joint_state_latency_s": (0.02, 0.06),
+        "mocap_latency_s": (0.005, 0.05),
+    }
+    for key, (lo, hi) in ranges.items():
+        values = [getattr(h, key) for h in hw]
+        assert lo <= min(values) and max(values) <= hi, key
+        assert max(values) - min(values) > 0.5 * (hi - lo), key  # drawn, not fixed
+    assert all(max(map(abs, h.mocap_misalignment_deg)) <= 3.0 for h in hw)
+    assert all(max(map(abs, h.level_bias_deg)) <= 2.0 for h in hw)
+    assert {s.scenario.roof.profile.kind for s in specs} == {"flat", "corrugated", "trapezoidal", "shingle"}
+    assert all(s.mode_3d == "on" for s in specs)
+    assert all(len(s.scenario.faults.gusts) == 2 for s in specs)
