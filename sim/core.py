@@ -177,6 +177,8 @@ class SimCore:
                 self.est_t_s = t
                 md = self._mocap_delay
                 ap.pos = self.est.position(self.true_pos if md is None else md.push(t, self.true_pos))
+                if self._att_err is not None:
+                    self._att_err.mocap_sample(self.true_q)
                 ap.vel = self.est.velocity(self.true_vel)
                 ap.position_step(t)
             if do_att:

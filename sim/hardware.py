@@ -28,7 +28,6 @@ Also here: the joint-state delay line, the current LSB, the mocap delay and the 
 
 from __future__ import annotations
 
-import itertools
 import math
 from collections import deque
 from collections.abc import Sequence
@@ -46,6 +45,8 @@ DEG = math.pi / 180.0
 TAKE_UP_NM = 0.05
 #: Time constant of the deflections' response to the load (the servo loop's, sim.servos) [s].
 FILTER_S = 0.04
+#: A deflection change this large re-sends a target (a quarter of the finest joint count, 0.022 deg) [rad].
+RESEND_RAD = 1e-4
 #: Index of the elbow (q3) within an arm's three joints.
 ELBOW = 2
 
@@ -66,12 +67,13 @@ def dead_band(tau_load_nm: float, width_rad: float, take_up_nm: float) -> float:
 class ChainJoint:
     """One joint's transmission: seen (servo) and unseen (stage + flex) deflection under a load torque."""
 
-    __slots__ = ("b_s", "b_x", "c_f", "c_s", "c_x", "t_s", "t_x")
+    __slots__ = ("_table", "b_s", "b_x", "c_f", "c_s", "c_x", "t_s", "t_x")
 
     def __init__(self, b_s: float, c_s: float, t_s: float, b_x: float, c_x: float, c_f: float) -> None:
         self.b_s, self.c_s, self.t_s = b_s, c_s, t_s
         self.b_x, self.c_x, self.t_x = b_x, c_x, TAKE_UP_NM
         self.c_f = c_f
+        self._table: tuple[float, list[float], list[float]] | None = None
 
     def seen(self, load: float) -> float:
         return dead_band(load, self.b_s, self.t_s) + self.c_s * load
@@ -86,17 +88,25 @@ class ChainJoint:
     def load_for(self, deflection: float, cap_nm: float) -> float:
         """The load whose total deflection (contact: flex included) is `deflection`, within +-cap [N m].
 
-        d(tau) is piecewise linear and increasing: solve on the segment between its breakpoints."""
-        knots = sorted({-cap_nm, cap_nm, *(k for t in (self.t_s, self.t_x) for k in (-t, t) if t < cap_nm)})
-        if deflection <= self.total(knots[0]):
-            return knots[0]
-        for lo, hi in itertools.pairwise(knots):
-            d_lo, d_hi = self.total(lo), self.total(hi)
+        d(tau) is piecewise linear and increasing: solve on the segment between its breakpoints (the
+        breakpoints and their deflections are tabulated once per cap: this runs per joint per bus cycle)."""
+        table = self._table
+        if table is None or table[0] != cap_nm:
+            knots = sorted(
+                {-cap_nm, cap_nm, *(k for t in (self.t_s, self.t_x) for k in (-t, t) if t < cap_nm)}
+            )
+            table = self._table = (cap_nm, knots, [self.total(k) for k in knots])
+        _, taus, ds = table
+        if deflection <= ds[0]:
+            return taus[0]
+        for i in range(1, len(taus)):
+            d_hi = ds[i]
             if deflection <= d_hi:
+                d_lo = ds[i - 1]
                 if d_hi == d_lo:
-                    return lo
-                return lo + (hi - lo) * (deflection - d_lo) / (d_hi - d_lo)
-        return knots[-1]
+                    return taus[i - 1]
+                return taus[i - 1] + (taus[i] - taus[i - 1]) * (deflection - d_lo) / (d_hi - d_lo)
+        return taus[-1]
 
 
 class JointHardware:
@@ -137,11 +147,17 @@ class JointHardware:
         self.e_servo = [0.0] * n
         self.e_ext = [0.0] * n  # what the encoder does not see
         self.touching = [False] * n  # per joint: its arm touches the roof (set by SimCore each bus cycle)
+        self._sent = [0.0] * n  # the deflection in the target PyBullet has
         self._primed = False
 
     def target(self, j: int, goal_rad: float) -> float:
         """PyBullet's target for joint j when the app's goal is goal_rad."""
         return goal_rad - self.zero_offset_rad[j] + self.e_servo[j] + self.e_ext[j]
+
+    def sent_target(self, j: int, goal_rad: float) -> float:
+        """`target`, recorded as what PyBullet now has."""
+        self.sent(j)
+        return self.target(j, goal_rad)
 
     def encoder(self, j: int, q_true_rad: float, goal_rad: float) -> float:
         """The app-frame angle the encoder reports for the true joint angle (before quantization)."""
@@ -152,23 +168,29 @@ class JointHardware:
         load = ch.load_for(q_true_rad - (goal_rad - z), self.stall_nm[j])
         return q_true_rad - ch.unseen(load, True) + z
 
-    def update(self, tau_motor_nm: Sequence[float]) -> bool:
-        """Free joints' deflections follow their load (held while touching); True if a target moved."""
+    def update(self, tau_motor_nm: Sequence[float]) -> list[int]:
+        """Free joints' deflections follow their load (held while touching); the joints to re-send.
+
+        A target is re-sent to PyBullet only once it moved `RESEND_RAD` from the one sent (a PyBullet call
+        per joint and bus cycle would cost a quarter of the physics' time in hover)."""
         a = 1.0 if not self._primed else self.alpha
         self._primed = True
-        moved = False
+        resend: list[int] = []
         for j, tau_m in enumerate(tau_motor_nm):
             if self.touching[j]:
                 continue
             load = -tau_m
             ch = self.chain[j]
-            ds = a * (ch.seen(load) - self.e_servo[j])
-            dx = a * (ch.unseen(load, False) - self.e_ext[j])
-            if abs(ds) + abs(dx) > 1e-7:
-                self.e_servo[j] += ds
-                self.e_ext[j] += dx
-                moved = True
-        return moved
+            es = self.e_servo[j] + a * (ch.seen(load) - self.e_servo[j])
+            ex = self.e_ext[j] + a * (ch.unseen(load, False) - self.e_ext[j])
+            self.e_servo[j], self.e_ext[j] = es, ex
+            if abs(es + ex - self._sent[j]) > RESEND_RAD:
+                resend.append(j)
+        return resend
+
+    def sent(self, j: int) -> None:
+        """Joint j's target went to PyBullet with the present deflections."""
+        self._sent[j] = self.e_servo[j] + self.e_ext[j]
 
 
 class DelayLine(Generic[T]):
@@ -250,6 +272,8 @@ class AttitudeErrors:
     Roll and pitch come from the IMU: off by the level bias (a body-frame rotation). Yaw comes from the
     mocap rigid body, which is rotated against the body frame by the misalignment: the estimate's yaw is
     that rigid body's yaw, so its roll and pitch misalignment enter only through the yaw of a tilted body.
+    That yaw offset is refreshed at the mocap (position) rate, `mocap_sample`; `apply` runs at the
+    attitude rate and costs two quaternion products.
     """
 
     def __init__(self, hw: HardwareConfig) -> None:
@@ -257,10 +281,15 @@ class AttitudeErrors:
         self._mis = euler_quat(r, p, y)
         self._level = euler_quat(hw.level_bias_deg[0] * DEG, hw.level_bias_deg[1] * DEG, 0.0)
         self.on = hw.mocap_misalignment_deg != (0.0, 0.0, 0.0) or hw.level_bias_deg != (0.0, 0.0)
+        self._yaw_q: Quat = (math.cos(y / 2), 0.0, 0.0, math.sin(y / 2))
+
+    def mocap_sample(self, q_true: Quat) -> None:
+        """A new mocap sample: the yaw offset of the rigid body at this attitude."""
+        dyaw = yaw_of(_qmul(q_true, self._mis)) - yaw_of(q_true)
+        self._yaw_q = (math.cos(dyaw / 2), 0.0, 0.0, math.sin(dyaw / 2))
 
     def apply(self, q_true: Quat) -> Quat:
         if not self.on:
             return q_true
-        dyaw = yaw_of(_qmul(q_true, self._mis)) - yaw_of(q_true)
-        q = _qmul(_qmul((math.cos(dyaw / 2), 0.0, 0.0, math.sin(dyaw / 2)), q_true), self._level)
+        q = _qmul(_qmul(self._yaw_q, q_true), self._level)
         return q if q[0] >= 0.0 else (-q[0], -q[1], -q[2], -q[3])

@@ -125,7 +125,7 @@ class Servos:
                     self.body,
                     self.joints[j],
                     pb.POSITION_CONTROL,
-                    targetPosition=self.target[j] if hw is None else hw.target(j, self.target[j]),
+                    targetPosition=self.target[j] if hw is None else hw.sent_target(j, self.target[j]),
                     targetVelocity=0.0,
                     positionGain=self.kp,
                     velocityGain=1.0,
@@ -164,6 +164,7 @@ class Servos:
             amps = s[3] * c_i
             amps = amps + (IDLE_CURRENT_A if amps >= 0.0 else -IDLE_CURRENT_A) + na * r12[6 + j]
             cur.append(amps if hw is None else quantize(amps, self.lsb_a))
-        if hw is not None and hw.update([s[3] for s in st]):
-            self._dirty = [True] * 6  # the deflections moved the true targets
+        if hw is not None:
+            for j in hw.update([s[3] for s in st]):
+                self._dirty[j] = True  # the deflections moved the true target
         return qs, qds, cur

@@ -51,11 +51,13 @@ def test_level_bias_tilts_the_estimate_in_body_roll_and_pitch() -> None:
 def test_mocap_misalignment_enters_through_yaw_only() -> None:
     err = AttitudeErrors(HardwareConfig(mocap_misalignment_deg=(1.0, 1.0, 2.0)))
     level = euler_quat(0.0, 0.0, 0.3)
+    err.mocap_sample(level)
     q = err.apply(level)
     roll, pitch, yaw = quat_to_euler(q)
     assert roll == pytest.approx(0.0, abs=1e-12) and pitch == pytest.approx(0.0, abs=1e-12)
     assert (yaw - 0.3) / DEG == pytest.approx(2.0, abs=0.02)  # level body: the rigid body's yaw offset
     tilted = euler_quat(20.0 * DEG, 0.0, 0.3)
+    err.mocap_sample(tilted)  # the yaw offset is the mocap's, refreshed at its rate
     r2, _, y2 = quat_to_euler(err.apply(tilted))
     assert r2 == pytest.approx(20.0 * DEG, abs=1e-9)  # the IMU's roll is kept
     assert abs((y2 - 0.3) / DEG - 2.0) > 0.1  # tilted: roll/pitch misalignment couples into yaw

@@ -92,7 +92,7 @@ def test_a_touching_arm_holds_its_target_and_reads_the_chain_load() -> None:
     hw.update([0.0] * 6)
     hw.touching = [True] * 3 + [False] * 3
     before = list(hw.e_ext)
-    assert not hw.update([7.6] * 6) or hw.e_ext[:3] == before[:3]
+    assert all(j >= 3 for j in hw.update([7.6] * 6))  # only the free arm's targets move
     assert hw.e_ext[:3] == before[:3]
     goal = 0.5
     held = -1.0 * DEG  # the roof holds each joint 1 deg short of its goal
@@ -119,3 +119,13 @@ def test_the_contact_load_is_capped_at_stall() -> None:
     assert ch.load_for(0.02, 5.0) == pytest.approx(1.0)
     rigid = ChainJoint(0.0, 0.0, TAKE_UP_NM, 0.0, 0.0, 0.0)
     assert rigid.seen(rigid.load_for(0.01, 5.0)) == 0.0
+
+
+def test_targets_are_resent_only_when_they_moved_enough() -> None:
+    hw = joints(ext_stage_compliance_deg_per_nm=0.5)
+    assert hw.update([1.0] * 6) == [0, 2, 3, 5]  # the joints with a stage; q2 has none
+    for j in range(6):
+        hw.sent_target(j, 0.0)
+    assert hw.update([1.0] * 6) == []  # settled: no PyBullet call
+    assert hw.update([1.001] * 6) == []  # 0.5 deg/N m x 1 mN m x filter: far below RESEND_RAD
+    assert hw.update([1.5] * 6) == [0, 2, 3, 5]
