@@ -259,8 +259,9 @@ class SimCore:
         self._torque = (mx + dx + ex, my + dy + ey, mz + dz + ez)
 
     def _arms_touching(self, hw: JointHardware) -> None:
-        """Which arms touch the roof now: their joints take the compliant chain's contact load."""
-        touching = {self._roof_links.get(link) for link in self.world.touching_roof()}
+        """Which arms touch the roof or the ground now (stowed, the end-effectors rest on the ground):
+        their joints take the compliant chain's contact load."""
+        touching = {self._roof_links.get(link) for link in self.world.touching_anything()}
         for side, first in ARM_OFFSET.items():
             on = side in touching
             for j in range(first, first + 3):

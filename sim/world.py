@@ -283,6 +283,10 @@ class World:
         pts = pb.getContactPoints(bodyA=self.body, bodyB=self.roof_id, physicsClientId=self.cid)
         return tuple(cp[3] for cp in pts)
 
+    def touching_anything(self) -> tuple[int, ...]:
+        """Link indices touching the roof or the ground now (one query, for the hardware contact state)."""
+        return tuple(cp[3] for cp in pb.getContactPoints(bodyA=self.body, physicsClientId=self.cid))
+
     def _classify(self, link: int, point_pb: pf.Vec3) -> str:
         if link == -1:  # the base: the body box or one of the feet spheres (sim.urdf)
             pos, q = self.base_pose_pb()

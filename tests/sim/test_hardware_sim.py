@@ -155,3 +155,20 @@ def test_arms_resting_on_the_roof_do_not_chatter(vehicle) -> None:  # type: igno
             assert abs(reads[-1][j] - goal[j]) < 5.0 * DEG
     finally:
         core.close()
+
+
+@pytest.mark.parametrize("seed", [1101, 2001, 3001])
+def test_stowed_arms_on_the_ground_read_their_goal(vehicle, seed: int) -> None:  # type: ignore[no-untyped-def]
+    """Stowed, the end-effectors rest on the ground: a contact like the roof's. Treated as a free arm, the
+    stiff motor pushed to stall and the encoders stayed 5 deg off (the preflight waited for 0.02 rad)."""
+    sc = load_scenario("paper-11.3").model_copy(update={"hardware": load_scenario("hardware").hardware})
+    core = SimCore(vehicle, sc, seed=seed)
+    try:
+        for side, first in (("right", 0), ("left", 3)):
+            core.servos.command(first, vehicle.arms[side].stowed_q_rad, 1.0)
+        core.run_for(3.0)
+        q, goal = core.out_arms[-1][1], core.servos.target
+        assert core.joint_hw is not None and all(core.joint_hw.touching)
+        assert max(abs(a - b) for a, b in zip(q, goal, strict=True)) < 0.02
+    finally:
+        core.close()
