@@ -115,6 +115,9 @@ def test_ready_status_watchdog_and_no_watchdog_when_the_mission_stalls(
     expected = (t_stall - ready[0]) / (WATCHDOG_USEC / 2e6)
     assert len(flying) >= 0.4 * expected, (len(flying), expected)
     gaps = [b - a for a, b in itertools.pairwise(flying)]
+    # Wall clock on purpose: systemd's watchdog is wall time. The unit's WatchdogSec is 10 s; 1.0 s is a
+    # tenth of it, and 0.9 s above the 0.1 s ping period, where a loaded CI machine stalls a process for
+    # 20-370 ms (measured, tests/backends/feetech/conftest.py).
     assert gaps and max(gaps) < 1.0, gaps
     # Stalled: at most the one ping already due (heartbeats from just before the stall), then silence.
     during = [t for t in wd if t_stall + 0.25 < t < t_stall + stall_wall_s - 0.2]
@@ -160,6 +163,8 @@ def test_sigterm_on_the_ground_exits_0_at_once(notify_socket: tuple[str, socket.
     # The mission hangs in preflight (connecting) for a minute unless the signal stops it.
     run, msgs = fly(notify_socket, "--debug-stall-at", "0", "--debug-stall-for", "60", on_message=on_message)
     assert sent
+    # Wall clock on purpose (the user waits in wall time). Nothing is armed and torque-off answers at once,
+    # so the stop takes well under a second; 5 s leaves 10x the worst 370 ms stall of a loaded CI machine.
     assert time.monotonic() - sent[0] < 5.0
     assert run.returncode == 0, run.stderr[-2000:]
     s = json.loads(run.stdout)
