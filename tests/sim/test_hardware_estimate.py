@@ -6,13 +6,12 @@ import math
 
 import pytest
 
-from uamflight.model.frames import matrix_to_euler, quat_to_matrix
+from uamflight.model.frames import euler_to_quat, matrix_to_euler, quat_to_matrix
 from uamflight_sim.plant.hardware import (
     DEG,
     AttitudeErrors,
     DelayLine,
     PositionDelay,
-    euler_quat,
     quantize,
     yaw_of,
 )
@@ -20,7 +19,7 @@ from uamflight_sim.scenario.hardware import HardwareConfig
 
 
 def quat_to_euler(q: tuple[float, float, float, float]) -> tuple[float, float, float]:
-    return matrix_to_euler(quat_to_matrix(q))  # the app's convention: an independent check of euler_quat
+    return matrix_to_euler(quat_to_matrix(q))  # the app's convention: an independent check of euler_to_quat
 
 
 def test_delay_line_hands_out_the_sample_latency_old() -> None:
@@ -49,7 +48,7 @@ def test_current_lsb() -> None:
 
 def test_level_bias_tilts_the_estimate_in_body_roll_and_pitch() -> None:
     err = AttitudeErrors(HardwareConfig(level_bias_deg=(0.5, -0.3)))
-    q = err.apply(euler_quat(0.0, 0.0, 0.7))
+    q = err.apply(euler_to_quat(0.0, 0.0, 0.7))
     roll, pitch, yaw = quat_to_euler(q)
     assert roll == pytest.approx(0.5 * DEG, abs=1e-9)
     assert pitch == pytest.approx(-0.3 * DEG, abs=1e-9)
@@ -58,13 +57,13 @@ def test_level_bias_tilts_the_estimate_in_body_roll_and_pitch() -> None:
 
 def test_mocap_misalignment_enters_through_yaw_only() -> None:
     err = AttitudeErrors(HardwareConfig(mocap_misalignment_deg=(1.0, 1.0, 2.0)))
-    level = euler_quat(0.0, 0.0, 0.3)
+    level = euler_to_quat(0.0, 0.0, 0.3)
     err.mocap_sample(level)
     q = err.apply(level)
     roll, pitch, yaw = quat_to_euler(q)
     assert roll == pytest.approx(0.0, abs=1e-12) and pitch == pytest.approx(0.0, abs=1e-12)
     assert (yaw - 0.3) / DEG == pytest.approx(2.0, abs=0.02)  # level body: the rigid body's yaw offset
-    tilted = euler_quat(20.0 * DEG, 0.0, 0.3)
+    tilted = euler_to_quat(20.0 * DEG, 0.0, 0.3)
     err.mocap_sample(tilted)  # the yaw offset is the mocap's, refreshed at its rate
     r2, _, y2 = quat_to_euler(err.apply(tilted))
     assert r2 == pytest.approx(20.0 * DEG, abs=1e-9)  # the IMU's roll is kept
@@ -73,6 +72,6 @@ def test_mocap_misalignment_enters_through_yaw_only() -> None:
 
 
 def test_no_errors_is_the_identity() -> None:
-    q = euler_quat(0.1, -0.2, 1.0)
+    q = euler_to_quat(0.1, -0.2, 1.0)
     assert AttitudeErrors(HardwareConfig()).apply(q) is q
     assert math.isclose(sum(c * c for c in q), 1.0)

@@ -15,6 +15,7 @@ import pytest
 from pymavlink.dialects.v20 import common as mav
 
 from uamflight.backends.mavsdk.conversions import px4_mode
+from uamflight.model.frames import euler_to_quat
 from uamflight_sim.px4.modes import Mode
 from uamflight_sim.wire.mavlink.link import _SAMPLE_STREAMS, DEFAULT_INTERVAL_S
 from uamflight_sim.wire.mavlink.streams import (
@@ -30,18 +31,6 @@ from uamflight_sim.wire.mavlink.streams import (
 ROLL, PITCH, YAW = 0.1, -0.2, 0.7
 
 
-def _quat(roll: float, pitch: float, yaw: float) -> tuple[float, float, float, float]:
-    cr, sr = math.cos(roll / 2), math.sin(roll / 2)
-    cp, sp = math.cos(pitch / 2), math.sin(pitch / 2)
-    cy, sy = math.cos(yaw / 2), math.sin(yaw / 2)
-    return (
-        cr * cp * cy + sr * sp * sy,
-        sr * cp * cy - cr * sp * sy,
-        cr * sp * cy + sr * cp * sy,
-        cr * cp * sy - sr * sp * cy,
-    )
-
-
 SNAP = AutopilotSnapshot(
     t_s=12.3456,
     est_t_s=12.34,
@@ -49,7 +38,7 @@ SNAP = AutopilotSnapshot(
     armed=True,
     landed=False,
     failsafe=False,
-    q_wxyz=_quat(ROLL, PITCH, YAW),
+    q_wxyz=euler_to_quat(ROLL, PITCH, YAW),
     pos_ned_m=(1.0, -2.0, -1.5),
     vel_ned_m_s=(0.1, 0.2, -0.3),
     acc_ned_m_s2=(0.0, 0.0, 0.0),

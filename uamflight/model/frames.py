@@ -77,6 +77,34 @@ def matrix_to_quat(R: FloatArray) -> tuple[float, float, float, float]:
     return float(w), float(x), float(y), float(z)
 
 
+Quat = tuple[float, float, float, float]
+
+
+def quat_mul(a: Quat, b: Quat) -> Quat:
+    """Hamilton product a * b of (w, x, y, z) quaternions, in plain scalars (a hot path of the simulator)."""
+    aw, ax, ay, az = a
+    bw, bx, by, bz = b
+    return (
+        aw * bw - ax * bx - ay * by - az * bz,
+        aw * bx + ax * bw + ay * bz - az * by,
+        aw * by - ax * bz + ay * bw + az * bx,
+        aw * bz + ax * by - ay * bx + az * bw,
+    )
+
+
+def euler_to_quat(roll: float, pitch: float, yaw: float) -> Quat:
+    """ZYX (yaw, pitch, roll) Euler angles [rad] -> unit quaternion (w, x, y, z), as euler_to_matrix."""
+    cr, sr = math.cos(roll / 2), math.sin(roll / 2)
+    cp, sp = math.cos(pitch / 2), math.sin(pitch / 2)
+    cy, sy = math.cos(yaw / 2), math.sin(yaw / 2)
+    return (
+        cr * cp * cy + sr * sp * sy,
+        sr * cp * cy - cr * sp * sy,
+        cr * sp * cy + sr * cp * sy,
+        cr * cp * sy - sr * sp * cy,
+    )
+
+
 def wrap_pi(a: float) -> float:
     """Angle wrapped to [-pi, pi)."""
     return (a + math.pi) % (2.0 * math.pi) - math.pi

@@ -35,6 +35,7 @@ from typing import Generic, TypeVar
 
 import numpy as np
 
+from uamflight.model.frames import euler_to_quat, quat_mul
 from uamflight_sim.scenario.hardware import HardwareConfig
 
 T = TypeVar("T")
@@ -239,30 +240,6 @@ def quantize(value: float, lsb: float) -> float:
     return value if lsb == 0.0 else round(value / lsb) * lsb
 
 
-def _qmul(a: Quat, b: Quat) -> Quat:
-    aw, ax, ay, az = a
-    bw, bx, by, bz = b
-    return (
-        aw * bw - ax * bx - ay * by - az * bz,
-        aw * bx + ax * bw + ay * bz - az * by,
-        aw * by - ax * bz + ay * bw + az * bx,
-        aw * bz + ax * by - ay * bx + az * bw,
-    )
-
-
-def euler_quat(roll: float, pitch: float, yaw: float) -> Quat:
-    """ZYX (yaw, pitch, roll) Euler angles [rad] -> unit quaternion (w, x, y, z)."""
-    cr, sr = math.cos(roll / 2), math.sin(roll / 2)
-    cp, sp = math.cos(pitch / 2), math.sin(pitch / 2)
-    cy, sy = math.cos(yaw / 2), math.sin(yaw / 2)
-    return (
-        cr * cp * cy + sr * sp * sy,
-        sr * cp * cy - cr * sp * sy,
-        cr * sp * cy + sr * cp * sy,
-        cr * cp * sy - sr * sp * cy,
-    )
-
-
 def yaw_of(q: Quat) -> float:
     w, x, y, z = q
     return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
@@ -280,18 +257,18 @@ class AttitudeErrors:
 
     def __init__(self, hw: HardwareConfig) -> None:
         r, p, y = (v * DEG for v in hw.mocap_misalignment_deg)
-        self._mis = euler_quat(r, p, y)
-        self._level = euler_quat(hw.level_bias_deg[0] * DEG, hw.level_bias_deg[1] * DEG, 0.0)
+        self._mis = euler_to_quat(r, p, y)
+        self._level = euler_to_quat(hw.level_bias_deg[0] * DEG, hw.level_bias_deg[1] * DEG, 0.0)
         self.on = hw.mocap_misalignment_deg != (0.0, 0.0, 0.0) or hw.level_bias_deg != (0.0, 0.0)
         self._yaw_q: Quat = (math.cos(y / 2), 0.0, 0.0, math.sin(y / 2))
 
     def mocap_sample(self, q_true: Quat) -> None:
         """A new mocap sample: the yaw offset of the rigid body at this attitude."""
-        dyaw = yaw_of(_qmul(q_true, self._mis)) - yaw_of(q_true)
+        dyaw = yaw_of(quat_mul(q_true, self._mis)) - yaw_of(q_true)
         self._yaw_q = (math.cos(dyaw / 2), 0.0, 0.0, math.sin(dyaw / 2))
 
     def apply(self, q_true: Quat) -> Quat:
         if not self.on:
             return q_true
-        q = _qmul(_qmul(self._yaw_q, q_true), self._level)
+        q = quat_mul(quat_mul(self._yaw_q, q_true), self._level)
         return q if q[0] >= 0.0 else (-q[0], -q[1], -q[2], -q[3])

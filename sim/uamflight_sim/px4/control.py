@@ -18,6 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from uamflight.config.vehicle import VehicleConfig
+from uamflight.model.frames import quat_mul
 from uamflight.model.rotors import max_thrust_n, mixer
 
 G = 9.81
@@ -63,17 +64,6 @@ class Px4Params:
 
 def _lpf_alpha(cutoff_hz: float, dt_s: float) -> float:
     return 1.0 - math.exp(-2.0 * math.pi * cutoff_hz * dt_s)
-
-
-def quat_mul(a: Quat, b: Quat) -> Quat:
-    aw, ax, ay, az = a
-    bw, bx, by, bz = b
-    return (
-        aw * bw - ax * bx - ay * by - az * bz,
-        aw * bx + ax * bw + ay * bz - az * by,
-        aw * by - ax * bz + ay * bw + az * bx,
-        aw * bz + ax * by - ay * bx + az * bw,
-    )
 
 
 def quat_conj(q: Quat) -> Quat:
