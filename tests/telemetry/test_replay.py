@@ -98,16 +98,7 @@ def _synthetic_log(path: Path, vehicle: VehicleConfig) -> None:
     f_push = np.linalg.solve(A, A @ (k * hover) + np.array([0.0, -0.6, 0.0, 0.0]))
     push = f_push / k
     q = {"right": (1.047, 0.0, 1.6), "left": (-1.047, 0.0, -1.6)}
-    joints = {
-        s: JointsMsg(
-            q_rad=q[s],
-            qdot_rad_s=(0, 0, 0),
-            current_a=(0, 0, 0),
-            temperature_c=(30, 30, 30),
-            fault_flags=(0, 0, 0),
-        )
-        for s in q
-    }
+    joints = _still_joints(q)
     with FlightLog(path) as log:
         for i in range(1500):
             t = 10.0 + i * 0.004
@@ -157,16 +148,7 @@ def _touch_log(path: Path, vehicle: VehicleConfig, q_wxyz: tuple[float, float, f
         tau = np.cross(forward_kinematics(q_s, vehicle.arms[s]), -np.asarray(probe_direction(probing, s)))
         tau *= 0.6 / np.linalg.norm(tau)
         push[s] = np.linalg.solve(A, A @ (k * hover) + np.concatenate([[0.0], -tau])) / k
-    js = {
-        s: JointsMsg(
-            q_rad=q[s],
-            qdot_rad_s=(0, 0, 0),
-            current_a=(0, 0, 0),
-            temperature_c=(30, 30, 30),
-            fault_flags=(0, 0, 0),
-        )
-        for s in q
-    }
+    js = _still_joints(q)
     with FlightLog(path) as log:
         for i in range(2000):
             t = 10.0 + i * 0.004
@@ -196,3 +178,17 @@ def test_mcap_replay_localizes_as_the_flight_left_arm_mirrored_and_the_horizonta
     assert all(c["angle_deg"] < 1.0 for c in r["contacts"])  # the torque is the virtual moment itself
     n = r["surface"]["normal_ned"]
     assert abs(n[0]) < 1e-4  # the plane holds the horizontal body x axis (north), not the pitched one
+
+
+def _still_joints(q: dict[str, tuple[float, float, float]]) -> dict[str, JointsMsg]:
+    """Each arm held still at its joint angles, as the flight log records it."""
+    return {
+        s: JointsMsg(
+            q_rad=q_s,
+            qdot_rad_s=(0, 0, 0),
+            current_a=(0, 0, 0),
+            temperature_c=(30, 30, 30),
+            fault_flags=(0, 0, 0),
+        )
+        for s, q_s in q.items()
+    }
