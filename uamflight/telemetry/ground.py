@@ -191,7 +191,10 @@ class GroundStation:
         raise TelemetryError(f"no reply to {name!r} from vehicle {self.vehicle_id!r} within {timeout_s} s")
 
     def wait_for(self, predicate: Callable[[StoreSnapshot], bool], timeout_s: float) -> bool:
-        """Poll the store until `predicate(snapshot)` holds (tests, scripts); False on timeout."""
+        """Poll the store until `predicate(snapshot)` holds (tests, scripts); False on timeout.
+
+        Wall time on purpose: the ground station is another process on the real network; it never runs
+        on the vehicle's (sim) clock."""
         deadline = time.monotonic() + timeout_s
         while time.monotonic() < deadline:
             if predicate(self.store.snapshot()):

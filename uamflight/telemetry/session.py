@@ -92,7 +92,8 @@ def open_session(cfg: zenoh.Config, connect: Sequence[str], timeout_s: float) ->
         raise TelemetryError(why if connect else f"cannot open the Zenoh session: {exc}") from exc
     if not connect:
         return session
-    # Start-up only (not a control decision): poll for the transport to come up.
+    # Start-up only (not a control decision), and wall time on purpose: the Zenoh transport is a real
+    # network connection whatever clock the mission runs on (in SITL the publisher opens in a thread).
     deadline = time.monotonic() + timeout_s
     while not session.info.peers_zid() and not session.info.routers_zid():
         if time.monotonic() > deadline:

@@ -217,6 +217,8 @@ class FeetechEmulator:
             except OSError:
                 return  # fd closed under us by stop()
             with self.lock:
+                # Wall time on purpose: this stands in for servos on a real bus (the bench, `servo emulate`,
+                # the wire-level world), which move in real time whatever clock the app runs on.
                 now = time.monotonic()
                 for s in self._servos.values():
                     s.step(now - self._last_step)
