@@ -72,24 +72,9 @@ def run(args: argparse.Namespace) -> int:
         return _run_wire(args)
     if args.port is not None:
         return _usage_error("--port needs --wire")
-    try:
-        from uamflight_sim.inprocess.run import run_sim
-    except ImportError as exc:
-        print(f"uamflight sim: needs the simulator (pip install 'uamflight[sim]'): {exc}", file=sys.stderr)
-        return 1
-    report = run_sim(
-        scenario=args.scenario,
-        slope_deg=args.slope,
-        roof_heading_deg=args.roof_heading,
-        seed=args.seed,
-        mode_3d=args.mode_3d,
-        gui=args.gui,
-        vehicle_path=args.vehicle,
-        mission_path=args.mission,
-        max_wall_s=args.max_wall_s,
-        live=None if args.json else _print_phase,
-        options=_options(args),
-    )
+    from uamflight_sim.inprocess.run import run_sim
+
+    report = run_sim(**_run_kwargs(args), gui=args.gui)
     return _finish(args, report)
 
 
@@ -120,29 +105,30 @@ def _options(args: argparse.Namespace) -> Any:
     )
 
 
+def _run_kwargs(args: argparse.Namespace) -> dict[str, Any]:
+    """What an in-process and a wire run take alike from the command line."""
+    return {
+        "scenario": args.scenario,
+        "slope_deg": args.slope,
+        "roof_heading_deg": args.roof_heading,
+        "seed": args.seed,
+        "mode_3d": args.mode_3d,
+        "vehicle_path": args.vehicle,
+        "mission_path": args.mission,
+        "max_wall_s": args.max_wall_s,
+        "live": None if args.json else _print_phase,
+        "options": _options(args),
+    }
+
+
 def _run_wire(args: argparse.Namespace) -> int:
     if args.gui:
         return _usage_error("--gui is not available with --wire")
     if args.port is not None and not 1024 <= args.port <= 65535:
         return _usage_error("--port must be within 1024..65535")
-    try:
-        from uamflight_sim.wire.run import run_wire
-    except ImportError as exc:
-        print(f"uamflight sim: needs the simulator (pip install 'uamflight[sim]'): {exc}", file=sys.stderr)
-        return 1
-    report = run_wire(
-        scenario=args.scenario,
-        slope_deg=args.slope,
-        roof_heading_deg=args.roof_heading,
-        seed=args.seed,
-        mode_3d=args.mode_3d,
-        vehicle_path=args.vehicle,
-        mission_path=args.mission,
-        max_wall_s=args.max_wall_s,
-        live=None if args.json else _print_phase,
-        port=args.port,
-        options=_options(args),
-    )
+    from uamflight_sim.wire.run import run_wire
+
+    report = run_wire(**_run_kwargs(args), port=args.port)
     return _finish(args, report)
 
 
