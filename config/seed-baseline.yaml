@@ -1,25 +1,35 @@
 # The seed system as a baseline (issue 16, item 2): config/mission.yaml with the authors' method where
-# their flight code differs from ours (shared notes/seed-system.md, notes/hardware-errors.md section 0).
+# their flight code differs from ours (shared notes/seed-system.md, notes/hardware-errors.md section 0,
+# and their mission director md_flight_mission.py at mbrummelhuis/manipulator_assisted_landing 488db55).
 # `uamflight sim --mission config/seed-baseline.yaml`, `uamflight campaign FILE --mission ...`.
 # Only the keys marked "SEED:" differ from config/mission.yaml (tests/mission/test_seed_baseline.py
 # checks that). Everything else is our pipeline: the observer is ours (the correct discrete momentum
-# observer with its bias calibration, not the seed's unit-gain sum), and the probing start points are ours
-# (the seed's lie inside the workspace's inner hole).
+# observer with its bias calibration, not the seed's unit-gain sum), arms probe one at a time (the seed
+# strokes both together; the uphill arm touches first there), and a stroke ends 2 cm inside full reach.
 takeoff_altitude_m: 1.1            # seed mission
 
 approach:
   # Probing start above the roof, world NED [m] (SITL scenarios override it with the roof's place).
   probe_start_ned_m: [1.0, 0.0, -1.5]
   yaw_deg: 0.0
+  # The seed probes at one fixed altitude (contact_altitude -0.8 m in the lab) and its planner does not
+  # see the vehicle move between two contacts: a search step between them enters as step/baseline
+  # (0.1 m over 0.8 m: 7 deg). From 0.35 m above the roof's centre both of its arms reach the paper's
+  # three roofs (downhill to the right, as in paper-*.yaml) at that one altitude, as they did in the
+  # lab (9/9 landings). ASSUMPTION: the lab roof's height is not documented.
+  above_roof_m: 0.35                  # SEED: a fixed probing altitude the roof was set up for
 
 probing:
-  direction_body: [0.0, -0.2, 1.0]   # down, slightly inward; mirrored in y for the left arm
+  direction_body: [0.0, -0.2, 1.0]   # down, slightly toward body -y
+  mirror_left: false                  # SEED: both arms advance along the same body direction
   speed_m_s: 0.05                     # seed: 0.05 (0.01 in another version)
-  # Stroke start points. The seed's (0, +-0.35, 0.1) lies inside the inner hole of the workspace
-  # (0.455 m from the pivot in the pivot plane), so we start further out and lower.
-  start_body_m:
-    right: [0.0, 0.40, 0.25]
-    left: [0.0, -0.40, 0.25]
+  # Stroke start points: where the seed's arms really start. Its nominal (0, +-0.35, 0.1), turned
+  # about x by the probing direction's 11.3 deg, lies inside the workspace's inner hole (0.456 m from
+  # the pivot); its IK solution there needs |q3| = 2.19 rad, the controller clips q3 to 1.85, and the
+  # stroke starts from the measured pose (md_flight_mission.py: xyz_setpoint = FK(positions)).
+  start_body_m:                       # SEED: (0, 0.414, 0.192), (0, -0.456, 0.018), just outside the hole
+    right: [0.0, 0.415, 0.193]
+    left: [0.0, -0.457, 0.018]
   pose_q_rad:
     right: [1.0472, 0.0, 1.6]         # (pi/3, 0, 1.6)
     left: [-1.0472, 0.0, -1.6]
@@ -40,7 +50,10 @@ search:
 
 after_contact:
   climb_m: 0.4                        # seed: climb 0.4 m
-  raise_arm_m: 0.2                    # seed: raise the contacted arm 0.2 m (at least, here)
+  # The seed lifts the arm to 0.2 m above its nominal start, not above the contact; from its start
+  # near body level (the left arm's at 0.02 m) the raised pose is only 0.10-0.17 m above a contact made
+  # early in the stroke. The 0.4 m climb clears the roof first.
+  raise_arm_m: 0.05                   # SEED: the raised pose clears the contact by this much at least
   raised_q_rad:                       # arm up and to its side: clears a 45 deg roof on the uphill side
     right: [0.35, 0.0, 0.5]
     left: [-0.35, 0.0, -0.5]

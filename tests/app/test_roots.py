@@ -53,12 +53,11 @@ async def test_the_sim_config_opens_the_in_process_world_and_its_mission_config(
             coro.close()
     assert list(helpers) == ["sim.physics"]
     assert be.hold_torque is False
-    from uamflight_sim.inprocess.sitl import PROBE_HEIGHT_ABOVE_ROOF_M
     from uamflight_sim.scenario import Scenario
 
     cx, cy, cz = Scenario().roof.center_ned_m
     assert be.mission_config(mission).approach.probe_start_ned_m == pytest.approx(
-        (cx, cy, cz - PROBE_HEIGHT_ABOVE_ROOF_M)
+        (cx, cy, cz - mission.approach.above_roof_m)
     )
 
 

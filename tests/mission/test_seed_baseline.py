@@ -16,7 +16,11 @@ from uamflight.mission.runner import Mission
 
 # The keys the seed baseline changes, and to what (documented in the file, "SEED:").
 SEED_KEYS: dict[str, Any] = {
+    "approach.above_roof_m": 0.35,
+    "probing.mirror_left": False,
+    "probing.start_body_m": {"right": (0.0, 0.415, 0.193), "left": (0.0, -0.457, 0.018)},
     "probing.confirm_s": 0.0,
+    "after_contact.raise_arm_m": 0.05,
     "probing.blocked_lag_m": 0.0,
     "mode_3d.enabled": "off",
     "detector.threshold_nm": 0.75,

@@ -118,6 +118,15 @@ def test_probe_direction_is_unit_and_mirrored_for_the_left_arm(mission: MissionC
     assert r[1] != 0.0  # else the mirror would not show
 
 
+def test_probe_direction_is_the_same_for_both_arms_without_the_mirror(mission: MissionConfig) -> None:
+    same = mission.probing.model_copy(update={"mirror_left": False})
+    assert (
+        probe_direction(same, "left")
+        == probe_direction(same, "right")
+        == probe_direction(mission.probing, "right")
+    )
+
+
 def _event_of(side: str, vehicle: VehicleConfig, mission: MissionConfig) -> ContactEvent:
     """The torque of a touch on a still `side` end-effector: its virtual moment p_e x (-probing dir)."""
     p_e = forward_kinematics(Q[side], vehicle.arms[side])

@@ -139,6 +139,11 @@ class ProbingConfig(Strict):
     """Probing: arms to the probing pose, end-effectors advance along a body direction."""
 
     direction_body: Dir3 = Field(default=(0.0, -0.2, 1.0), description="advance direction, body FRD [-]")
+    mirror_left: bool = Field(
+        default=True,
+        description="the left arm advances along direction_body mirrored in y (the seed drove both arms "
+        "along the same body direction)",
+    )
     speed_m_s: float = Field(default=0.05, gt=0.0, le=1.0, description="end-effector speed [m/s]")
     start_body_m: dict[Literal["right", "left"], Vec3] = Field(
         # The seed's (0, +-0.35, 0.1) lies inside the workspace's inner hole (0.455 m from the pivot).
@@ -206,9 +211,21 @@ class AfterContactConfig(Strict):
     )
 
 
+DEFAULT_ABOVE_ROOF_M = 0.8
+
+
 class ApproachConfig(Strict):
     probe_start_ned_m: Vec3 = Field(default=(1.0, 0.0, -1.5), description="probing start, world NED [m]")
     yaw_deg: float = Field(default=0.0, ge=-360.0, le=360.0, description="heading while probing [deg]")
+    # Where the roof's place is known (the SITL's scenarios) the probing start is put this high above its
+    # centre instead of probe_start_ned_m. 0.8 m clears a 45 deg roof with the probing pose (0.52 m at the
+    # uphill end-effector); the search pattern comes down from there.
+    above_roof_m: float = Field(
+        default=DEFAULT_ABOVE_ROOF_M,
+        ge=0.1,
+        le=3.0,
+        description="probing start above a known roof's centre [m]",
+    )
 
 
 class Mode3DConfig(Strict):

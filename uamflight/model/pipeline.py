@@ -26,9 +26,9 @@ GyroStep = tuple[bool, Vec3f, ContactEvent | None, bool | None]
 
 
 def probe_direction(cfg: ProbingConfig, side: ArmSide) -> Vec3f:
-    """Unit probing direction for one arm: the configured one, mirrored in y for the left arm."""
+    """Unit probing direction for one arm: the configured one, mirrored in y for the left arm (if set)."""
     dx, dy, dz = cfg.direction_body
-    if side == "left":
+    if side == "left" and cfg.mirror_left:
         dy = -dy
     n = math.sqrt(dx * dx + dy * dy + dz * dz)
     return (dx / n, dy / n, dz / n)

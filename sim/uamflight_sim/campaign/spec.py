@@ -21,6 +21,7 @@ from pydantic import Field, ValidationError, model_validator
 
 from uamflight.config.base import Strict
 from uamflight.config.loader import format_validation, load_model, read_yaml
+from uamflight.config.mission import DEFAULT_ABOVE_ROOF_M
 from uamflight.errors import ConfigError
 from uamflight_sim.scenario import SCENARIO_DIR, Scenario, load_scenario
 
@@ -211,14 +212,10 @@ def _set_key(d: dict[str, Any], key: str, value: Any) -> None:
 
 
 def _default_probe_start(sc: dict[str, Any]) -> list[float]:
-    from uamflight_sim.inprocess.run import (
-        PROBE_HEIGHT_ABOVE_ROOF_M,  # lazy: spec stays pure (the run imports the physics)
-    )
-
     if sc.get("probe_start_ned_m") is not None:
         return list(sc["probe_start_ned_m"])
     cx, cy, cz = Scenario.model_validate(sc).roof.center_ned_m
-    return [cx, cy, cz - PROBE_HEIGHT_ABOVE_ROOF_M]
+    return [cx, cy, cz - DEFAULT_ABOVE_ROOF_M]
 
 
 def _apply(base: dict[str, Any], overrides: dict[str, Any]) -> dict[str, Any]:

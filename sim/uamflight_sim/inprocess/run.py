@@ -30,11 +30,10 @@ from uamflight.reasons import Reason
 from uamflight.runtime import PortsHook, fly, open_outputs
 from uamflight.service import Lifecycle
 from uamflight_sim.inprocess.backend import SimBackend
-from uamflight_sim.inprocess.sitl import PROBE_HEIGHT_ABOVE_ROOF_M, mission_for
+from uamflight_sim.inprocess.sitl import mission_for
 from uamflight_sim.scenario import Scenario, load_scenario
 
 __all__ = [
-    "PROBE_HEIGHT_ABOVE_ROOF_M",  # the campaign's scenario checks read it here
     "ContactEpisodes",
     "RunOptions",
     "SimReport",

@@ -15,18 +15,18 @@ from uamflight.config import MissionConfig, VehicleConfig
 from uamflight_sim.inprocess.backend import SimBackend
 from uamflight_sim.scenario import Scenario
 
-# Default probing start above the roof's top-surface centre: high enough that the arms' probing pose
-# clears a 45 deg roof on the uphill side (0.52 m at the end-effector); the search pattern comes down.
-PROBE_HEIGHT_ABOVE_ROOF_M = 0.8
-
 
 def mission_for(scenario: Scenario, cfg: MissionConfig, mode_3d: str | None) -> MissionConfig:
-    """The mission config with the scenario's probing start (above the roof) and an optional 3-D mode."""
+    """The mission config with the scenario's probing start and an optional 3-D mode.
+
+    The start is the scenario's own if it has one, else the mission's `approach.above_roof_m` above the
+    roof's top-surface centre (the operator who knows where the roof is).
+    """
     if scenario.probe_start_ned_m is not None:
         start = scenario.probe_start_ned_m
     else:
         cx, cy, cz = scenario.roof.center_ned_m
-        start = (cx, cy, cz - PROBE_HEIGHT_ABOVE_ROOF_M)
+        start = (cx, cy, cz - cfg.approach.above_roof_m)
     approach = cfg.approach.model_copy(update={"probe_start_ned_m": start, "yaw_deg": scenario.start.yaw_deg})
     update: dict[str, Any] = {"approach": approach}
     if mode_3d is not None:
