@@ -18,6 +18,9 @@ approach:
   # three roofs (downhill to the right, as in paper-*.yaml) at that one altitude, as they did in the
   # lab (9/9 landings). ASSUMPTION: the lab roof's height is not documented.
   above_roof_m: 0.35                  # SEED: a fixed probing altitude the roof was set up for
+  # There the stowed uphill foot (0.45 m out, 0.11 m down) would be in a 30.5 deg roof: the seed moved
+  # its arms to the probing start at take-off altitude, then flew to the probing location.
+  arms_out: before_crossing           # SEED: arms unfold above the take-off point
 
 probing:
   direction_body: [0.0, -0.2, 1.0]   # down, slightly toward body -y
@@ -26,10 +29,12 @@ probing:
   # Stroke start points: where the seed's arms really start. Its nominal (0, +-0.35, 0.1), turned
   # about x by the probing direction's 11.3 deg, lies inside the workspace's inner hole (0.456 m from
   # the pivot); its IK solution there needs |q3| = 2.19 rad, the controller clips q3 to 1.85, and the
-  # stroke starts from the measured pose (md_flight_mission.py: xyz_setpoint = FK(positions)).
-  start_body_m:                       # SEED: (0, 0.414, 0.192), (0, -0.456, 0.018), just outside the hole
-    right: [0.0, 0.415, 0.193]
-    left: [0.0, -0.457, 0.018]
+  # stroke starts from the measured pose (md_flight_mission.py: xyz_setpoint = FK(positions)): that is
+  # (0, 0.414, 0.192) and (0, -0.456, 0.018). We take the same q1 with |q3| = 1.78 rad, 4 deg inside the
+  # stop: a joint zero error (1 deg std on the hardware profile) must not put the true goal past it.
+  start_body_m:                       # SEED: the seed's start at |q3| = 1.78 (q1 1.392 and -0.997)
+    right: [0.0, 0.4326, 0.1932]
+    left: [0.0, -0.4736, 0.0119]
   pose_q_rad:
     right: [1.0472, 0.0, 1.6]         # (pi/3, 0, 1.6)
     left: [-1.0472, 0.0, -1.6]

@@ -130,3 +130,40 @@ def test_no_touchdown_while_the_vehicle_follows_its_setpoint(
     assert isinstance(exc, TimeoutError)
     assert w.flight.called("land") == [] and not m.result.touched_down
     assert w.flight.state().pos_ned_m[2] == pytest.approx(target[2] + 0.3, abs=1e-6)
+
+
+@pytest.mark.parametrize("arms_out", ["at_start", "before_crossing"])
+def test_approach_unfolds_the_arms_where_configured(
+    vehicle: VehicleConfig, mission: MissionConfig, arms_out: str
+) -> None:
+    approach = mission.approach.model_copy(
+        update={"arms_out": arms_out, "probe_start_ned_m": (2.0, 0.0, -1.2)}
+    )
+    bias = mission.observer.bias_calibration.model_copy(update={"enabled": False})
+    observer = mission.observer.model_copy(update={"bias_calibration": bias})
+    cfg = mission.model_copy(update={"approach": approach, "observer": observer})
+    w, m = _setup(vehicle, cfg)
+    w.flight.put_in_air((0.0, 0.0, -1.1))
+    m.io.guidance.hold_here()
+    first_command: list[tuple[float, float]] = []  # vehicle north [m] when the arms got their first goal
+    command = w.arms.command
+
+    def watch(side: str, q_rad: tuple[float, float, float], speed_rad_s: float) -> None:
+        if not first_command:
+            first_command.append((w.flight.pos_ned_m[0], w.flight.pos_ned_m[2]))
+        command(side, q_rad, speed_rad_s)  # type: ignore[arg-type]
+
+    w.arms.command = watch  # type: ignore[assignment, method-assign]
+
+    async def enabled_then_approach() -> None:
+        await w.arms.enable()  # preflight's part
+        await phases.approach(m.io, m.arms, m.pipeline, m.record, cfg)
+
+    _run(w, m, enabled_then_approach)
+    north_m, down_m = first_command[0]
+    if arms_out == "at_start":
+        assert north_m == pytest.approx(2.0, abs=0.06)
+    else:  # above the take-off point, at the crossing height (the higher of here and the start)
+        assert north_m == pytest.approx(0.0, abs=0.06) and down_m == pytest.approx(-1.2, abs=0.06)
+    for s in ("right", "left"):
+        assert m.arms.ee_body(s) == pytest.approx(cfg.probing.start_body_m[s], abs=0.01)  # type: ignore[arg-type]

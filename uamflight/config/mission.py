@@ -226,6 +226,11 @@ class ApproachConfig(Strict):
         le=3.0,
         description="probing start above a known roof's centre [m]",
     )
+    arms_out: Literal["at_start", "before_crossing"] = Field(
+        default="at_start",
+        description="where the arms unfold: at the probing start, or above the take-off point before "
+        "flying across to it (the seed's order)",
+    )
 
 
 class Mode3DConfig(Strict):

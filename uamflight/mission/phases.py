@@ -65,7 +65,11 @@ async def takeoff(io: VehicleIO, cfg: MissionConfig) -> None:
 async def approach(
     io: VehicleIO, arms: ArmMotion, pipeline: Pipeline, record: MissionRecord, cfg: MissionConfig
 ) -> None:
-    """Fly to the probing start (climb first, then across), arms to the probing pose, zero the bias."""
+    """Fly to the probing start (climb first, then across), arms to the probing pose, zero the bias.
+
+    The arms unfold at the probing start, or (approach.arms_out "before_crossing", as the seed did)
+    above the take-off point: a probing start low over the roof then never has the stowed arms there.
+    """
     t = cfg.timeouts
     start = cfg.approach.probe_start_ned_m
     yaw = math.radians(cfg.approach.yaw_deg)
@@ -74,23 +78,31 @@ async def approach(
         here = io.flight.state().pos_ned_m
         cruise_z = min(here[2], start[2])
         await io.goto((here[0], here[1], cruise_z), yaw, tol, t.approach_s)
+        if cfg.approach.arms_out == "before_crossing":
+            await _arms_to_probing_start(arms, cfg)
         await io.goto((start[0], start[1], cruise_z), yaw, tol, t.approach_s)
         await io.goto(start, yaw, tol, t.approach_s)
-        await arms.move_joints(dict(cfg.probing.pose_q_rad), timeout_s=t.approach_s)
-        starts: dict[ArmSide, Vec3] = {}
-        for s in ARM_SIDES:
-            q = arms.ik(s, cfg.probing.start_body_m[s])
-            if q is None:
-                raise MissionAborted(
-                    Reason.PROBE_START_UNREACHABLE, f"{s} probing start point is outside the workspace"
-                )
-            starts[s] = q
-        await arms.move_joints(starts, timeout_s=t.approach_s)
+        if cfg.approach.arms_out == "at_start":
+            await _arms_to_probing_start(arms, cfg)
         # Settle, then average the residual in this held pose: the bias of this pose, this battery.
         await io.wait(1.0)
         if cfg.observer.bias_calibration.enabled:
             window = cfg.observer.bias_calibration.window_s
             record.result.bias_nm = await pipeline.calibrate_bias(window, io.wait)
+
+
+async def _arms_to_probing_start(arms: ArmMotion, cfg: MissionConfig) -> None:
+    timeout_s = cfg.timeouts.approach_s
+    await arms.move_joints(dict(cfg.probing.pose_q_rad), timeout_s=timeout_s)
+    starts: dict[ArmSide, Vec3] = {}
+    for s in ARM_SIDES:
+        q = arms.ik(s, cfg.probing.start_body_m[s])
+        if q is None:
+            raise MissionAborted(
+                Reason.PROBE_START_UNREACHABLE, f"{s} probing start point is outside the workspace"
+            )
+        starts[s] = q
+    await arms.move_joints(starts, timeout_s=timeout_s)
 
 
 def estimate_plane(io: VehicleIO, record: MissionRecord, vehicle: VehicleConfig, cfg: MissionConfig) -> Plane:
