@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from uamflight.config import VehicleConfig
-from uamflight_sim.physics.urdf import SimVehicleParams, build_urdf
+from uamflight_sim.physics.urdf import STOP_BEYOND_LIMIT_RAD, SimVehicleParams, build_urdf
 from uamflight_sim.physics.world import sim_params
 from uamflight_sim.scenario import Scenario
 
@@ -67,7 +67,9 @@ def test_joints_sit_at_the_pivots_and_link_tips(vehicle: VehicleConfig) -> None:
         for k, lim in enumerate(arm.limits):
             limit = j[f"{side}_q{k + 1}"].find("limit")
             assert limit is not None
-            assert float(limit.attrib["lower"]) == lim.min_rad and float(limit.attrib["upper"]) == lim.max_rad
+            # The mechanical stops: the configured limits plus the margin a zero error needs.
+            assert float(limit.attrib["lower"]) == lim.min_rad - STOP_BEYOND_LIMIT_RAD
+            assert float(limit.attrib["upper"]) == lim.max_rad + STOP_BEYOND_LIMIT_RAD
         # The end-effector sphere at l3's tip, with the configured radius.
         spheres = root.findall(f"link[@name='{side}_l3']/collision")
         ee = [c for c in spheres if c.find("geometry/sphere") is not None]

@@ -25,6 +25,13 @@ from uamflight.config.vehicle import VehicleConfig
 #: Radius of the collision capsules of links 2 and 3 [m] (the tubes of the real arm).
 LINK_RADIUS_M = 0.01
 
+#: The joints' mechanical stops lie this far beyond the configured (software) limits [rad]. The app's
+#: limits are in its own frame, which a joint zero error moves against the mechanics (up to ~5 deg seen,
+#: notes/hardware-errors.md row 1f); stops exactly at the limits would make a goal near a limit
+#: unreachable for any zero error towards it, which a real integrator's margin avoids. ASSUMPTION: the
+#: margin (5.7 deg) is not documented for the authors' arms. The app never commands past its limits.
+STOP_BEYOND_LIMIT_RAD = 0.1
+
 
 @dataclass(frozen=True)
 class SimVehicleParams:
@@ -90,7 +97,8 @@ def _revolute(
     return (
         f'<joint name="{name}" type="revolute"><parent link="{parent}"/><child link="{child}"/>'
         f'<origin xyz="{_xyz(xyz)}" rpy="0 0 0"/><axis xyz="{axis}"/>'
-        f'<limit lower="{_f(lo)}" upper="{_f(hi)}" effort="100" velocity="100"/>'
+        f'<limit lower="{_f(lo - STOP_BEYOND_LIMIT_RAD)}" upper="{_f(hi + STOP_BEYOND_LIMIT_RAD)}" '
+        'effort="100" velocity="100"/>'
         f'<dynamics damping="0" friction="0"/></joint>'
     )
 
