@@ -41,3 +41,29 @@ def test_randomized_hardware_draws_every_knob_within_its_range() -> None:
     assert {s.scenario.roof.profile.kind for s in specs} == {"flat", "corrugated", "trapezoidal", "shingle"}
     assert all(s.mode_3d == "on" for s in specs)
     assert all(len(s.scenario.faults.gusts) == 2 for s in specs)
+
+
+def test_the_ablation_sets_are_paired_runs_that_differ_by_one_source_each() -> None:
+    _, specs = load_and_expand("sim/scenarios/ablation-hardware.yaml")
+    typical = load_scenario("hardware").hardware
+    sets: dict[str, list] = {}
+    for s in specs:
+        sets.setdefault(s.set_name, []).append(s.scenario)
+    assert all(len(runs) == 9 for runs in sets.values())
+    ideal, every = sets.pop("ideal"), sets.pop("all")
+    assert sorted({sc.roof.incline_deg for sc in ideal}) == [11.3, 20.6, 30.5]
+    assert all(sc.hardware == type(typical)() for sc in ideal)
+    assert all(sc.hardware == typical for sc in every)
+    sources = set()
+    for runs in sets.values():
+        for sc, base in zip(runs, ideal, strict=True):
+            # The same run as "ideal" (seed, roof, mismatch, noise) but for the hardware section ...
+            assert sc.model_copy(update={"hardware": base.hardware, "name": base.name}) == base
+            changed = {k for k, v in sc.hardware.model_dump().items() if v != base.hardware.model_dump()[k]}
+            # ... where exactly one knob is on, at its typical value.
+            assert len(changed) == 1
+            (key,) = changed
+            assert getattr(sc.hardware, key) == getattr(typical, key)
+            sources.add(key)
+    typical_on = {k for k, v in typical.model_dump().items() if v != type(typical)().model_dump()[k]}
+    assert sources == typical_on  # every source of the typical profile has its set
