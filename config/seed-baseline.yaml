@@ -29,12 +29,10 @@ probing:
   # Stroke start points: where the seed's arms really start. Its nominal (0, +-0.35, 0.1), turned
   # about x by the probing direction's 11.3 deg, lies inside the workspace's inner hole (0.456 m from
   # the pivot); its IK solution there needs |q3| = 2.19 rad, the controller clips q3 to 1.85, and the
-  # stroke starts from the measured pose (md_flight_mission.py: xyz_setpoint = FK(positions)): that is
-  # (0, 0.414, 0.192) and (0, -0.456, 0.018). We take the same q1 with |q3| = 1.78 rad, 4 deg inside the
-  # stop: a joint zero error (1 deg std on the hardware profile) must not put the true goal past it.
-  start_body_m:                       # SEED: the seed's start at |q3| = 1.78 (q1 1.392 and -0.997)
-    right: [0.0, 0.4326, 0.1932]
-    left: [0.0, -0.4736, 0.0119]
+  # stroke starts from the measured pose (md_flight_mission.py: xyz_setpoint = FK(positions)).
+  start_body_m:                       # SEED: (0, 0.414, 0.192), (0, -0.456, 0.018), just outside the hole
+    right: [0.0, 0.415, 0.193]
+    left: [0.0, -0.457, 0.018]
   pose_q_rad:
     right: [1.0472, 0.0, 1.6]         # (pi/3, 0, 1.6)
     left: [-1.0472, 0.0, -1.6]

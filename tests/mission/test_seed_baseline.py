@@ -19,7 +19,7 @@ SEED_KEYS: dict[str, Any] = {
     "approach.above_roof_m": 0.35,
     "approach.arms_out": "before_crossing",
     "probing.mirror_left": False,
-    "probing.start_body_m": {"right": (0.0, 0.4326, 0.1932), "left": (0.0, -0.4736, 0.0119)},
+    "probing.start_body_m": {"right": (0.0, 0.415, 0.193), "left": (0.0, -0.457, 0.018)},
     "probing.confirm_s": 0.0,
     "after_contact.raise_arm_m": 0.05,
     "probing.blocked_lag_m": 0.0,
