@@ -6,7 +6,14 @@ import math
 
 import pytest
 
-from uamflight_sim.plant.hardware import DEG, TAKE_UP_NM, ChainJoint, JointHardware, dead_band
+from uamflight_sim.plant.hardware import (
+    DEG,
+    TAKE_UP_NM,
+    ZERO_OFFSET_MAX_DEG,
+    ChainJoint,
+    JointHardware,
+    dead_band,
+)
 from uamflight_sim.scenario.hardware import HardwareConfig
 
 RATIOS = (4.0, 1.0, 2.0, 4.0, 1.0, 2.0)
@@ -34,6 +41,18 @@ def test_zero_offsets_are_drawn_once_per_seed_with_the_std() -> None:
     std = math.sqrt(sum(z * z for z in many) / len(many)) / DEG
     assert 0.93 < std < 1.07
     assert joints().zero_offset_rad == [0.0] * 6
+
+
+def test_zero_offsets_stay_within_the_largest_seen_in_practice() -> None:
+    wide = [
+        z
+        for s in range(100)
+        for z in JointHardware(
+            HardwareConfig(joint_zero_offset_deg_std=3.0), RATIOS, STALL, (0.273, 0.273), s, 0.01
+        ).zero_offset_rad
+    ]
+    assert max(abs(z) for z in wide) == pytest.approx(ZERO_OFFSET_MAX_DEG * DEG)  # 600 draws reach it
+    assert sum(abs(z) >= ZERO_OFFSET_MAX_DEG * DEG for z in wide) < 0.15 * len(wide)
 
 
 def test_the_servo_drives_the_apps_angle_so_the_true_joint_is_off_by_the_zero_error() -> None:

@@ -42,6 +42,9 @@ T = TypeVar("T")
 Vec3 = tuple[float, float, float]
 Quat = tuple[float, float, float, float]
 DEG = math.pi / 180.0
+#: A joint's zero error is drawn N(0, std) and clipped here [deg]: "up to ~5 deg seen in practice"
+#: (notes/hardware-errors.md row 1f). Unclipped, a 3 deg std drew 7 deg, past any cited figure.
+ZERO_OFFSET_MAX_DEG = 5.0
 #: Load torque that takes a dead band up fully, at the stage (gear friction; ASSUMPTION, see the docs) [N m].
 TAKE_UP_NM = 0.05
 #: Time constant of the deflections' response to the load (the servo loop's, physics.servos) [s].
@@ -124,7 +127,8 @@ class JointHardware:
     ) -> None:
         n = len(ratios)
         z = hardware_rng(seed).standard_normal(n) * (hw.joint_zero_offset_deg_std * DEG)
-        self.zero_offset_rad = [float(v) for v in z]
+        cap = ZERO_OFFSET_MAX_DEG * DEG
+        self.zero_offset_rad = [max(-cap, min(cap, float(v))) for v in z]
         self.stall_nm = list(stall_nm)
         self.chain: list[ChainJoint] = []
         for j, r in enumerate(ratios):
