@@ -235,12 +235,15 @@ class FakeArms(_Calls):
         self._goal: dict[ArmSide, tuple[Vec3, float]] = {s: (q, 0.0) for s, q in q0_rad.items()}
         self.enabled = False
         self.stuck: set[ArmSide] = set()  # arms that accept commands but do not move
+        self.sag_rad: dict[ArmSide, Vec3] = {}  # a loaded servo: it settles this far short of its command
         self.samples_hz: float | None = None
 
     def step(self, t_s: float, dt_s: float) -> None:
         if dt_s <= 0.0:
             return
         for side, (goal, speed) in self._goal.items():
+            sag = self.sag_rad.get(side, (0.0, 0.0, 0.0))
+            goal = (goal[0] - sag[0], goal[1] - sag[1], goal[2] - sag[2])
             q = self.q_rad[side]
             new = q if side in self.stuck or not self.enabled else _toward(q, goal, speed * dt_s)
             self.qdot_rad_s[side] = ((new[0] - q[0]) / dt_s, (new[1] - q[1]) / dt_s, (new[2] - q[2]) / dt_s)

@@ -167,3 +167,37 @@ def test_approach_unfolds_the_arms_where_configured(
         assert north_m == pytest.approx(0.0, abs=0.06) and down_m == pytest.approx(-1.2, abs=0.06)
     for s in ("right", "left"):
         assert m.arms.ee_body(s) == pytest.approx(cfg.probing.start_body_m[s], abs=0.01)  # type: ignore[arg-type]
+
+
+def test_move_joints_trims_a_loaded_servo_onto_its_goal_and_keeps_the_goal(
+    vehicle: VehicleConfig, mission: MissionConfig
+) -> None:
+    w, m = _setup(vehicle, mission)
+    w.flight.put_in_air((0.0, 0.0, -1.1))
+    m.io.guidance.hold_here()
+    w.arms.sag_rad["left"] = (0.0, 0.02, 0.0)  # q2 rises from stowed and stops 1.1 deg short (tol 0.01)
+    goal = {"left": (-1.0472, -0.3, -1.6)}
+
+    async def move() -> None:
+        await w.arms.enable()
+        await m.arms.move_joints(goal, timeout_s=5.0, tol_rad=0.01)  # type: ignore[arg-type]
+
+    _run(w, m, move)
+    assert w.arms.state("left").q_rad == pytest.approx(goal["left"], abs=0.01)
+    assert m.arms.q_target("left") == goal["left"]  # the mission's goal, not the trimmed command
+    assert w.arms._goal["left"][0][1] == pytest.approx(-0.3 + 0.02, abs=0.005)
+
+
+def test_move_joints_still_times_out_on_a_joint_held_far_off(
+    vehicle: VehicleConfig, mission: MissionConfig
+) -> None:
+    w, m = _setup(vehicle, mission)
+    w.flight.put_in_air((0.0, 0.0, -1.1))
+    m.io.guidance.hold_here()
+    w.arms.sag_rad["left"] = (0.0, -0.2, 0.0)  # an obstacle: more than any trim
+
+    async def move() -> None:
+        await w.arms.enable()
+        await m.arms.move_joints({"left": (-1.0472, -0.3, -1.6)}, timeout_s=5.0, tol_rad=0.01)
+
+    assert isinstance(_raised(w, m, move), TimeoutError)

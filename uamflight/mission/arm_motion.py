@@ -8,6 +8,7 @@ from uamflight.mission.vehicle_io import VehicleIO
 from uamflight.model import arm as kin
 from uamflight.model.contact import contact_point_world
 from uamflight.model.frames import quat_to_matrix
+from uamflight.model.joint_trim import JointTrim
 from uamflight.model.pipeline import probe_direction
 from uamflight.ports import Arms, Vec3
 
@@ -70,12 +71,37 @@ class ArmMotion:
     async def move_joints(
         self, targets: dict[ArmSide, Vec3], timeout_s: float, tol_rad: float = 0.02
     ) -> None:
-        """Move arms in joint space at their speed limits and wait until they are there."""
+        """Move arms in joint space at their speed limits and wait until they are there.
+
+        A joint that settles outside `tol_rad` (a loaded servo does) gets its command trimmed by the
+        error its encoder still shows (`model.joint_trim`); `q_cmd` keeps the goal.
+        """
+        trims = {side: JointTrim(q, tol_rad) for side, q in targets.items()}
         for side, q in targets.items():
             self.command(side, q)
         async with self._io.clock.timeout(timeout_s):
             while not self.joints_at(targets, tol_rad):
                 await self._io.tick()
+                now = self._io.clock.now()
+                for side, trim in trims.items():
+                    trimmed = trim.update(now, self.arms.state(side).q_rad)
+                    if trimmed is not None:
+                        self._send_trimmed(side, trimmed)
+
+    def _send_trimmed(self, side: ArmSide, q: Vec3) -> None:
+        """A trimmed command, inside the joint limits; the goal stays the commanded one."""
+        lo, hi = (
+            [lim.min_rad for lim in self._vehicle.arms[side].limits],
+            [lim.max_rad for lim in self._vehicle.arms[side].limits],
+        )
+        clamped = (
+            max(lo[0], min(hi[0], q[0])),
+            max(lo[1], min(hi[1], q[1])),
+            max(lo[2], min(hi[2], q[2])),
+        )
+        goal = self.q_cmd[side]
+        self.command(side, clamped)
+        self.q_cmd[side] = goal
 
     def ik(self, side: ArmSide, p_body_m: Vec3) -> Vec3 | None:
         a = self._vehicle.arms[side]
