@@ -19,6 +19,14 @@ def _setup(vehicle: VehicleConfig, mission: MissionConfig) -> tuple[FakeWorld, M
     return w, Mission(w.flight, w.arms, w.clock, vehicle, mission)
 
 
+def _in_air(vehicle: VehicleConfig, mission: MissionConfig) -> tuple[FakeWorld, Mission]:
+    """Hovering at take-off height with a setpoint to hold (the fakes after take-off)."""
+    w, m = _setup(vehicle, mission)
+    w.flight.put_in_air((0.0, 0.0, -1.1))
+    m.io.guidance.hold_here()
+    return w, m
+
+
 def _run(w: FakeWorld, m: Mission, phase: Callable[[], Awaitable[None]], max_s: float = 300.0) -> None:
     """The phase with the setpoint streamer running, as Mission.run runs them."""
 
@@ -142,9 +150,7 @@ def test_approach_unfolds_the_arms_where_configured(
     bias = mission.observer.bias_calibration.model_copy(update={"enabled": False})
     observer = mission.observer.model_copy(update={"bias_calibration": bias})
     cfg = mission.model_copy(update={"approach": approach, "observer": observer})
-    w, m = _setup(vehicle, cfg)
-    w.flight.put_in_air((0.0, 0.0, -1.1))
-    m.io.guidance.hold_here()
+    w, m = _in_air(vehicle, cfg)
     first_command: list[tuple[float, float]] = []  # vehicle north [m] when the arms got their first goal
     command = w.arms.command
 
@@ -172,9 +178,7 @@ def test_approach_unfolds_the_arms_where_configured(
 def test_move_joints_trims_a_loaded_servo_onto_its_goal_and_keeps_the_goal(
     vehicle: VehicleConfig, mission: MissionConfig
 ) -> None:
-    w, m = _setup(vehicle, mission)
-    w.flight.put_in_air((0.0, 0.0, -1.1))
-    m.io.guidance.hold_here()
+    w, m = _in_air(vehicle, mission)
     w.arms.sag_rad["left"] = (0.0, 0.02, 0.0)  # q2 rises from stowed and stops 1.1 deg short (tol 0.01)
     goal = {"left": (-1.0472, -0.3, -1.6)}
 
@@ -191,9 +195,7 @@ def test_move_joints_trims_a_loaded_servo_onto_its_goal_and_keeps_the_goal(
 def test_move_joints_still_times_out_on_a_joint_held_far_off(
     vehicle: VehicleConfig, mission: MissionConfig
 ) -> None:
-    w, m = _setup(vehicle, mission)
-    w.flight.put_in_air((0.0, 0.0, -1.1))
-    m.io.guidance.hold_here()
+    w, m = _in_air(vehicle, mission)
     w.arms.sag_rad["left"] = (0.0, -0.2, 0.0)  # an obstacle: more than any trim
 
     async def move() -> None:
