@@ -95,6 +95,14 @@ localization:
 surface:
   max_residual_m: 0.02
   planner_frame: yaw_only_body_points # SEED: body points turned by the yaw only (landing_planner 2D)
+  # The error sources the plane's 95 % interval (incline_ci95_deg) propagates, one std each; typical
+  # hardware values of docs/sim-fidelity.md (deflection an ASSUMPTION), see PlaneUncertaintyConfig.
+  uncertainty:
+    joint_zero_std_deg: 1.0           # power-up homing, once per flight and joint
+    joint_deflection_std_deg: 0.3     # unseen stage backlash / compliance, link flex, per contact
+    level_std_deg: 0.5                # roll and pitch bias after level calibration
+    yaw_std_deg: 1.0                  # mocap rigid-body yaw misalignment
+    position_std_m: 0.0015            # mocap 1 mm noise + 15 ms latency at ~0.05 m/s drift
 
 landing:
   approach_height_m: 1.0              # seed: start point 1.0 m above the centroid

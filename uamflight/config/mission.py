@@ -105,6 +105,29 @@ class LocalizationConfig(Strict):
     )
 
 
+class PlaneUncertaintyConfig(Strict):
+    """One standard deviation of each error source the plane's 95 % interval propagates.
+
+    The defaults are the typical values of docs/sim-fidelity.md (sim/scenarios/hardware.yaml): joint zero
+    error 1 deg std (power-up homing), level bias 0.5 deg, mocap misalignment 1 deg (yaw is what EKF2
+    fuses), mocap 1 mm noise plus 15 ms latency at a probing drift of about 0.05 m/s (0.75 mm). The
+    deflection the encoders do not see (printed/belt stage backlash 0.5 deg play, stage compliance
+    0.5 deg/N m and link flex under the contact load) is an ASSUMPTION of 0.3 deg per joint and contact.
+    """
+
+    # Once per flight and joint: shared by every contact of that arm.
+    joint_zero_std_deg: float = Field(default=1.0, ge=0.0, le=10.0, description="joint zero error [deg]")
+    # Per contact and joint: independent between contacts.
+    joint_deflection_std_deg: float = Field(
+        default=0.3, ge=0.0, le=10.0, description="unseen joint deflection at a contact [deg]"
+    )
+    # Once per flight: the same attitude error places every contact.
+    level_std_deg: float = Field(default=0.5, ge=0.0, le=10.0, description="roll and pitch bias [deg]")
+    yaw_std_deg: float = Field(default=1.0, ge=0.0, le=20.0, description="yaw misalignment [deg]")
+    # Per contact: mocap noise and the latency at the vehicle's drift while it probes.
+    position_std_m: float = Field(default=0.0015, ge=0.0, le=0.1, description="vehicle position error [m]")
+
+
 class SurfaceConfig(Strict):
     max_residual_m: float = Field(default=0.02, gt=0.0, le=1.0, description="max RMS fit residual [m]")
     # world_points: each contact placed in the world with the full pose of its own sample (ours).
@@ -114,6 +137,7 @@ class SurfaceConfig(Strict):
     planner_frame: Literal["world_points", "yaw_only_body_points"] = Field(
         default="world_points", description="frame the plane is fitted in"
     )
+    uncertainty: PlaneUncertaintyConfig = Field(default_factory=PlaneUncertaintyConfig)
 
 
 class LandingConfig(Strict):
