@@ -103,3 +103,12 @@ def test_resume_refuses_results_of_a_different_campaign(tmp_path: Path) -> None:
     (tmp_path / RESULTS_FILE).write_text(json.dumps(record_for(expand(other)[0], {"landed": True})) + "\n")
     with pytest.raises(ConfigError, match="different campaign file"):
         plan(specs, tmp_path, resume=True)
+
+
+def test_the_table_counts_how_often_the_true_incline_is_inside_the_interval() -> None:
+    recs = [{**r, "incline_ci95_deg": 0.4} for r in RECORDS]  # errors 0.5, 0.25, 0.1, 1.0, 0.3 (abs)
+    s = summarize(recs, "t", planned=6)
+    assert (s["ci95_runs"], s["ci95_covered"]) == (5, 3)
+    assert s["mean_incline_ci95_deg"] == pytest.approx(0.4)
+    assert "True incline within the 95 % interval: 3/5 (mean half-width 0.40°)." in table_md(recs, "t")
+    assert "95 % interval" not in table_md(RECORDS, "t")  # runs from before the interval: no line

@@ -7,6 +7,7 @@ pipeline, the record being built (`MissionRecord`), the configs.
 from __future__ import annotations
 
 import asyncio
+import dataclasses
 import math
 
 from uamflight.config import ARM_SIDES, ArmSide, MissionConfig, VehicleConfig
@@ -14,9 +15,11 @@ from uamflight.errors import ArmsError, DegenerateGeometryError, LandingRefused,
 from uamflight.mission.arm_motion import ArmMotion
 from uamflight.mission.pipeline import Pipeline
 from uamflight.mission.record import MissionRecord
+from uamflight.mission.result import ContactRecord
 from uamflight.mission.vehicle_io import TICK_S, VehicleIO
-from uamflight.model.frames import matrix_to_euler, quat_to_matrix
+from uamflight.model.frames import FloatArray, matrix_to_euler, quat_to_matrix
 from uamflight.model.landing import LandingPlan, plan_landing
+from uamflight.model.plane_uncertainty import Sources, contact_geometry, plane_interval
 from uamflight.model.registration import estimate_plane as estimate_roof_plane
 from uamflight.model.surface import Plane
 from uamflight.ports import Vec3
@@ -115,7 +118,7 @@ def estimate_plane(io: VehicleIO, record: MissionRecord, vehicle: VehicleConfig,
     st = io.flight.state()
     R = quat_to_matrix(st.q_wxyz)
     try:
-        return estimate_roof_plane(
+        plane = estimate_roof_plane(
             [c.point_world_m for c in contacts],
             [vehicle.arms[c.arm].end_effector_radius_m for c in contacts],
             (float(R[0, 0]), float(R[1, 0]), float(R[2, 0])),
@@ -126,6 +129,32 @@ def estimate_plane(io: VehicleIO, record: MissionRecord, vehicle: VehicleConfig,
         )
     except DegenerateGeometryError as exc:
         raise MissionAborted(Reason.DEGENERATE_CONTACTS, f"contacts do not define a plane: {exc}") from exc
+    return _with_interval(plane, contacts, R, vehicle, cfg)
+
+
+def _with_interval(
+    plane: Plane, contacts: list[ContactRecord], R: FloatArray, vehicle: VehicleConfig, cfg: MissionConfig
+) -> Plane:
+    """The plane with its 95 % half-widths (model.plane_uncertainty), from the world-point geometry.
+
+    With the seed's yaw-only planner frame too: its larger error (the unapplied roll and pitch at each
+    contact) is a model error, not one of the sources. Left None when a contact lacks its joints or
+    attitude, or the perturbed points stop defining a plane.
+    """
+    geometry = []
+    for c in contacts:
+        if c.q_rad is None or c.q_wxyz is None:
+            return plane
+        arm = vehicle.arms[c.arm]
+        geometry.append(contact_geometry(c.arm, c.point_world_m, c.p_e_body_m, c.q_rad, c.q_wxyz, arm))
+    axis = (float(R[0, 0]), float(R[1, 0]), float(R[2, 0]))
+    try:
+        ci = plane_interval(geometry, axis, R, Sources.from_config(cfg.surface.uncertainty))
+    except DegenerateGeometryError:
+        return plane
+    return dataclasses.replace(
+        plane, incline_ci95_deg=ci.incline_ci95_deg, heading_ci95_deg=ci.heading_ci95_deg
+    )
 
 
 async def plan(

@@ -37,8 +37,9 @@ def _add(a: Vec3, b: Vec3, k: float = 1.0) -> Vec3:
 
 def _record(c: Contact) -> ContactRecord:
     return ContactRecord(
-        c.arm, c.t_s, c.onset_t_s, c.point_world_m, c.p_e_body_m, c.tau_nm, c.angle_deg, c.method
-    )
+        c.arm, c.t_s, c.onset_t_s, c.point_world_m, c.p_e_body_m, c.tau_nm, c.angle_deg, c.method,
+        q_rad=c.q_rad, q_wxyz=c.q_wxyz,
+    )  # fmt: skip
 
 
 class Prober:
@@ -175,8 +176,9 @@ class Prober:
             return None
         onset = now if channel.still_since_s is None else channel.still_since_s
         got = register_blocked(
-            side, now, onset, p_w, p_b, self._pipeline.tau_nm, self._cfg, self._record.points()
-        )
+            side, now, onset, p_w, p_b, self._pipeline.tau_nm, self._cfg, self._record.points(),
+            q_rad=self._arms.q_rad(side), q_wxyz=self._io.flight.state().q_wxyz,
+        )  # fmt: skip
         return None if got is None else _record(got)
 
     async def _move_ee(self, side: ArmSide, p_body_m: Vec3, timeout_s: float) -> None:

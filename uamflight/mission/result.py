@@ -46,6 +46,10 @@ class ContactRecord:
     # off, blocked contacts).
     confirmed_t_s: float | None = None
     confirmed_by: ConfirmedBy | Literal[""] = ""
+    # The contacting arm's joint angles and the attitude the point was placed with, for the plane's
+    # interval; None where unknown (the interval is then not computed).
+    q_rad: tuple[float, float, float] | None = None
+    q_wxyz: tuple[float, float, float, float] | None = None
 
 
 @dataclass

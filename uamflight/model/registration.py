@@ -27,6 +27,7 @@ if TYPE_CHECKING:
     from uamflight.config.vehicle import ArmSide, VehicleConfig
 
 Vec3f = tuple[float, float, float]
+Quat = tuple[float, float, float, float]
 Joints = Mapping["ArmSide", tuple[Vec3f, Vec3f]]  # per arm: (q [rad], qdot [rad/s])
 _SIDES: tuple[ArmSide, ArmSide] = ("right", "left")
 
@@ -43,6 +44,10 @@ class Contact:
     tau_nm: Vec3f
     angle_deg: float  # localization angle; -1 for a blocked contact (not localized by torque)
     method: Literal["torque", "blocked"] = "torque"
+    # The contacting arm's joint angles and the attitude the point was placed with (the plane's interval
+    # propagates their errors); None where the caller did not have them.
+    q_rad: Vec3f | None = None
+    q_wxyz: Quat | None = None
 
 
 @dataclass(frozen=True)
@@ -81,6 +86,7 @@ def register_contact(
     if _too_close(point, previous_points, cfg):
         return Rejection(event.t_s, "too_close_to_previous", event.tau_nm)
     p_e = loc.p_e_body_m
+    q = joints[loc.side][0]
     return Contact(
         arm=loc.side,
         t_s=event.t_s,
@@ -89,6 +95,8 @@ def register_contact(
         p_e_body_m=(float(p_e[0]), float(p_e[1]), float(p_e[2])),
         tau_nm=event.tau_nm,
         angle_deg=float(loc.angle_deg[loc.side]),
+        q_rad=(float(q[0]), float(q[1]), float(q[2])),
+        q_wxyz=q_wxyz,
     )
 
 
@@ -101,11 +109,13 @@ def register_blocked(
     tau_nm: Vec3f,
     cfg: MissionConfig,
     previous_points: Sequence[Vec3f],
+    q_rad: Vec3f | None = None,
+    q_wxyz: Quat | None = None,
 ) -> Contact | None:
     """A blocked end-effector (see `BlockedChannel`) as a contact; None when too close to an earlier one."""
     if _too_close(p_ee_world_m, previous_points, cfg):
         return None
-    return Contact(side, t_s, onset_t_s, p_ee_world_m, p_ee_body_m, tau_nm, -1.0, "blocked")
+    return Contact(side, t_s, onset_t_s, p_ee_world_m, p_ee_body_m, tau_nm, -1.0, "blocked", q_rad, q_wxyz)
 
 
 PlannerFrame = Literal["world_points", "yaw_only_body_points"]

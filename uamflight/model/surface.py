@@ -31,6 +31,10 @@ class Plane:
     downhill_heading_deg: float  # from north, [0, 360)
     residual_rms_m: float
     n_points: int
+    # 95 % half-widths [deg] (model.plane_uncertainty): the true value is expected within estimate +- this.
+    # None: not computed, or (heading) assumed from the body x axis by a 2-point plane, or a level plane.
+    incline_ci95_deg: float | None = None
+    heading_ci95_deg: float | None = None
 
     @property
     def centroid(self) -> Vec3f:

@@ -46,6 +46,17 @@ def _abs_errors(recs: Iterable[dict[str, Any]]) -> list[float]:
     return [abs(r["incline_error_deg"]) for r in recs if r.get("incline_error_deg") is not None]
 
 
+def _coverage(recs: list[dict[str, Any]]) -> dict[str, Any]:
+    """How often the true incline lies within estimate +- incline_ci95_deg (calibrated: about 95 %)."""
+    ci = [r for r in recs if r.get("incline_ci95_deg") is not None and r.get("incline_error_deg") is not None]
+    inside = sum(abs(r["incline_error_deg"]) <= r["incline_ci95_deg"] for r in ci)
+    return {
+        "ci95_runs": len(ci),
+        "ci95_covered": inside,
+        "mean_incline_ci95_deg": sum(r["incline_ci95_deg"] for r in ci) / len(ci) if ci else None,
+    }
+
+
 def _stats(recs: list[dict[str, Any]]) -> dict[str, Any]:
     errs = _abs_errors(recs)
     herrs = [abs(r["heading_error_deg"]) for r in recs if r.get("heading_error_deg") is not None]
@@ -62,6 +73,7 @@ def _stats(recs: list[dict[str, Any]]) -> dict[str, Any]:
         "false_contacts": sum(int(r.get("false_contacts") or 0) for r in recs),
         "mean_wall_time_s": sum(r.get("wall_time_s", 0.0) for r in recs) / len(recs) if recs else None,
         **counts(recs),
+        **_coverage(recs),
     }
 
 
@@ -156,6 +168,11 @@ def table_md(records: list[dict[str, Any]], title: str = "campaign") -> str:
         f"Landings: {total['landed']}/{total['runs']}. False contacts: {total['false_contacts']}. "
         f"Max abs. error: {_deg(total['max_abs_error_deg'])}.",
     ]
+    if total["ci95_runs"]:
+        lines.append(
+            f"True incline within the 95 % interval: {total['ci95_covered']}/{total['ci95_runs']} "
+            f"(mean half-width {_deg(total['mean_incline_ci95_deg'])})."
+        )
     faults = fault_table_md(records)
     return "\n".join(lines) + "\n" + ("\n" + faults if faults else "")
 
