@@ -193,6 +193,8 @@ class MissionTelemetry:
                     heading_deg=p.downhill_heading_deg,
                     residual_m=p.residual_rms_m,
                     n_points=p.n_points,
+                    incline_ci95_deg=p.incline_ci95_deg,
+                    heading_ci95_deg=p.heading_ci95_deg,
                 ),
             )
         elif isinstance(ev, LandingPlanned):

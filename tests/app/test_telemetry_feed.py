@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 from typing import Any, cast
 
 from tests.fakes import FakeWorld
@@ -53,7 +54,7 @@ def test_the_tap_turns_events_into_messages(vehicle: VehicleConfig, mission: Mis
 
         await m._phase("probe", probe())
         m._begin("plan")  # shorter than one sample: its log line still goes out
-        m.record.set_plane(PLANE)
+        m.record.set_plane(dataclasses.replace(PLANE, incline_ci95_deg=1.5, heading_ci95_deg=4.0))
         m.record.set_plan(PLAN)
         m._begin("align")
         await m.io.wait(0.5)
@@ -73,6 +74,7 @@ def test_the_tap_turns_events_into_messages(vehicle: VehicleConfig, mission: Mis
     (surface,) = cast(list[SurfaceMsg], log.topic("surface"))
     (landing,) = cast(list[LandingMsg], log.topic("landing"))
     assert surface.incline_deg == PLANE.incline_deg and landing.touchdown_ned_m == PLAN.touchdown_ned_m
+    assert (surface.incline_ci95_deg, surface.heading_ci95_deg) == (1.5, 4.0)  # the interval goes out too
     states: list[StateMsg] = log.topic("state")
     assert states[-1].phase == "done" and {s.phase for s in states} >= {"probe", "align", "failsafe"}
     assert all(isinstance(msg, LogMsg) for msg in log.topic("log"))

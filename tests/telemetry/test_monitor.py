@@ -71,3 +71,11 @@ def test_abort_needs_a_confirming_key() -> None:
     assert cmd is None, "y alone sends nothing"
     s, _ = handle_key(s, "q")
     assert s.quit
+
+
+def test_render_shows_the_planes_interval_when_it_has_one() -> None:
+    store = LatestStore()
+    surface = _event("surface", 0.5)
+    store.put("surface", surface.model_copy(update={"incline_ci95_deg": 1.94, "heading_ci95_deg": 3.2}))
+    out = _text(render(store.snapshot(), "v1", KeyState()))
+    assert "incline 11.5 +- 1.9 deg" in out and "+- 3 deg" in out

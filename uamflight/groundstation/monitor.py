@@ -129,10 +129,12 @@ def render(snap: StoreSnapshot, vehicle_id: str, keys: KeyState | None = None) -
     plan = Table.grid(padding=(0, 2))
     s = L.get("surface")
     if s is not None:
+        inc_ci = "" if s.incline_ci95_deg is None else f" +- {s.incline_ci95_deg:.1f}"
+        head_ci = "" if s.heading_ci95_deg is None else f" +- {s.heading_ci95_deg:.0f}"
         plan.add_row(
             "plane",
-            f"incline {s.incline_deg:.1f} deg",
-            f"heading {s.heading_deg:.0f} deg",
+            f"incline {s.incline_deg:.1f}{inc_ci} deg",
+            f"heading {s.heading_deg:.0f}{head_ci} deg",
             f"residual {s.residual_m * 1000:.1f} mm",
             f"{s.n_points} points",
         )

@@ -110,6 +110,12 @@ class SurfaceMsg(Msg):
     heading_deg: float = Field(description="downhill heading from north [deg]")
     residual_m: float = Field(description="RMS fit residual [m]")
     n_points: int
+    incline_ci95_deg: float | None = Field(
+        default=None, description="95 % half-width of the incline [deg] (None: not known)"
+    )
+    heading_ci95_deg: float | None = Field(
+        default=None, description="95 % half-width of the heading [deg] (None: assumed, 2-point plane)"
+    )
 
 
 class LandingMsg(Msg):
