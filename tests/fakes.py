@@ -19,6 +19,7 @@ from typing import TypeVar
 
 from uamflight.clock import SimClock
 from uamflight.errors import FlightError, JointLimitError
+from uamflight.model.frames import quat_mul
 from uamflight.ports import (
     ArmSide,
     ArmsSample,
@@ -82,6 +83,7 @@ class FakeFlight(_Calls):
         self.battery_remaining = 1.0
         self.ground_z_ned_m = home_ned_m[2]  # flat ground everywhere
         self.speed_m_s = 1.0  # toward an offboard setpoint
+        self.level_bias_q = (1.0, 0.0, 0.0, 0.0)  # the estimate's attitude error, body frame (the IMU level)
         self.climb_m_s = 1.0  # take-off
         self.land_m_s = 0.5  # autopilot landing
         self.takeoff_ceiling_m: float | None = None  # a take-off that stalls this high above home
@@ -198,7 +200,7 @@ class FakeFlight(_Calls):
             t_s=self._w.clock.now(),
             pos_ned_m=self.pos_ned_m,
             vel_ned_m_s=self.vel_ned_m_s,
-            q_wxyz=_yaw_quat(self.yaw_rad),
+            q_wxyz=quat_mul(_yaw_quat(self.yaw_rad), self.level_bias_q),
             armed=self.armed,
             landed=self.landed,
             mode=self.mode,

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import asyncio
+import math
 from collections.abc import Awaitable, Callable
 
 import pytest
@@ -12,6 +13,7 @@ from uamflight.config import MissionConfig, VehicleConfig
 from uamflight.errors import FlightError, MissionAborted
 from uamflight.mission import phases
 from uamflight.mission.runner import Mission
+from uamflight.model.frames import euler_to_quat, quat_mul
 
 
 def _setup(vehicle: VehicleConfig, mission: MissionConfig) -> tuple[FakeWorld, Mission]:
@@ -203,3 +205,23 @@ def test_move_joints_still_times_out_on_a_joint_held_far_off(
         await m.arms.move_joints({"left": (-1.0472, -0.3, -1.6)}, timeout_s=5.0, tol_rad=0.01)
 
     assert isinstance(_raised(w, m, move), TimeoutError)
+
+
+@pytest.mark.parametrize("on", [False, True])
+def test_preflight_takes_the_level_bias_from_the_pad_when_configured(
+    vehicle: VehicleConfig, mission: MissionConfig, on: bool
+) -> None:
+    surface = mission.surface.model_copy(update={"level_from_ground": on})
+    cfg = mission.model_copy(update={"surface": surface})
+    w, m = _setup(vehicle, cfg)
+    bias = euler_to_quat(math.radians(0.8), math.radians(-1.5), 0.0)
+    w.flight.level_bias_q = bias
+    w.flight.yaw_rad = math.radians(30.0)
+    _run(w, m, lambda: phases.preflight(m.io, m.arms, cfg))
+    # In the air, tilted: the estimate is the true attitude times the bias; the mission takes it out.
+    true_q = euler_to_quat(math.radians(3.0), math.radians(2.0), math.radians(75.0))
+    got = m.io.attitude(quat_mul(true_q, bias))
+    if on:
+        assert got == pytest.approx(true_q, abs=1e-9)
+    else:
+        assert m.io.level_q == (1.0, 0.0, 0.0, 0.0) and got == quat_mul(true_q, bias)

@@ -138,6 +138,14 @@ class SurfaceConfig(Strict):
         default="world_points", description="frame the plane is fitted in"
     )
     uncertainty: PlaneUncertaintyConfig = Field(default_factory=PlaneUncertaintyConfig)
+    # The IMU's level residual (0.2-2 deg, notes/hardware-errors.md row 4e) turns every contact point about
+    # the vehicle. Where the take-off pad is level, the attitude estimate's roll and pitch averaged on it
+    # before take-off are that residual (plus the stance's own tilt), and are taken out of every attitude
+    # the contacts and the plane use.
+    level_from_ground: bool = Field(
+        default=False, description="take the level bias from the pad before take-off (the pad is level)"
+    )
+    level_window_s: float = Field(default=1.0, gt=0.0, le=10.0, description="averaging window on the pad [s]")
 
 
 class LandingConfig(Strict):

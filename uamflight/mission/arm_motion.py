@@ -122,7 +122,9 @@ class ArmMotion:
     def ee_world(self, side: ArmSide) -> Vec3:
         """The end-effector in the world, NED (measured joints, the latest pose)."""
         st = self._io.flight.state()
-        p = contact_point_world(st.pos_ned_m, quat_to_matrix(st.q_wxyz), self.ee_body(side))
+        p = contact_point_world(
+            st.pos_ned_m, quat_to_matrix(self._io.attitude(st.q_wxyz)), self.ee_body(side)
+        )
         return (float(p[0]), float(p[1]), float(p[2]))
 
     def pivot_body_m(self, side: ArmSide) -> Vec3:

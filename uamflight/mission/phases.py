@@ -17,7 +17,7 @@ from uamflight.mission.pipeline import Pipeline
 from uamflight.mission.record import MissionRecord
 from uamflight.mission.result import ContactRecord
 from uamflight.mission.vehicle_io import TICK_S, VehicleIO
-from uamflight.model.frames import FloatArray, matrix_to_euler, quat_to_matrix
+from uamflight.model.frames import FloatArray, Quat, euler_to_quat, matrix_to_euler, quat_to_matrix
 from uamflight.model.landing import LandingPlan, plan_landing
 from uamflight.model.plane_uncertainty import Sources, contact_geometry, plane_interval
 from uamflight.model.registration import estimate_plane as estimate_roof_plane
@@ -44,6 +44,22 @@ async def preflight(io: VehicleIO, arms: ArmMotion, cfg: MissionConfig) -> None:
         await arms.enable()
         io.home_ned_m = st.pos_ned_m
         await arms.move_joints(arms.stowed(), timeout_s=t.preflight_s)
+        if cfg.surface.level_from_ground:
+            io.level_q = await _level_on_pad(io, cfg.surface.level_window_s)
+
+
+async def _level_on_pad(io: VehicleIO, window_s: float) -> Quat:
+    """The mean roll and pitch of the attitude estimate while the vehicle stands on the pad."""
+    await io.wait(0.5)  # the stance settles after the arms stowed
+    rolls: list[float] = []
+    pitches: list[float] = []
+    until = io.clock.now() + window_s
+    while io.clock.now() < until:
+        roll, pitch, _ = matrix_to_euler(quat_to_matrix(io.flight.state().q_wxyz))
+        rolls.append(roll)
+        pitches.append(pitch)
+        await io.tick()
+    return euler_to_quat(sum(rolls) / len(rolls), sum(pitches) / len(pitches), 0.0)
 
 
 async def takeoff(io: VehicleIO, cfg: MissionConfig) -> None:
@@ -116,7 +132,7 @@ def estimate_plane(io: VehicleIO, record: MissionRecord, vehicle: VehicleConfig,
     if len(contacts) >= 3:
         record.result.mode_3d = True
     st = io.flight.state()
-    R = quat_to_matrix(st.q_wxyz)
+    R = quat_to_matrix(io.attitude(st.q_wxyz))
     try:
         plane = estimate_roof_plane(
             [c.point_world_m for c in contacts],

@@ -70,7 +70,7 @@ class Prober:
             detected.event,
             joints,
             st.pos_ned_m,
-            st.q_wxyz,
+            self._io.attitude(st.q_wxyz),
             self._vehicle,
             self._cfg,
             active,
@@ -177,7 +177,7 @@ class Prober:
         onset = now if channel.still_since_s is None else channel.still_since_s
         got = register_blocked(
             side, now, onset, p_w, p_b, self._pipeline.tau_nm, self._cfg, self._record.points(),
-            q_rad=self._arms.q_rad(side), q_wxyz=self._io.flight.state().q_wxyz,
+            q_rad=self._arms.q_rad(side), q_wxyz=self._io.attitude(self._io.flight.state().q_wxyz),
         )  # fmt: skip
         return None if got is None else _record(got)
 

@@ -10,7 +10,7 @@ from dataclasses import dataclass, field
 from uamflight.config.mission import BatteryConfig
 from uamflight.errors import LinkError, MissionAborted
 from uamflight.mission.guidance import Guidance
-from uamflight.model.frames import matrix_to_euler, quat_to_matrix
+from uamflight.model.frames import Quat, matrix_to_euler, quat_mul, quat_to_matrix
 from uamflight.ports import FAULT_LOST, ArmsSample, Clock, Flight, Vec3
 from uamflight.reasons import Reason
 
@@ -49,6 +49,14 @@ class VehicleIO:
     checks: TickChecks = field(default_factory=TickChecks)
     abort_request: asyncio.Event = field(default_factory=asyncio.Event)
     home_ned_m: Vec3 = (0.0, 0.0, 0.0)  # where it took off: the only ground known to be flat
+    level_q: Quat = (1.0, 0.0, 0.0, 0.0)  # the estimate's level bias, body frame (measured on the pad)
+
+    def attitude(self, q_wxyz: Quat) -> Quat:
+        """An attitude estimate with the measured level bias taken out (q_est = q_true * level_q)."""
+        w, x, y, z = self.level_q
+        if (x, y, z) == (0.0, 0.0, 0.0):
+            return q_wxyz
+        return quat_mul(q_wxyz, (w, -x, -y, -z))
 
     def yaw_rad(self) -> float:
         return matrix_to_euler(quat_to_matrix(self.flight.state().q_wxyz))[2]
