@@ -3,7 +3,8 @@
 Every user mistake gives one line and an exit code: 2 for usage (bad ID, unknown register, an EEPROM
 write without --yes), 1 for the bus (no such port, no reply). EEPROM writes are wrapped in
 Lock = 0 ... Lock = 1 so they persist, and need --yes because they survive power cycles (a wrong ID or
-baud can make a servo vanish from the bus).
+baud can make a servo vanish from the bus). `calibrate` without --yes is a dry run (exit 0) that
+prints what it would write.
 """
 
 from __future__ import annotations
@@ -13,6 +14,8 @@ import asyncio
 import sys
 from collections.abc import Awaitable, Callable
 from typing import Any
+
+from uamflight.commands import servo_calibrate
 
 EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
 SCAN_MARGIN_S = 0.002  # a ping is 12 bytes (0.12 ms at 1 Mbaud): 2 ms is plenty for a present servo
@@ -83,6 +86,8 @@ def add_parser(sub: Any) -> None:
     c.add_argument("--id", type=_servo_id, required=True)
     c.add_argument("--new-baud", type=int, required=True, help="one of 1000000 500000 250000 128000 ...")
     c.add_argument("--yes", action="store_true")
+    c = cmd("calibrate", "set each joint's zero from a reference pose (Homing_Offset, EEPROM: needs --yes)")
+    servo_calibrate.add_arguments(c)
     c = cmd("emulate", "run virtual servos on a pseudo-terminal until Ctrl-C", port=False)
     c.add_argument("--ids", default="11,32,13,1,2,3", help="comma-separated servo IDs")
     c.add_argument("--echo", action="store_true", help="echo every request like some adapters")
@@ -143,6 +148,8 @@ def run(args: argparse.Namespace) -> int:
         if not args.yes:
             return _refuse_eeprom("set-baud")
         job = _job_set_baud(args.id, args.new_baud, args.port)
+    elif action == "calibrate":
+        job = servo_calibrate.make_job(args)  # loads the vehicle: a config mistake exits 2 here
     elif action == "scan":
         job = _job_scan(args.ids)
     elif action == "ping":

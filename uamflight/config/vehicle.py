@@ -58,6 +58,11 @@ class ArmConfig(Strict):
     )
     end_effector_radius_m: float = Field(default=0.02, gt=0.0, le=0.2, description="contact sphere [m]")
     stowed_q_rad: tuple[float, float, float] = Field(description="pose on the ground and in transit [rad]")
+    calibration_q_rad: tuple[float, float, float] | None = Field(
+        default=None,
+        description="reference pose of `uamflight servo calibrate --pose calibration` (a jig or the "
+        "mechanical stops), within the joint limits [rad]; unset: calibrate against stowed_q_rad",
+    )
 
     @property
     def limits(self) -> tuple[JointLimit, JointLimit, JointLimit]:
@@ -72,6 +77,9 @@ class ArmConfig(Strict):
         for i, (q, lim) in enumerate(zip(self.stowed_q_rad, self.limits, strict=True)):
             if not lim.min_rad <= q <= lim.max_rad:
                 raise ValueError(f"stowed_q_rad[{i}] = {q} is outside q{i + 1} limits")
+        for i, (q, lim) in enumerate(zip(self.calibration_q_rad or (), self.limits, strict=False)):
+            if not lim.min_rad <= q <= lim.max_rad:
+                raise ValueError(f"calibration_q_rad[{i}] = {q} is outside q{i + 1} limits")
         return self
 
 

@@ -4,6 +4,9 @@
 path as if it were the USB adapter. Each servo has the STS memory table. Standalone, a servo with torque
 on moves its present position toward the goal at the goal speed (0 = the servo's maximum); driven
 externally (`set_present`, from the SITL joints) it reports what it is told and only stores goals.
+Positions given and modelled are the actual (mechanical) ones; a servo reports, as a real STS does,
+Present_Position = actual - Homing_Offset (register 31), and takes its goals in that frame too.
+EEPROM writes take effect at once; they persist (survive `power_cycle`) only if made while Lock = 0.
 
 Why a thread and not an asyncio task: tests and the CLI drive the emulator from synchronous code and
 from event loops that come and go (one per pytest test); a thread that owns the master fd is
@@ -72,6 +75,7 @@ class VirtualServo:
         self.current_counts = 0
         self.eeprom_writes = 0  # writes below address 40 while Lock = 0 (what would persist)
         self.pending_write: tuple[int, bytes] | None = None  # REG_WRITE buffer, applied by ACTION
+        self.eeprom = bytearray(m[: regs.EEPROM_END_ADDRESS])  # what survives a power cycle
         self._store(self.mem)
 
     @property
@@ -93,15 +97,27 @@ class VirtualServo:
         else:
             goal, speed = self.goal()
             v = float(abs(speed)) or MAX_SPEED_STEPS_S
-            err = goal - self.position_steps
+            err = goal + self.homing_offset() - self.position_steps  # goals are in the reported frame
             move = max(-v * dt_s, min(v * dt_s, err))
             self.position_steps += move
             self.speed_steps_s = move / dt_s
             self.current_counts = int(abs(self.speed_steps_s) * 0.05)
         self._store(self.mem)
 
+    def homing_offset(self) -> int:
+        return codec.decode_register(regs.HOMING_OFFSET, self.mem, regs.HOMING_OFFSET.address)
+
+    def power_cycle(self) -> None:
+        """EEPROM back to what persisted (the ID excepted: it keys the bus), SRAM to its power-on state."""
+        self.mem[6 : regs.EEPROM_END_ADDRESS] = self.eeprom[6:]
+        self.mem[40] = 0  # torque off
+        self.mem[48:50] = self.mem[16:18]  # Torque_Limit from Max_Torque
+        self.mem[55] = 1  # locked
+        self.pending_write = None
+        self._store(self.mem)
+
     def _store(self, m: bytearray) -> None:
-        pos = max(-32767, min(32767, round(self.position_steps)))
+        pos = max(-32767, min(32767, round(self.position_steps) - self.homing_offset()))
         spd = max(-32767, min(32767, round(self.speed_steps_s)))
         m[56:58] = codec.encode_register(regs.PRESENT_POSITION, pos)
         m[58:60] = codec.encode_register(regs.PRESENT_SPEED, spd)
@@ -117,8 +133,10 @@ class VirtualServo:
                 continue
             if a < regs.EEPROM_END_ADDRESS and a != 5 and self.mem[55] == 0:
                 self.eeprom_writes += 1
+                self.eeprom[a] = b
             if a != 5:  # the ID changes after the reply (see FeetechEmulator._execute)
                 self.mem[a] = b
+        self._store(self.mem)  # a new Homing_Offset shows in Present_Position at once
 
 
 class FeetechEmulator:
@@ -190,7 +208,8 @@ class FeetechEmulator:
         load_permille: int = 0,
         current_counts: int | None = None,
     ) -> None:
-        """Drive a servo from outside (SITL joints): it reports these values until `release`."""
+        """Drive a servo from outside (SITL joints): it reports these values (the position minus its
+        Homing_Offset) until `release`. The position is the actual one [steps]."""
         with self.lock:
             s = self._servos[servo_id]
             s.external = True
@@ -198,6 +217,10 @@ class FeetechEmulator:
             if current_counts is not None:
                 s.current_counts = current_counts
             s._store(s.mem)
+
+    def power_cycle(self, servo_id: int) -> None:
+        with self.lock:
+            self._servos[servo_id].power_cycle()
 
     def release(self, servo_id: int) -> None:
         with self.lock:
