@@ -60,7 +60,9 @@ def reference_pose(vehicle: VehicleConfig, pose: Pose) -> dict[ArmSide, tuple[fl
         if pose == "stowed":
             out[side] = arm.stowed_q_rad
         elif arm.calibration_q_rad is None:
-            raise ConfigError([f"vehicle: arms.{side}.calibration_q_rad is not set (needed by --pose {pose})"])
+            raise ConfigError(
+                [f"vehicle: arms.{side}.calibration_q_rad is not set (needed by --pose {pose})"]
+            )
         else:
             out[side] = arm.calibration_q_rad
     return out
@@ -126,9 +128,7 @@ def plan_servo(
     )
 
 
-def plan(
-    vehicle: VehicleConfig, pose: Pose, readings: dict[int, tuple[int, int]]
-) -> list[ServoPlan]:
+def plan(vehicle: VehicleConfig, pose: Pose, readings: dict[int, tuple[int, int]]) -> list[ServoPlan]:
     """Every configured servo in arm order; `readings[id]` = (Present_Position, Homing_Offset) [steps]."""
     q_ref = reference_pose(vehicle, pose)
     return [
