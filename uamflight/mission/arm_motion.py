@@ -100,7 +100,10 @@ class ArmMotion:
             max(lo[2], min(hi[2], q[2])),
         )
         goal = self.q_cmd[side]
-        self.command(side, clamped)
+        try:
+            self.command(side, clamped)
+        except JointLimitError:
+            return  # the trim would break the pivot separation rule: the goal stays as sent
         self.q_cmd[side] = goal
 
     def ik(self, side: ArmSide, p_body_m: Vec3) -> Vec3 | None:
