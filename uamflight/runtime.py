@@ -133,7 +133,7 @@ async def fly(
         ]
         if outputs is not None and outputs.tap is not None:
             tasks.append(tg.create_task(guarded("telemetry.tap", outputs.tap.run()), name="telemetry.tap"))
-        if lifecycle is not None:
+        if lifecycle is not None and lifecycle.needs_watchdog():
             dog = guarded("sd.watchdog", lifecycle.watchdog(mission))
             tasks.append(tg.create_task(dog, name="sd.watchdog"))
         main = tg.create_task(_run_mission(mission, lifecycle, on_mission_end), name="mission")

@@ -88,22 +88,33 @@ class Lifecycle:
                 self._mission.abort(Reason.SHUTDOWN_SIGNAL, f"{name} in flight: flew home and landed")
 
     async def run_mission(self, mission: Mission) -> None:
-        """Run the mission; a ground stop cancels it and leaves torque off and the vehicle disarmed."""
+        """Run the mission; a ground stop cancels it and leaves torque off and the vehicle disarmed.
+
+        The mission runs in the calling task, not in a task of its own: the task structure is then the
+        same as without a lifecycle, so `uamflight sim` (a service) flies a scenario exactly as the
+        campaign's workers (none) do. A ground stop cancels this task and takes that one cancel back.
+        """
         self._mission = mission
         if self.stop_signal is None:
-            task = asyncio.get_running_loop().create_task(mission.run(), name="mission.run")
-            self._task = task
+            me = asyncio.current_task()
+            self._task = me
             try:
-                await task
+                await mission.run()
             except asyncio.CancelledError:
-                me = asyncio.current_task()
-                if not (self.stopped_on_ground and task.cancelled() and (me is None or me.cancelling() == 0)):
+                # Ours (a ground stop) is the only cancel: anything else (the TaskGroup ending) goes on up.
+                if not (self.stopped_on_ground and me is not None and me.uncancel() == 0):
                     raise
             else:
                 return
+            finally:
+                self._task = None
         ports = mission.ports
         disarmed = await stop_on_ground(ports.flight, ports.arms, ports.clock)
         mission.stopped_on_ground(f"{self.stop_signal} on the ground: stopped before take-off", disarmed)
+
+    def needs_watchdog(self) -> bool:
+        """systemd asked for watchdog pings (WATCHDOG_USEC): the watchdog task has something to do."""
+        return self.notify.enabled and self.notify.watchdog_s is not None
 
     async def watchdog(self, mission: Mission) -> None:
         await watchdog_loop(self.notify, lambda: mission.status().last_beat_s)

@@ -149,15 +149,19 @@ async def test_a_failing_final_sample_never_reaches_the_flight(caplog: pytest.Lo
     assert "final sample failed" in caplog.text
 
 
-async def test_with_a_lifecycle_the_end_is_notified_with_the_outcome() -> None:
+@pytest.mark.parametrize("watchdog", [False, True])
+async def test_with_a_lifecycle_the_end_is_notified_with_the_outcome(watchdog: bool) -> None:
     notes = Notes()
     m = FakeMission()
     m.result.outcome, m.result.reason = "aborted", "no_roof"
     life = Lifecycle(notes)
     life.watchdog = _no_watchdog  # type: ignore[method-assign]
+    life.needs_watchdog = lambda: watchdog  # type: ignore[method-assign]  # WATCHDOG_USEC set or not
     await fly(_mission(m), {}, lifecycle=life)
     assert notes.sent == [("stopping", "mission aborted no_roof")]
-    assert "sd.watchdog" in m.helpers_seen
+    # The watchdog task only when systemd asked for pings: without, the tasks are those of a run
+    # without a lifecycle (lockstep results depend on them).
+    assert ("sd.watchdog" in m.helpers_seen) == watchdog
 
 
 async def _no_watchdog(mission: Any) -> None:

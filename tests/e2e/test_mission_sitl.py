@@ -84,3 +84,17 @@ def test_cli_json_and_exit_codes(tmp_path: Path) -> None:
     jsonschema.validate(json.loads(out.stdout), SCHEMA)
     bad = subprocess.run([*exe, "sim", "--slope", "-5"], capture_output=True, text=True, check=False)
     assert bad.returncode == 2 and "--slope" in bad.stderr and "Traceback" not in bad.stderr
+
+
+def test_a_run_as_a_service_flies_exactly_as_a_campaign_worker_does() -> None:
+    """`uamflight sim` runs as a service (signals, sd_notify); a campaign worker does not. Lockstep makes
+    a run depend on the order its tasks wake at equal sim times, so the two must have the same tasks: a
+    campaign's failing run, re-flown with `uamflight sim --scenario`, is then the same flight. (It was
+    not: randomized-hardware's random-088 aborted in the campaign and landed from the CLI.)"""
+    from uamflight_sim.inprocess.run import RunOptions
+
+    worker = run_sim(slope_deg=20.6, seed=4).summary
+    service = run_sim(slope_deg=20.6, seed=4, options=RunOptions(service=True)).summary
+    for s in (worker, service):
+        s.pop("wall_time_s")
+    assert service == worker
