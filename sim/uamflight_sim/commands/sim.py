@@ -171,13 +171,15 @@ def human_summary(s: dict[str, Any]) -> str:
     dropped = s.get("pipeline", {}).get("gyro_dropped", 0)
     if dropped:
         lines.append(f"gyro samples dropped by the spike filter: {dropped}")
+    inc_ci, head_ci = s.get("incline_ci95_deg"), s.get("heading_ci95_deg")
     lines.append(
-        f"incline: true {_fmt(s['true_incline_deg'])}, estimated {_fmt(s['estimated_incline_deg'])}, "
-        f"error {_fmt(s['incline_error_deg'])}"
+        f"incline: true {_fmt(s['true_incline_deg'])}, estimated {_fmt(s['estimated_incline_deg'])}"
+        f"{'' if inc_ci is None else f' +- {inc_ci:.2f} (95 %)'}, error {_fmt(s['incline_error_deg'])}"
     )
     lines.append(
         f"roof heading: true {_fmt(s['true_roof_heading_deg'])}, "
-        f"estimated {_fmt(s['estimated_roof_heading_deg'])} "
+        f"estimated {_fmt(s['estimated_roof_heading_deg'])}"
+        f"{'' if head_ci is None else f' +- {head_ci:.1f} (95 %)'} "
         f"({'3-D fit' if s['mode_3d'] else 'heading-aligned 2-point fit'})"
     )
     if s["landed"]:
