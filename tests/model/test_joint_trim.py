@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import pytest
 
+from uamflight.config import VehicleConfig
+from uamflight.model.arm import clamp_to_limits
 from uamflight.model.joint_trim import MAX_TRIM_RAD, SETTLE_S, JointTrim
 
 GOAL = (1.0, -0.5, 1.6)
@@ -42,3 +44,10 @@ def test_the_trim_is_capped_for_a_joint_held_far_off() -> None:
     for k in range(500):
         trim.update(k * 0.02, stuck)
     assert trim.trim_rad[1] == -MAX_TRIM_RAD and trim.trim_rad[0] == trim.trim_rad[2] == 0.0
+
+
+def test_clamp_to_limits_clips_each_joint_into_its_range(vehicle: VehicleConfig) -> None:
+    arm = vehicle.arms["right"]
+    lo, hi = arm.limits[1].min_rad, arm.limits[1].max_rad
+    assert clamp_to_limits((0.1, hi + 0.05, -9.0), arm) == (0.1, hi, arm.limits[2].min_rad)
+    assert clamp_to_limits((0.1, lo + 0.01, 0.2), arm) == (0.1, lo + 0.01, 0.2)

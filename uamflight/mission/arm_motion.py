@@ -90,18 +90,9 @@ class ArmMotion:
 
     def _send_trimmed(self, side: ArmSide, q: Vec3) -> None:
         """A trimmed command, inside the joint limits; the goal stays the commanded one."""
-        lo, hi = (
-            [lim.min_rad for lim in self._vehicle.arms[side].limits],
-            [lim.max_rad for lim in self._vehicle.arms[side].limits],
-        )
-        clamped = (
-            max(lo[0], min(hi[0], q[0])),
-            max(lo[1], min(hi[1], q[1])),
-            max(lo[2], min(hi[2], q[2])),
-        )
         goal = self.q_cmd[side]
         try:
-            self.command(side, clamped)
+            self.command(side, kin.clamp_to_limits(q, self._vehicle.arms[side]))
         except JointLimitError:
             return  # the trim would break the pivot separation rule: the goal stays as sent
         self.q_cmd[side] = goal

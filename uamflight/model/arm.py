@@ -87,6 +87,12 @@ def within_limits(
     )
 
 
+def clamp_to_limits(q: tuple[float, float, float], arm: ArmConfig) -> tuple[float, float, float]:
+    """q with each joint clipped into its limits."""
+    a, b, c = (max(lim.min_rad, min(lim.max_rad, v)) for v, lim in zip(q, arm.limits, strict=True))
+    return (a, b, c)
+
+
 def _cos_q3_roots(p: tuple[float, float, float], L1: float, L2: float, L3: float) -> list[float]:
     x, y, z = p
     K0 = x * x + y * y + z * z - L1 * L1 - L2 * L2 - L3 * L3
