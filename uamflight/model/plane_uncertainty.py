@@ -7,12 +7,15 @@ Each contact point is p = pos + R(roll, pitch, yaw) FK(q). The known error sourc
 - an attitude error (level bias in roll and pitch, yaw misalignment), one for the whole flight: the same
   small rotation of every body point about the vehicle origin at its own contact, and of the body x axis
   that the 2-point plane contains;
-- a vehicle position error (mocap noise and latency), per contact.
+- a vehicle position error (mocap noise and latency), per contact;
+- the roof's surface off its mean plane where the end-effector rests (sheet profile, shingle steps), per
+  contact along the normal: a prior std, updated by the residuals when there are more points than the
+  fit needs (pooled: the prior counts as `roughness_dof` residual degrees of freedom).
 They are stacked with their correlations into the covariance of x = [p_1 .. p_N, axis] (G diag(std^2)
 G^T), and propagated to first order (central differences through the very fit that made the estimate)
 to the roof gradient g = (n_x, n_y) / -n_z, whose length is tan(incline) and whose direction is the
-downhill heading. With more points than the fit needs, the residuals' scatter beyond what the
-independent sources explain is added to every point along the normal.
+downhill heading. With more points than the fit needs, the residuals' scatter beyond what the other
+independent sources explain is the roughness evidence pooled with its prior.
 
 The half-widths are 1.96 std of the linearized estimate: the true value is expected within
 estimate +- half-width. A 2-point plane assumes the roof's heading from the body x axis: its heading
@@ -56,6 +59,8 @@ class Sources:
     level_rad: float = 0.0
     yaw_rad: float = 0.0
     position_m: float = 0.0
+    roughness_m: float = 0.0
+    roughness_dof: float = 2.0
 
     @classmethod
     def from_config(cls, cfg: PlaneUncertaintyConfig) -> Sources:
@@ -65,6 +70,8 @@ class Sources:
             level_rad=math.radians(cfg.level_std_deg),
             yaw_rad=math.radians(cfg.yaw_std_deg),
             position_m=cfg.position_std_m,
+            roughness_m=cfg.roughness_std_m,
+            roughness_dof=cfg.roughness_prior_dof,
         )
 
 
@@ -189,10 +196,11 @@ def plane_interval(
     pts = np.array([c.point_world_m for c in contacts], dtype=float).reshape(n, 3)
     x = np.concatenate([pts.ravel(), np.asarray(axis_world, dtype=float)])
     cov, cov_ind = stacked_covariance(contacts, axis_world, R_axis, src)
-    if n > 3:
-        cov = cov + _residual_excess(pts, cov_ind)
-    H = _gradient_jacobian(x, n)
     g = _gradient(x, n)
+    normal = np.array([g[0], g[1], -1.0]) / math.sqrt(1.0 + g[0] ** 2 + g[1] ** 2)
+    rough_var = src.roughness_m**2 if n <= 3 else _pooled_roughness(pts, normal, cov_ind, src)
+    cov = cov + _per_point_normal(n, normal, rough_var, x.size)
+    H = _gradient_jacobian(x, n)
     cov_g = H @ cov @ H.T
     r = float(np.hypot(g[0], g[1]))
     if r < _LEVEL_GRADIENT:
@@ -210,23 +218,46 @@ def plane_interval(
     return PlaneInterval(Z95 * std_i, min(Z95 * std_h, 180.0), std_i, std_h)
 
 
-def _residual_excess(P: FloatArray, cov_ind: FloatArray) -> FloatArray:
-    """Per-point normal variance the residuals show beyond the modelled independent sources.
+def _per_point_normal(n_points: int, normal: FloatArray, var_m2: float, dim: int) -> FloatArray:
+    """Independent variance `var_m2` of every point along the plane normal, in the (dim x dim) layout."""
+    out = np.zeros((dim, dim))
+    block = var_m2 * np.outer(normal, normal)
+    for i in range(n_points):
+        out[3 * i : 3 * i + 3, 3 * i : 3 * i + 3] = block
+    return out
+
+
+def _pooled_roughness(P: FloatArray, normal: FloatArray, cov_ind: FloatArray, src: Sources) -> float:
+    """The roughness variance: its prior pooled with the residuals' scatter beyond the other sources.
 
     With N > 3 points the fit has N - 3 degrees of freedom left: s^2 = sum(d^2) / (N - 3) estimates the
-    independent scatter along the normal (roof profile, what no source models). Only its excess over the
-    modelled independent part is added, so that part is not counted twice.
+    independent scatter along the normal. What the modelled independent sources (deflection, position)
+    explain of it is not counted twice; the rest is roughness evidence, weighted against the prior's
+    `roughness_dof` (a scaled-inverse-chi^2 update): a flat roof probed often narrows its interval, a
+    rough one widens it.
     """
     n_pts = P.shape[0]
     plane = fit_plane(P)
-    nrm = np.asarray(plane.normal, dtype=float)
     s2 = n_pts * plane.residual_rms_m**2 / (n_pts - 3)
     modelled = float(
-        np.mean([nrm @ cov_ind[3 * i : 3 * i + 3, 3 * i : 3 * i + 3] @ nrm for i in range(n_pts)])
+        np.mean([normal @ cov_ind[3 * i : 3 * i + 3, 3 * i : 3 * i + 3] @ normal for i in range(n_pts)])
     )
     excess = max(0.0, s2 - modelled)
-    out = np.zeros_like(cov_ind)
-    block = excess * np.outer(nrm, nrm)
-    for i in range(n_pts):
-        out[3 * i : 3 * i + 3, 3 * i : 3 * i + 3] = block
+    dof = float(n_pts - 3)
+    return float((src.roughness_dof * src.roughness_m**2 + dof * excess) / (src.roughness_dof + dof))
+
+
+def normal_sigmas_m(contacts: Sequence[ContactGeometry], normal: Vec3f, src: Sources) -> list[float]:
+    """Each point's std along `normal` from its own (independent) sources and the roughness prior.
+
+    What a contact's distance to the plane of the others is compared with (model.robust_plane): the
+    flight-wide sources (joint zeros, attitude) move every point alike and stay out of it.
+    """
+    nrm = np.asarray(normal, dtype=float)
+    axis = (1.0, 0.0, 0.0)
+    _, cov_ind = stacked_covariance(contacts, axis, np.eye(3), src)
+    out = []
+    for i in range(len(contacts)):
+        var = float(nrm @ cov_ind[3 * i : 3 * i + 3, 3 * i : 3 * i + 3] @ nrm) + src.roughness_m**2
+        out.append(math.sqrt(max(var, 0.0)))
     return out

@@ -35,6 +35,8 @@ class Plane:
     # None: not computed, or (heading) assumed from the body x axis by a 2-point plane, or a level plane.
     incline_ci95_deg: float | None = None
     heading_ci95_deg: float | None = None
+    # Indices (into the contacts the plane was estimated from) of the contacts left out as outliers.
+    outliers: tuple[int, ...] = ()
 
     @property
     def centroid(self) -> Vec3f:
