@@ -34,6 +34,7 @@ class Reason(StrEnum):
     RESIDUAL_TOO_HIGH = "residual_too_high"
     INCLINE_TOO_STEEP = "incline_too_steep"
     UNREACHABLE = "unreachable"  # no end-effector pose reaches the roof
+    PLANE_UNCERTAIN = "plane_uncertain"  # the incline interval stayed wider than max_incline_ci95_deg
 
     # --- a phase ran out of its time on the mission clock (Mission._phase) -------------------------------
     PREFLIGHT_TIMEOUT = "preflight_timeout"

@@ -91,6 +91,11 @@ BAD_NUMBERS: list[tuple[str, Any]] = [
 ]
 
 
+# Numeric fields whose null is a documented value: the scenario's default probing start, and the landing
+# that does not wait for confidence (config/seed-baseline.yaml).
+NULLABLE = {("scenario", "probe_start_ned_m"), ("mission", "landing.max_incline_ci95_deg")}
+
+
 def _dotted(path: tuple[Any, ...]) -> str:
     return ".".join(str(p) for p in path)
 
@@ -120,8 +125,8 @@ def test_every_numeric_field_refuses_bad_values(
     kind, path = field
     name, value = bad
     data = yaml.safe_load(SHIPPED[kind][0].read_text())
-    if name == "null" and kind == "scenario" and path[0] == "probe_start_ned_m":
-        pytest.skip("probe_start_ned_m: null is the documented default")
+    if name == "null" and any(k == kind and f"{_dotted(path)}.".startswith(f"{n}.") for k, n in NULLABLE):
+        pytest.skip(f"{_dotted(path)}: null is documented (its default or the seed's value)")
     problems = _expect_field_error(tmp_path, kind, _set(data, path, value), path)
     assert any("(line " in p for p in problems), problems
 

@@ -3,18 +3,22 @@ and attitudes, with the configured sources; without them it carries none."""
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import pytest
 
 from tests.fakes import FakeWorld
 from uamflight.config import MissionConfig, VehicleConfig
+from uamflight.errors import MissionAborted
 from uamflight.mission import phases
+from uamflight.mission.record import MissionRecord
 from uamflight.mission.result import ContactRecord
 from uamflight.mission.runner import Mission
 from uamflight.model.arm import forward_kinematics
 from uamflight.model.frames import euler_to_quat, quat_to_matrix
 from uamflight.model.plane_uncertainty import Sources, contact_geometry, plane_interval
+from uamflight.reasons import Reason
 
 POS = (1.0, 0.0, -1.5)
 Q_WXYZ = euler_to_quat(0.01, -0.02, math.radians(90.0))
@@ -71,7 +75,9 @@ def test_the_plan_phase_plane_carries_the_interval_of_its_contacts(
     else:
         assert plane.heading_ci95_deg == pytest.approx(want.heading_ci95_deg, rel=1e-9)
     # Tighter sources, narrower interval: the config reaches the phase.
-    tight = mission.surface.uncertainty.model_copy(update={"joint_zero_std_deg": 0.1, "level_std_deg": 0.1})
+    tight = mission.surface.uncertainty.model_copy(
+        update={"joint_zero_std_deg": 0.1, "level_std_deg": 0.1, "roughness_std_m": 0.001}
+    )
     cfg = mission.model_copy(update={"surface": mission.surface.model_copy(update={"uncertainty": tight})})
     narrow = phases.estimate_plane(m.io, m.record, vehicle, cfg)
     assert narrow.incline_deg == plane.incline_deg
@@ -88,3 +94,61 @@ def test_a_contact_without_its_joints_leaves_the_interval_unknown(
     ]
     plane = phases.estimate_plane(m.io, m.record, vehicle, mission)
     assert plane.incline_ci95_deg is None and plane.heading_ci95_deg is None
+
+
+def _grid(vehicle: VehicleConfig, lift_m: dict[int, float]) -> list[ContactRecord]:
+    """Six contacts, each arm at three body-x shifts (a 2 x 3 grid); `lift_m` moves some up (NED -z)."""
+    out = []
+    for k, dx in enumerate((0.0, 0.25, -0.25)):
+        for j, arm in enumerate(("right", "left")):
+            i = 2 * k + j
+            rec = _contact(vehicle, arm, (POS[0], POS[1] + dx, POS[2]), True)
+            p = rec.point_world_m
+            rec.point_world_m = (p[0], p[1], p[2] - lift_m.get(i, 0.0))
+            out.append(rec)
+    return out
+
+
+def test_an_outlying_contact_is_left_out_of_the_plane_and_marked(
+    vehicle: VehicleConfig, mission: MissionConfig
+) -> None:
+    m = _mission(vehicle, mission)
+    clean = phases.estimate_plane(m.io, _recorded(m, _grid(vehicle, {})), vehicle, mission)
+    assert clean.outliers == () and clean.n_points == 6
+    m.record.result.contacts[:] = _grid(vehicle, {3: 0.06})
+    plane = phases.estimate_plane(m.io, m.record, vehicle, mission)
+    assert plane.outliers == (3,) and plane.n_points == 5
+    assert plane.incline_deg == pytest.approx(clean.incline_deg, abs=1e-6)
+    marked = [c.outlier_distance_m for c in m.record.result.contacts]
+    assert marked[3] == pytest.approx(0.06, abs=0.01) and marked[:3] + marked[4:] == [None] * 5
+
+
+def _recorded(m: Mission, contacts: list[ContactRecord]) -> MissionRecord:
+    m.record.result.contacts[:] = contacts
+    return m.record
+
+
+def test_the_plan_refuses_a_plane_less_sure_than_the_landing_allows(
+    vehicle: VehicleConfig, mission: MissionConfig
+) -> None:
+    m = _mission(vehicle, mission)
+    m.record.result.contacts[:] = [
+        _contact(vehicle, "right", POS, True),
+        _contact(vehicle, "left", POS, True),
+    ]
+    plane = phases.estimate_plane(m.io, m.record, vehicle, mission)
+    assert plane.incline_ci95_deg is not None
+    wide = mission.landing.model_copy(update={"max_incline_ci95_deg": plane.incline_ci95_deg + 0.01})
+    phases.check_confidence(plane, mission.model_copy(update={"landing": wide}))
+    narrow = mission.landing.model_copy(update={"max_incline_ci95_deg": plane.incline_ci95_deg - 0.01})
+    with pytest.raises(MissionAborted) as exc:
+        phases.check_confidence(plane, mission.model_copy(update={"landing": narrow}))
+    assert exc.value.reason == Reason.PLANE_UNCERTAIN and "2 contacts" in str(exc.value)
+    off = mission.landing.model_copy(update={"max_incline_ci95_deg": None})
+    phases.check_confidence(
+        dataclasses.replace(plane, incline_ci95_deg=None), mission.model_copy(update={"landing": off})
+    )
+    with pytest.raises(MissionAborted):  # an unknown interval is not a sure one
+        phases.check_confidence(
+            dataclasses.replace(plane, incline_ci95_deg=None), mission.model_copy(update={"landing": wide})
+        )

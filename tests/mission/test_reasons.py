@@ -25,6 +25,7 @@ PINNED = {
     "BAD_SETPOINT": "bad_setpoint", "NO_SETPOINT": "no_setpoint",
     "TOO_FEW_CONTACTS": "too_few_contacts", "RESIDUAL_TOO_HIGH": "residual_too_high",
     "INCLINE_TOO_STEEP": "incline_too_steep", "UNREACHABLE": "unreachable",
+    "PLANE_UNCERTAIN": "plane_uncertain",
     "PREFLIGHT_TIMEOUT": "preflight_timeout", "TAKEOFF_TIMEOUT": "takeoff_timeout",
     "APPROACH_TIMEOUT": "approach_timeout", "PROBE_TIMEOUT": "probe_timeout", "PLAN_TIMEOUT": "plan_timeout",
     "CONFIRM_TIMEOUT": "confirm_timeout", "ALIGN_TIMEOUT": "align_timeout",

@@ -34,7 +34,7 @@ OVER_ROOF = (2.0, 0.5, -1.5)
 
 # The reasons that fly home whatever the configured failsafe.
 FLY_HOME = {
-    "no_roof", "incline_too_steep", "residual_too_high", "too_few_contacts", "unreachable",
+    "no_roof", "incline_too_steep", "residual_too_high", "plane_uncertain", "too_few_contacts", "unreachable",
     "degenerate_contacts", "operator_abort", "probe_start_unreachable", "shutdown_signal", "low_battery",
     "preflight_timeout", "takeoff_timeout", "approach_timeout", "probe_timeout", "plan_timeout",
     "confirm_timeout", "align_timeout", "set_arms_timeout", "land_timeout", "servo_timeout",

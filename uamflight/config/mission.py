@@ -126,6 +126,17 @@ class PlaneUncertaintyConfig(Strict):
     yaw_std_deg: float = Field(default=1.0, ge=0.0, le=20.0, description="yaw misalignment [deg]")
     # Per contact: mocap noise and the latency at the vehicle's drift while it probes.
     position_std_m: float = Field(default=0.0015, ge=0.0, le=0.1, description="vehicle position error [m]")
+    # Per contact: the roof's surface off its mean plane where the end-effector rests (sheet profile,
+    # shingle steps). The roof is not known in advance: the prior is the height std at a random point of
+    # the typical profiles of docs/sim-fidelity.md (corrugated 6 mm, trapezoidal 14 mm, shingle 3 mm). With
+    # more contacts than the fit needs, the residuals update it (the prior counts as this many residual
+    # degrees of freedom), so a flat roof probed N times earns a narrower interval.
+    roughness_std_m: float = Field(
+        default=0.008, ge=0.0, le=0.1, description="roof surface off its mean plane, prior [m]"
+    )
+    roughness_prior_dof: float = Field(
+        default=2.0, gt=0.0, le=100.0, description="weight of that prior against the residuals [dof]"
+    )
 
 
 class SurfaceConfig(Strict):
@@ -146,6 +157,11 @@ class SurfaceConfig(Strict):
         default=False, description="take the level bias from the pad before take-off (the pad is level)"
     )
     level_window_s: float = Field(default=1.0, gt=0.0, le=10.0, description="averaging window on the pad [s]")
+    # With 5 or more contacts one that lies off the plane the others define is seen (model.robust_plane):
+    # its distance to that plane, over the std the error sources give it, above this -> left out.
+    outlier_sigma: float = Field(
+        default=4.0, ge=2.0, le=20.0, description="leave out a contact this many std off the others' plane"
+    )
 
 
 class LandingConfig(Strict):
@@ -158,6 +174,12 @@ class LandingConfig(Strict):
     ee_forward_reach_m: float = Field(default=0.18, ge=0.0, le=1.0, description="pivot -> end-effector x [m]")
     max_incline_deg: float = Field(default=35.0, gt=0.0, le=60.0, description="refuse steeper roofs [deg]")
     min_contacts: int = Field(default=2, ge=2, le=10, description="refuse with fewer contacts")
+    # The landing waits for confidence: while the incline's 95 % half-width is wider, the mission probes
+    # more (probing.max_contacts is the budget), then refuses (reason plane_uncertain). None: land on the
+    # first plane the contacts give (the seed's rule).
+    max_incline_ci95_deg: float | None = Field(
+        default=None, gt=0.0, le=30.0, description="refuse a wider incline interval [deg]"
+    )
     descend_speed_m_s: float = Field(default=0.1, gt=0.0, le=1.0, description="final descent speed [m/s]")
     ee_forward_min_m: float = Field(
         default=0.05, ge=-1.0, le=1.0, description="smallest end-effector x tried when IK fails [m]"
@@ -190,6 +212,14 @@ class ProbingConfig(Strict):
         default=0.02, ge=0.0, le=0.5, description="stop this short of reach [m]"
     )
     first_arm: Literal["right", "left", "auto"] = Field(default="auto", description="which arm probes first")
+    # Refining (landing.max_incline_ci95_deg): once a plane is known, each further contact is taken at the
+    # next spot along the body x axis (0, +-mode_3d.shift_m, +-2 shift_m, each arm), the vehicle placed so
+    # that the stroke starts refine_margin_m before the predicted touch (wider where the plane is less
+    # sure), instead of searching down from above.
+    max_contacts: int = Field(default=6, ge=2, le=10, description="probing budget: contacts at most")
+    refine_margin_m: float = Field(
+        default=0.06, gt=0.0, le=0.3, description="a refining stroke starts this far before the touch [m]"
+    )
     # Second contact channel: the end-effector (FK of the measured joints, placed with the pose) stops
     # advancing in the world while the stroke goes on, because the roof holds it and the arm pushes
     # the vehicle away. It catches touches whose force line passes near the CoM (the uphill arm on a

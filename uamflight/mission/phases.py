@@ -7,20 +7,18 @@ pipeline, the record being built (`MissionRecord`), the configs.
 from __future__ import annotations
 
 import asyncio
-import dataclasses
 import math
 
 from uamflight.config import ARM_SIDES, ArmSide, MissionConfig, VehicleConfig
 from uamflight.errors import ArmsError, DegenerateGeometryError, LandingRefused, MissionAborted
 from uamflight.mission.arm_motion import ArmMotion
-from uamflight.mission.pipeline import Pipeline
+from uamflight.mission.pipeline import DetectorMarker, Pipeline
 from uamflight.mission.record import MissionRecord
 from uamflight.mission.result import ContactRecord
 from uamflight.mission.vehicle_io import TICK_S, VehicleIO
-from uamflight.model.frames import FloatArray, Quat, euler_to_quat, matrix_to_euler, quat_to_matrix
+from uamflight.model.frames import Quat, euler_to_quat, matrix_to_euler, quat_to_matrix
 from uamflight.model.landing import LandingPlan, plan_landing
-from uamflight.model.plane_uncertainty import Sources, contact_geometry, plane_interval
-from uamflight.model.registration import estimate_plane as estimate_roof_plane
+from uamflight.model.roof_estimate import PlaneContact, estimate_roof
 from uamflight.model.surface import Plane
 from uamflight.ports import Vec3
 from uamflight.reasons import Reason
@@ -29,7 +27,7 @@ TOUCHDOWN_HOLD_S = 0.4  # supported this long -> on the roof
 TOUCHDOWN_GAP_M = 0.04  # the vehicle stays this far above a still-descending setpoint: it is supported
 
 
-async def preflight(io: VehicleIO, arms: ArmMotion, cfg: MissionConfig) -> None:
+async def preflight(io: VehicleIO, arms: ArmMotion, pipeline: Pipeline, cfg: MissionConfig) -> None:
     """Links up, health, servos answering with torque on, arms stowed, on the ground and disarmed."""
     t = cfg.timeouts
     async with io.clock.timeout(t.preflight_s):
@@ -46,6 +44,8 @@ async def preflight(io: VehicleIO, arms: ArmMotion, cfg: MissionConfig) -> None:
         await arms.move_joints(arms.stowed(), timeout_s=t.preflight_s)
         if cfg.surface.level_from_ground:
             io.level_q = await _level_on_pad(io, cfg.surface.level_window_s)
+            # The flight log carries it: the exact replay places the contacts with the same attitudes.
+            pipeline.mark(DetectorMarker(io.clock.now(), "level", level_q_wxyz=io.level_q))
 
 
 async def _level_on_pad(io: VehicleIO, window_s: float) -> Quat:
@@ -124,7 +124,16 @@ async def _arms_to_probing_start(arms: ArmMotion, cfg: MissionConfig) -> None:
     await arms.move_joints(starts, timeout_s=timeout_s)
 
 
+def plane_contacts(contacts: list[ContactRecord]) -> list[PlaneContact]:
+    return [PlaneContact(c.arm, c.point_world_m, c.p_e_body_m, c.q_rad, c.q_wxyz) for c in contacts]
+
+
 def estimate_plane(io: VehicleIO, record: MissionRecord, vehicle: VehicleConfig, cfg: MissionConfig) -> Plane:
+    """The roof plane from the contacts (outliers left out and marked on their records), with its interval.
+
+    With the seed's yaw-only planner frame the interval is that of the world points: its larger error
+    (the unapplied roll and pitch at each contact) is a model error, not one of the sources.
+    """
     contacts = record.result.contacts
     if len(contacts) < cfg.landing.min_contacts:
         n, need = len(contacts), cfg.landing.min_contacts
@@ -134,43 +143,29 @@ def estimate_plane(io: VehicleIO, record: MissionRecord, vehicle: VehicleConfig,
     st = io.flight.state()
     R = quat_to_matrix(io.attitude(st.q_wxyz))
     try:
-        plane = estimate_roof_plane(
-            [c.point_world_m for c in contacts],
-            [vehicle.arms[c.arm].end_effector_radius_m for c in contacts],
-            (float(R[0, 0]), float(R[1, 0]), float(R[2, 0])),
-            frame=cfg.surface.planner_frame,
-            body_points_m=[c.p_e_body_m for c in contacts],
-            plan_pos_ned_m=st.pos_ned_m,
-            plan_yaw_rad=matrix_to_euler(R)[2],
-        )
+        est = estimate_roof(plane_contacts(contacts), vehicle, cfg.surface, R, st.pos_ned_m)
     except DegenerateGeometryError as exc:
         raise MissionAborted(Reason.DEGENERATE_CONTACTS, f"contacts do not define a plane: {exc}") from exc
-    return _with_interval(plane, contacts, R, vehicle, cfg)
-
-
-def _with_interval(
-    plane: Plane, contacts: list[ContactRecord], R: FloatArray, vehicle: VehicleConfig, cfg: MissionConfig
-) -> Plane:
-    """The plane with its 95 % half-widths (model.plane_uncertainty), from the world-point geometry.
-
-    With the seed's yaw-only planner frame too: its larger error (the unapplied roll and pitch at each
-    contact) is a model error, not one of the sources. Left None when a contact lacks its joints or
-    attitude, or the perturbed points stop defining a plane.
-    """
-    geometry = []
     for c in contacts:
-        if c.q_rad is None or c.q_wxyz is None:
-            return plane
-        arm = vehicle.arms[c.arm]
-        geometry.append(contact_geometry(c.arm, c.point_world_m, c.p_e_body_m, c.q_rad, c.q_wxyz, arm))
-    axis = (float(R[0, 0]), float(R[1, 0]), float(R[2, 0]))
-    try:
-        ci = plane_interval(geometry, axis, R, Sources.from_config(cfg.surface.uncertainty))
-    except DegenerateGeometryError:
-        return plane
-    return dataclasses.replace(
-        plane, incline_ci95_deg=ci.incline_ci95_deg, heading_ci95_deg=ci.heading_ci95_deg
-    )
+        c.outlier_distance_m = None
+    for o in est.outliers:
+        contacts[o.index].outlier_distance_m = o.distance_m
+    return est.plane
+
+
+def check_confidence(plane: Plane, cfg: MissionConfig) -> None:
+    """Refuse (plane_uncertain) a plane whose incline interval is wider than the landing allows."""
+    limit = cfg.landing.max_incline_ci95_deg
+    if limit is None:
+        return
+    ci = plane.incline_ci95_deg
+    if ci is None or ci > limit:
+        got = "unknown" if ci is None else f"+-{ci:.2f} deg"
+        raise MissionAborted(
+            Reason.PLANE_UNCERTAIN,
+            f"incline {plane.incline_deg:.1f} deg {got} from {plane.n_points} contacts, "
+            f"wider than landing.max_incline_ci95_deg {limit:g}",
+        )
 
 
 async def plan(
@@ -183,6 +178,7 @@ async def plan(
             lp = plan_landing(plane, vehicle, cfg.landing, cfg.surface, len(record.result.contacts))
         except LandingRefused as exc:
             raise MissionAborted(exc.reason, f"landing refused: {exc}") from exc
+        check_confidence(plane, cfg)  # after the planner: a surely too steep roof says so
         record.set_plan(lp)
         return lp
 

@@ -19,6 +19,7 @@ from uamflight.errors import MissionAborted
 from uamflight.mission.arm_motion import ArmMotion
 from uamflight.mission.pipeline import DetectedContact, Pipeline, StrokeMarker
 from uamflight.mission.record import MissionRecord
+from uamflight.mission.refine import Refiner
 from uamflight.mission.result import ConfirmedBy, ContactRecord
 from uamflight.mission.vehicle_io import TICK_S, VehicleIO
 from uamflight.model.blocked import BlockedChannel
@@ -169,15 +170,15 @@ class Prober:
         if not channel.enabled:
             return None
         now, p_w, p_b = self._io.clock.now(), self._arms.ee_world(side), self._arms.ee_body(side)
-        self._pipeline.mark(
-            StrokeMarker(now, "check", side, p_b, p_w)
-        )  # the exact replay re-runs the channel
+        q_rad, q_wxyz = self._arms.q_rad(side), self._io.attitude(self._io.flight.state().q_wxyz)
+        # The exact replay re-runs the channel from these.
+        self._pipeline.mark(StrokeMarker(now, "check", side, p_b, p_w, q_rad=q_rad, q_wxyz=q_wxyz))
         if not channel.update(now, p_w, p_b):
             return None
         onset = now if channel.still_since_s is None else channel.still_since_s
         got = register_blocked(
             side, now, onset, p_w, p_b, self._pipeline.tau_nm, self._cfg, self._record.points(),
-            q_rad=self._arms.q_rad(side), q_wxyz=self._io.attitude(self._io.flight.state().q_wxyz),
+            q_rad=q_rad, q_wxyz=q_wxyz,
         )  # fmt: skip
         return None if got is None else _record(got)
 
@@ -214,13 +215,25 @@ class Prober:
         return clearance
 
     async def run(self) -> None:
-        """Gather the contacts (2, or 3 in 3-D mode) into the record."""
+        """Gather the contacts (2, or 3 in 3-D mode), then refine while the plane is unsure (`Refiner`)."""
+        origin: Vec3 = self._io.guidance.goal
+        async with self._io.clock.timeout(self._cfg.timeouts.probe_s):
+            await self._gather(origin)
+            refiner = Refiner(self._io, self._arms, self, self._record, self._vehicle, self._cfg, origin)
+            await refiner.run()
+            if (refiner.misses or refiner.skipped) and self._record.result.phases:
+                self._record.result.phases[
+                    -1
+                ].note = (
+                    f"refining: {refiner.misses} strokes without contact, {refiner.skipped} spots skipped"
+                )
+
+    async def _gather(self, base: Vec3) -> None:
         t = self._cfg.timeouts
         search = self._cfg.search
         tol = t.setpoint_tolerance_m
         yaw = math.radians(self._cfg.approach.yaw_deg)
         start = self._cfg.approach.probe_start_ned_m
-        base: Vec3 = self._io.guidance.goal
         need = self.contacts_needed()
         first: ArmSide = "right" if self._cfg.probing.first_arm == "auto" else self._cfg.probing.first_arm
         # One arm at a time: two arms touching together give opposite roll torques that cancel (a level
@@ -231,57 +244,56 @@ class Prober:
         clearance: dict[ArmSide, float] = {}
         depth_at_contact: dict[ArmSide, float] = {}
         shifted = False
-        async with self._io.clock.timeout(t.probe_s):
-            while len(self._record.result.contacts) < need:
-                untried = [a for a in pending if a not in tried]
-                depth = base[2] - start[2]
-                if not untried:
-                    # Search pattern: one step lower, as far as the depth and the raised arms allow.
-                    limit = search.max_depth_m
-                    for s_, c in clearance.items():
-                        limit = min(limit, depth_at_contact[s_] + c - _LOWEST_CLEARANCE_M)
-                    if depth + search.step_down_m > limit + 1e-9:
-                        if len(self._record.result.contacts) >= 2 and self._cfg.mode_3d.enabled == "auto":
-                            return  # fall back to the paper's heading-aligned 2-point plane
-                        raise MissionAborted(
-                            Reason.NO_ROOF,
-                            f"no contact within the search depth ({depth:.2f} of {search.max_depth_m} m)",
-                        )
-                    base = (base[0], base[1], base[2] + search.step_down_m)
-                    await self._io.goto(base, yaw, tol, t.probe_s)
-                    tried.clear()
-                    continue
-                arm = untried[0]
-                rec = await self.stroke([arm])
-                if rec is None:
-                    # The other arm may still reach the roof from here: the uphill side is higher.
-                    await self._move_ee(arm, self._cfg.probing.start_body_m[arm], t.set_arms_s)
-                    tried.add(arm)
-                    continue
-                self._record.add_contact(rec)
-                pending.remove(rec.arm)
-                clearance[rec.arm] = await self._lift_clear(rec, base, yaw)
-                depth_at_contact[rec.arm] = depth
-                if len(self._record.result.contacts) >= need:
-                    break
-                if not pending and not shifted:
-                    # 3-D mode: move along the body x axis and probe again with the arm that touched first
-                    # (the shallower side), starting a little above the height where it touched.
-                    shifted = True
-                    again = self._record.result.contacts[0].arm
-                    R = quat_to_matrix(self._io.flight.state().q_wxyz)
-                    fwd = np.array([R[0, 0], R[1, 0], 0.0])
-                    fwd /= float(np.linalg.norm(fwd))
-                    s_m = self._cfg.mode_3d.shift_m
-                    z = max(start[2], start[2] + depth_at_contact[again] - 2 * search.step_down_m)
-                    base = (base[0] + s_m * float(fwd[0]), base[1] + s_m * float(fwd[1]), z)
-                    await self._lift_all()
-                    await self._io.goto(base, yaw, tol, t.probe_s)
-                    await self._io.wait(0.5)
-                    pending = [again]
-                    tried.clear()
-                    clearance.clear()
-                    depth_at_contact.clear()
+        while len(self._record.result.contacts) < need:
+            untried = [a for a in pending if a not in tried]
+            depth = base[2] - start[2]
+            if not untried:
+                # Search pattern: one step lower, as far as the depth and the raised arms allow.
+                limit = search.max_depth_m
+                for s_, c in clearance.items():
+                    limit = min(limit, depth_at_contact[s_] + c - _LOWEST_CLEARANCE_M)
+                if depth + search.step_down_m > limit + 1e-9:
+                    if len(self._record.result.contacts) >= 2 and self._cfg.mode_3d.enabled == "auto":
+                        return  # fall back to the paper's heading-aligned 2-point plane
+                    raise MissionAborted(
+                        Reason.NO_ROOF,
+                        f"no contact within the search depth ({depth:.2f} of {search.max_depth_m} m)",
+                    )
+                base = (base[0], base[1], base[2] + search.step_down_m)
+                await self._io.goto(base, yaw, tol, t.probe_s)
+                tried.clear()
+                continue
+            arm = untried[0]
+            rec = await self.stroke([arm])
+            if rec is None:
+                # The other arm may still reach the roof from here: the uphill side is higher.
+                await self._move_ee(arm, self._cfg.probing.start_body_m[arm], t.set_arms_s)
+                tried.add(arm)
+                continue
+            self._record.add_contact(rec)
+            pending.remove(rec.arm)
+            clearance[rec.arm] = await self._lift_clear(rec, base, yaw)
+            depth_at_contact[rec.arm] = depth
+            if len(self._record.result.contacts) >= need:
+                break
+            if not pending and not shifted:
+                # 3-D mode: move along the body x axis and probe again with the arm that touched first
+                # (the shallower side), starting a little above the height where it touched.
+                shifted = True
+                again = self._record.result.contacts[0].arm
+                R = quat_to_matrix(self._io.flight.state().q_wxyz)
+                fwd = np.array([R[0, 0], R[1, 0], 0.0])
+                fwd /= float(np.linalg.norm(fwd))
+                s_m = self._cfg.mode_3d.shift_m
+                z = max(start[2], start[2] + depth_at_contact[again] - 2 * search.step_down_m)
+                base = (base[0] + s_m * float(fwd[0]), base[1] + s_m * float(fwd[1]), z)
+                await self._lift_all()
+                await self._io.goto(base, yaw, tol, t.probe_s)
+                await self._io.wait(0.5)
+                pending = [again]
+                tried.clear()
+                clearance.clear()
+                depth_at_contact.clear()
 
     async def _lift_all(self) -> None:
         """Both end-effectors back to their stroke start points (before moving sideways)."""

@@ -50,6 +50,8 @@ class ContactRecord:
     # interval; None where unknown (the interval is then not computed).
     q_rad: tuple[float, float, float] | None = None
     q_wxyz: tuple[float, float, float, float] | None = None
+    # Left out of the plane as an outlier (model.robust_plane): its distance to the others' plane [m].
+    outlier_distance_m: float | None = None
 
 
 @dataclass

@@ -35,6 +35,7 @@ GO_HOME: frozenset[Reason] = frozenset(
         Reason.NO_ROOF,
         Reason.INCLINE_TOO_STEEP,
         Reason.RESIDUAL_TOO_HIGH,
+        Reason.PLANE_UNCERTAIN,
         Reason.TOO_FEW_CONTACTS,
         Reason.UNREACHABLE,
         Reason.DEGENERATE_CONTACTS,
@@ -190,7 +191,7 @@ class Mission:
 
     async def _sequence(self) -> None:
         io, arms, rec, cfg, vehicle = self.io, self.arms, self.record, self.config, self._vehicle
-        await self._phase("preflight", phases.preflight(io, arms, cfg))
+        await self._phase("preflight", phases.preflight(io, arms, self.pipeline, cfg))
         await self._phase("takeoff", phases.takeoff(io, cfg))
         await self._phase("approach", phases.approach(io, arms, self.pipeline, rec, cfg))
         await self._phase("probe", Prober(io, arms, self.pipeline, rec, vehicle, cfg).run())

@@ -9,6 +9,7 @@ import asyncio
 import contextlib
 import json
 import math
+from collections.abc import Mapping
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
@@ -30,7 +31,7 @@ from uamflight.reasons import Reason
 from uamflight.runtime import PortsHook, fly, open_outputs
 from uamflight.service import Lifecycle
 from uamflight_sim.inprocess.backend import SimBackend
-from uamflight_sim.inprocess.sitl import mission_for
+from uamflight_sim.inprocess.sitl import mission_for, override_mission
 from uamflight_sim.scenario import Scenario, load_scenario
 
 __all__ = [
@@ -208,10 +209,11 @@ def run_sim(
     max_wall_s: float = 600.0,
     live: PhaseHook | None = None,
     options: RunOptions = RunOptions(),
+    mission_overrides: Mapping[str, Any] | None = None,
 ) -> SimReport:
     vehicle = load_vehicle(vehicle_path)
     sc = build_scenario(scenario, slope_deg, roof_heading_deg, seed)
-    cfg = mission_for(sc, load_mission(mission_path), mode_3d)
+    cfg = mission_for(sc, override_mission(load_mission(mission_path), mission_overrides or {}), mode_3d)
     t0 = wall_time_s()
     backend = SimBackend(vehicle, sc, seed=sc.seed, gui=gui)
     try:
@@ -276,6 +278,7 @@ def summarize(
                 "tau_nm": list(c.tau_nm),
                 "confirmed_t_s": c.confirmed_t_s,
                 "confirmed_by": c.confirmed_by,
+                "outlier_distance_m": c.outlier_distance_m,
             }
         )
     roll, pitch, _ = matrix_to_euler(quat_to_matrix(gt.q_wxyz))
@@ -296,12 +299,16 @@ def summarize(
         "estimated_roof_heading_deg": est_heading,
         "heading_error_deg": herr,
         "heading_ci95_deg": None if plane is None else plane.heading_ci95_deg,
+        "plane_points": None if plane is None else plane.n_points,
         "mode_3d": result.mode_3d,
         "contacts": contacts,
         "false_contacts": false_contacts,
         "rejected_contacts": [{"t_s": r.t_s, "why": r.why} for r in result.rejected],
         "pipeline": dict(result.pipeline),
-        "phases": [{"name": p.name, "start_s": p.start_s, "end_s": p.end_s} for p in result.phases],
+        "phases": [
+            {"name": p.name, "start_s": p.start_s, "end_s": p.end_s, **({"note": p.note} if p.note else {})}
+            for p in result.phases
+        ],
         "bias_nm": list(result.bias_nm),
         "final_pos_ned_m": list(gt.pos_ned_m),
         "final_tilt_deg": math.degrees(math.hypot(roll, pitch)),
