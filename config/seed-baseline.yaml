@@ -39,6 +39,8 @@ probing:
   workspace_margin_m: 0.02
   blocked_lag_m: 0.0                  # SEED: no blocked channel (torque contacts only)
   first_arm: auto
+  max_contacts: 6                     # the probing budget (landing.max_incline_ci95_deg)
+  refine_margin_m: 0.06               # a refining stroke starts this far before the predicted touch
   # Contact confirmation (docs/reliability.md): after a torque event the stroke goes on for 0.4 s, the arm
   # presses on; the residual about the event's axis (its sign), averaged over the last 0.1 s, must be at
   # least 0.4 x threshold and 0.3 x its peak since the event. A real contact's residual stays or grows
@@ -103,6 +105,10 @@ surface:
     level_std_deg: 0.5                # roll and pitch bias after level calibration
     yaw_std_deg: 1.0                  # mocap rigid-body yaw misalignment
     position_std_m: 0.0015            # mocap 1 mm noise + 15 ms latency at ~0.05 m/s drift
+    roughness_std_m: 0.008            # the roof is unknown: corrugated 6, trapezoidal 14, shingle 3 mm std
+    roughness_prior_dof: 2.0          # the residuals of 2 extra contacts weigh as much as that prior
+  outlier_sigma: 4.0                  # with 5+ contacts, leave out one this far off the others' plane
+  level_from_ground: false           # SEED: the autopilot's level calibration only
 
 landing:
   approach_height_m: 1.0              # seed: start point 1.0 m above the centroid
@@ -115,6 +121,7 @@ landing:
   # degree high on a 35 deg roof is not refused, and stays 2 deg under the steepest landing flown.
   max_incline_deg: 38.0
   min_contacts: 2
+  max_incline_ci95_deg: null          # SEED: lands on the plane of its two contacts, however sure
   descend_speed_m_s: 0.1              # seed
   # x = 0.18 is out of reach on flat ground with q2 in +-0.6 rad: step back toward the stowed pose.
   ee_forward_min_m: 0.05

@@ -122,7 +122,12 @@ class MissionTelemetry:
             elif isinstance(sample, ArmsSample):
                 log.write("raw/arms", ArmsMsg.from_sample(sample))
             elif isinstance(sample, DetectorMarker):
-                msg = DetectorMsg(t_s=sample.t_s, event=sample.kind, bias_nm=sample.bias_nm)
+                msg = DetectorMsg(
+                    t_s=sample.t_s,
+                    event=sample.kind,
+                    bias_nm=sample.bias_nm,
+                    level_q_wxyz=sample.level_q_wxyz,
+                )
                 log.write("raw/detector", msg)
             elif isinstance(sample, StrokeMarker):
                 log.write("raw/stroke", StrokeMsg(t_s=sample.t_s, **sample.fields()))

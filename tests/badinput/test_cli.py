@@ -16,7 +16,7 @@ import sys
 from pathlib import Path
 
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
 from .conftest import assert_clean_failure, run_cli
@@ -297,7 +297,9 @@ JUNK = st.text(alphabet=st.characters(exclude_categories=["Cs"]), max_size=30)
 @settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(cmd=TOKENS, junk=st.lists(JUNK, min_size=1, max_size=4))
 def test_random_junk_after_a_subcommand_never_crashes(cmd: str, junk: list[str]) -> None:
-    # Random words after a real subcommand, always with a bogus flag so nothing can actually run.
+    # Random words after a real subcommand, always with a bogus flag so nothing can actually run (a help
+    # request, -h or an abbreviation of --help, is answered before the bogus flag is seen: exit 0).
+    assume(not any(j.startswith("-h") or (j.startswith("--h") and "--help".startswith(j)) for j in junk))
     run = run_cli([cmd, *junk, "--definitely-not-a-flag"])
     assert_clean_failure(run, (2,))
 

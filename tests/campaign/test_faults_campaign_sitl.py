@@ -17,8 +17,9 @@ pytestmark = [pytest.mark.sitl, pytest.mark.slow]
 
 ROOF = {"roof": {"incline_deg": 20.6, "heading_deg": 90.0, "center_ned_m": [2.0, 0.0, -0.8]}}
 ABORT = {"outcome": "aborted", "reason": "servo_lost", "on_ground": True, "action": "abort-and-land"}
-# Two sets of faults.yaml made short: 30 % bus timeouts lose a servo within a second of take-off (~1 s of
-# wall time); the dead servo dies at 20 s instead of 60 s (~3 s). Both land in place, disarmed.
+# Two sets of faults.yaml made short: 30 % bus timeouts lose a servo within a second, on the pad while the
+# level is measured (~1 s of wall time: it never takes off); the dead servo dies at 20 s instead of 60 s
+# (~3 s). Both end disarmed on the ground.
 SETS = [
     {
         "name": "servo-bus-high",
@@ -66,7 +67,7 @@ def test_tiny_fault_campaign(tmp_path: Path, capsys: pytest.CaptureFixture[str])
         assert r["faults"][0].startswith("servo_bus.")
         log = out / "runs" / rid / "flight.mcap"
         chk = check_log(log, r)
-        assert chk.complete and chk.messages > 1000
+        assert chk.complete and chk.messages > (1000 if rid.startswith("dead-servo") else 100)
         assert chk.last_state_t_s == pytest.approx(r["sim_time_s"], abs=0.011)
     assert recs["dead-servo-000"]["sim_time_s"] > 20.0 > recs["servo-bus-high-000"]["sim_time_s"]
 

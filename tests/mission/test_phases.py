@@ -62,7 +62,7 @@ def test_preflight_passes_on_the_ground_and_stows_the_arms(
     vehicle: VehicleConfig, mission: MissionConfig
 ) -> None:
     w, m = _setup(vehicle, mission)
-    _run(w, m, lambda: phases.preflight(m.io, m.arms, mission))
+    _run(w, m, lambda: phases.preflight(m.io, m.arms, m.pipeline, mission))
     assert w.flight.called("connect") and w.arms.enabled
     assert m.io.home_ned_m == w.flight.pos_ned_m
 
@@ -70,7 +70,7 @@ def test_preflight_passes_on_the_ground_and_stows_the_arms(
 def test_preflight_refuses_in_the_air(vehicle: VehicleConfig, mission: MissionConfig) -> None:
     w, m = _setup(vehicle, mission)
     w.flight.put_in_air((0.0, 0.0, -1.0), mode="hold")
-    exc = _raised(w, m, lambda: phases.preflight(m.io, m.arms, mission))
+    exc = _raised(w, m, lambda: phases.preflight(m.io, m.arms, m.pipeline, mission))
     assert isinstance(exc, MissionAborted) and exc.reason == "not_on_ground"
     assert not w.arms.enabled  # refused before the arms got torque
 
@@ -78,7 +78,7 @@ def test_preflight_refuses_in_the_air(vehicle: VehicleConfig, mission: MissionCo
 def test_preflight_waits_for_health_until_its_timeout(vehicle: VehicleConfig, mission: MissionConfig) -> None:
     w, m = _setup(vehicle, mission)
     w.flight.healthy = False
-    exc = _raised(w, m, lambda: phases.preflight(m.io, m.arms, mission))
+    exc = _raised(w, m, lambda: phases.preflight(m.io, m.arms, m.pipeline, mission))
     assert isinstance(exc, TimeoutError)
     assert w.clock.now() == pytest.approx(mission.timeouts.preflight_s, abs=0.021)
     assert w.flight.called("arm") == [] and not w.arms.enabled
@@ -87,7 +87,7 @@ def test_preflight_waits_for_health_until_its_timeout(vehicle: VehicleConfig, mi
 def test_a_failing_connect_is_a_flight_error(vehicle: VehicleConfig, mission: MissionConfig) -> None:
     w, m = _setup(vehicle, mission)
     w.flight.fail["connect"] = FlightError("no heartbeat")
-    exc = _raised(w, m, lambda: phases.preflight(m.io, m.arms, mission))
+    exc = _raised(w, m, lambda: phases.preflight(m.io, m.arms, m.pipeline, mission))
     assert isinstance(exc, FlightError)
 
 
@@ -217,7 +217,7 @@ def test_preflight_takes_the_level_bias_from_the_pad_when_configured(
     bias = euler_to_quat(math.radians(0.8), math.radians(-1.5), 0.0)
     w.flight.level_bias_q = bias
     w.flight.yaw_rad = math.radians(30.0)
-    _run(w, m, lambda: phases.preflight(m.io, m.arms, cfg))
+    _run(w, m, lambda: phases.preflight(m.io, m.arms, m.pipeline, cfg))
     # In the air, tilted: the estimate is the true attitude times the bias; the mission takes it out.
     true_q = euler_to_quat(math.radians(3.0), math.radians(2.0), math.radians(75.0))
     got = m.io.attitude(quat_mul(true_q, bias))

@@ -29,6 +29,8 @@ SEED_KEYS: dict[str, Any] = {
     "detector.ewma_rate_hz": 100.0,
     "localization.joint_state_rate_hz": 25.0,
     "surface.planner_frame": "yaw_only_body_points",
+    "landing.max_incline_ci95_deg": None,
+    "surface.level_from_ground": False,
 }
 
 

@@ -37,8 +37,10 @@ class DetectorMarker:
     """Arming and bias calibration, for the flight log: replay re-runs the flight with them exactly."""
 
     t_s: float
-    kind: Literal["arm", "disarm", "bias_begin", "bias_end"]
+    kind: Literal["arm", "disarm", "bias_begin", "bias_end", "level"]
     bias_nm: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    # "level": the level bias measured on the pad (surface.level_from_ground), taken out of every attitude.
+    level_q_wxyz: tuple[float, float, float, float] = (1.0, 0.0, 0.0, 0.0)
 
 
 @dataclass(frozen=True)
@@ -52,6 +54,9 @@ class StrokeMarker:
     p_ee_body_m: tuple[float, float, float]
     p_ee_world_m: tuple[float, float, float] = (0.0, 0.0, 0.0)
     dir_body: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    # "check": the joints and the attitude the end-effector was placed with (a blocked contact's interval).
+    q_rad: tuple[float, float, float] | None = None
+    q_wxyz: tuple[float, float, float, float] | None = None
 
     def fields(self) -> dict[str, object]:
         return {
@@ -60,6 +65,8 @@ class StrokeMarker:
             "p_ee_body_m": self.p_ee_body_m,
             "p_ee_world_m": self.p_ee_world_m,
             "dir_body": self.dir_body,
+            "q_rad": self.q_rad,
+            "q_wxyz": self.q_wxyz,
         }
 
 

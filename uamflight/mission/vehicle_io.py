@@ -10,7 +10,7 @@ from dataclasses import dataclass, field
 from uamflight.config.mission import BatteryConfig
 from uamflight.errors import LinkError, MissionAborted
 from uamflight.mission.guidance import Guidance
-from uamflight.model.frames import Quat, matrix_to_euler, quat_mul, quat_to_matrix
+from uamflight.model.frames import Quat, matrix_to_euler, quat_to_matrix, remove_level
 from uamflight.ports import FAULT_LOST, ArmsSample, Clock, Flight, Vec3
 from uamflight.reasons import Reason
 
@@ -53,10 +53,7 @@ class VehicleIO:
 
     def attitude(self, q_wxyz: Quat) -> Quat:
         """An attitude estimate with the measured level bias taken out (q_est = q_true * level_q)."""
-        w, x, y, z = self.level_q
-        if (x, y, z) == (0.0, 0.0, 0.0):
-            return q_wxyz
-        return quat_mul(q_wxyz, (w, -x, -y, -z))
+        return remove_level(q_wxyz, self.level_q)
 
     def yaw_rad(self) -> float:
         return matrix_to_euler(quat_to_matrix(self.flight.state().q_wxyz))[2]

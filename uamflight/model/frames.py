@@ -92,6 +92,14 @@ def quat_mul(a: Quat, b: Quat) -> Quat:
     )
 
 
+def remove_level(q_wxyz: Quat, level_q: Quat) -> Quat:
+    """An attitude estimate with a known level bias taken out (q_est = q_true * level_q)."""
+    w, x, y, z = level_q
+    if (x, y, z) == (0.0, 0.0, 0.0):
+        return q_wxyz
+    return quat_mul(q_wxyz, (w, -x, -y, -z))
+
+
 def euler_to_quat(roll: float, pitch: float, yaw: float) -> Quat:
     """ZYX (yaw, pitch, roll) Euler angles [rad] -> unit quaternion (w, x, y, z), as euler_to_matrix."""
     cr, sr = math.cos(roll / 2), math.sin(roll / 2)

@@ -178,8 +178,11 @@ class PoseMsg(Msg):
 class DetectorMsg(Msg):
     """Detector armed/disarmed and bias calibration begin/end, as the flight did them (for replay)."""
 
-    event: Literal["arm", "disarm", "bias_begin", "bias_end"]
+    event: Literal["arm", "disarm", "bias_begin", "bias_end", "level"]
     bias_nm: Vec3 = Field(default=(0.0, 0.0, 0.0), description="calibrated bias (bias_end) [N m]")
+    level_q_wxyz: tuple[float, float, float, float] = Field(
+        default=(1.0, 0.0, 0.0, 0.0), description="level bias measured on the pad (level), w x y z"
+    )
 
 
 class StrokeMsg(Msg):
@@ -190,6 +193,10 @@ class StrokeMsg(Msg):
     p_ee_world_m: Vec3 = Field(default=(0.0, 0.0, 0.0), description="end-effector, world NED (check) [m]")
     p_ee_body_m: Vec3 = Field(description="end-effector from the measured joints, body FRD [m]")
     dir_body: Vec3 = Field(default=(0.0, 0.0, 0.0), description="unit stroke direction, body FRD (begin)")
+    q_rad: Vec3 | None = Field(default=None, description="the arm's measured joints (check) [rad]")
+    q_wxyz: tuple[float, float, float, float] | None = Field(
+        default=None, description="the attitude the end-effector was placed with (check), w x y z"
+    )
 
 
 # --- commands --------------------------------------------------------------------------------------------

@@ -14,20 +14,16 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from uamflight.config import ARM_SIDES, ArmSide, MissionConfig, VehicleConfig
 from uamflight.errors import ModelError
 from uamflight.model.blocked import BlockedChannel
 from uamflight.model.contact import ContactEvent
-from uamflight.model.frames import matrix_to_euler, quat_to_matrix
+from uamflight.model.frames import FloatArray, Quat, quat_to_matrix, remove_level
 from uamflight.model.pipeline import ContactPipeline
-from uamflight.model.registration import (
-    Contact,
-    Joints,
-    Rejection,
-    estimate_plane,
-    register_blocked,
-    register_contact,
-)
+from uamflight.model.registration import Contact, Joints, Rejection, register_blocked, register_contact
+from uamflight.model.roof_estimate import PlaneContact, estimate_roof
 from uamflight.model.surface import Plane
 from uamflight.telemetry.log import read_log
 
@@ -74,19 +70,17 @@ class _Replay:
         self.contacts: list[dict[str, Any]] = []
         self.rejected: list[dict[str, Any]] = []
         self.points: list[Vec3] = []
-        self.radii: list[float] = []
-        self.body_x: Vec3 | None = None
-        # The seed planner's inputs: the contacts' body points, and (the log has no planning instant) the
-        # pose of the last contact for the planning pose. Its incline does not depend on that pose.
-        self.body_points: list[Vec3] = []
+        self.plane_contacts: list[PlaneContact] = []
+        # The log has no planning instant: the pose of the last contact stands for the planning pose (the
+        # incline does not depend on it).
+        self.R_plan: FloatArray | None = None
         self.last_pos_ned_m: Vec3 = (0.0, 0.0, 0.0)
-        self.last_yaw_rad = 0.0
+        self.level_q: Quat = (1.0, 0.0, 0.0, 0.0)  # the flight's pad level (surface.level_from_ground)
 
     def take(self, c: Contact, confirmed_t_s: float | None, by: str) -> None:
         self.contacts.append(_contact(c, confirmed_t_s, by))
         self.points.append(c.point_world_m)
-        self.body_points.append(c.p_e_body_m)
-        self.radii.append(self.vehicle.arms[c.arm].end_effector_radius_m)
+        self.plane_contacts.append(PlaneContact(c.arm, c.point_world_m, c.p_e_body_m, c.q_rad, c.q_wxyz))
         self.awaiting, self.done = None, True
 
     def reject(self, t_s: float, why: str) -> None:
@@ -118,10 +112,9 @@ class _Replay:
         ev, joints = self.detected
         self.detected = None
         w, x, y, z = (float(v) for v in d["q_wxyz"])
-        q = (w, x, y, z)
-        R = quat_to_matrix(q)
-        self.body_x = (float(R[0, 0]), float(R[1, 0]), float(R[2, 0]))
-        self.last_pos_ned_m, self.last_yaw_rad = _v(d["pos_ned_m"]), matrix_to_euler(R)[2]
+        q = remove_level((w, x, y, z), self.level_q)
+        self.R_plan = quat_to_matrix(q)
+        self.last_pos_ned_m = _v(d["pos_ned_m"])
         got = register_contact(
             ev,
             joints,
@@ -152,9 +145,12 @@ class _Replay:
             return
         onset = d["t_s"] if ch.still_since_s is None else ch.still_since_s
         tau = self.pipe.tau_nm
+        q_rad, q_wxyz = d.get("q_rad"), d.get("q_wxyz")
         got = register_blocked(
-            side, d["t_s"], onset, _v(d["p_ee_world_m"]), _v(d["p_ee_body_m"]), tau, self.cfg, self.points
-        )
+            side, d["t_s"], onset, _v(d["p_ee_world_m"]), _v(d["p_ee_body_m"]), tau, self.cfg, self.points,
+            q_rad=None if q_rad is None else _v(q_rad),
+            q_wxyz=None if q_wxyz is None else (float(q_wxyz[0]), *_v(q_wxyz[1:])),
+        )  # fmt: skip
         if got is None:
             return
         if self.awaiting is None:
@@ -177,6 +173,9 @@ class _Replay:
             self.pipe.begin_bias()
         elif kind == "bias_end":
             self.pipe.end_bias()
+        elif kind == "level":
+            w, x, y, z = (float(v) for v in d["level_q_wxyz"])
+            self.level_q = (w, x, y, z)
 
 
 def replay_exact(path: str | Path, vehicle: VehicleConfig, cfg: MissionConfig) -> dict[str, Any]:
@@ -203,18 +202,13 @@ def replay_exact(path: str | Path, vehicle: VehicleConfig, cfg: MissionConfig) -
     plane: Plane | None = None
     error = None
     if len(r.points) >= cfg.landing.min_contacts and r.points:
+        R = np.eye(3) if r.R_plan is None else r.R_plan
         try:
-            plane = estimate_plane(
-                r.points,
-                r.radii,
-                r.body_x or (1.0, 0.0, 0.0),
-                frame=cfg.surface.planner_frame,
-                body_points_m=r.body_points,
-                plan_pos_ned_m=r.last_pos_ned_m,
-                plan_yaw_rad=r.last_yaw_rad,
-            )
+            plane = estimate_roof(r.plane_contacts, vehicle, cfg.surface, R, r.last_pos_ned_m).plane
         except ModelError as exc:
             error = str(exc)
+    for i in () if plane is None else plane.outliers:
+        r.contacts[i]["outlier"] = True
     return {
         "source": "mcap",
         "mode": "exact",
@@ -232,6 +226,8 @@ def replay_exact(path: str | Path, vehicle: VehicleConfig, cfg: MissionConfig) -
             "heading_deg": plane.downhill_heading_deg,
             "residual_m": plane.residual_rms_m,
             "n_points": plane.n_points,
+            "incline_ci95_deg": plane.incline_ci95_deg,
+            "outliers": list(plane.outliers),
         },
         "surface_error": error,
     }
