@@ -94,6 +94,9 @@ def test_probe_offset_is_relative_to_the_default_start() -> None:
         ({"set": {"probe_offset_ned_m.3": 0.1}}, "axis"),
         ({"random": {"roof.incline_deg": {"uniform": [0.0, 80.0]}}}, "80.0 is not a valid value"),
         ({"random": {"mismatch.thrust_scale": {"choice": [1.0, 9.0]}}}, "9.0 is not a valid value"),
+        ({"mission": {"landing.no_such_key": 1.0}}, "landing.no_such_key' is not in the config"),
+        ({"mission": {"landing.max_incline_ci95_deg": -1.0}}, "max_incline_ci95_deg"),
+        ({"mission": {"Landing Max": 1.0}}, "dotted key"),
     ],
 )
 def test_bad_campaigns_are_clear_errors(fields: dict[str, object], needle: str, tmp_path: Path) -> None:
@@ -104,6 +107,23 @@ def test_bad_campaigns_are_clear_errors(fields: dict[str, object], needle: str, 
     with pytest.raises(ConfigError) as exc:
         load_and_expand(f)
     assert needle in str(exc.value)
+
+
+def test_a_sets_mission_overrides_reach_its_runs_and_their_identity() -> None:
+    from uamflight.config import CONFIG_DIR, load_mission
+    from uamflight_sim.inprocess.sitl import override_mission
+
+    plain = expand(_campaign(runs=1))
+    (changed,) = expand(
+        _campaign(runs=1, mission={"landing.max_incline_ci95_deg": None, "probing.max_contacts": 4})
+    )
+    assert changed.mission == {"landing.max_incline_ci95_deg": None, "probing.max_contacts": 4}
+    assert changed.params()["mission"] == changed.mission and plain[0].mission == {}
+    # The same scenario with another method is another run: resume must not mix them.
+    assert changed.scenario == plain[0].scenario and changed.digest != plain[0].digest
+    cfg = override_mission(load_mission(CONFIG_DIR / "mission.yaml"), changed.mission)
+    assert cfg.landing.max_incline_ci95_deg is None and cfg.probing.max_contacts == 4
+    assert override_mission(cfg, {}) is cfg
 
 
 def test_duplicate_set_names_are_refused() -> None:

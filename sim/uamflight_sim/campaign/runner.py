@@ -60,6 +60,7 @@ def worker_run(payload: dict[str, Any]) -> dict[str, Any]:
                 mode_3d=payload["mode_3d"],
                 max_wall_s=payload["max_wall_s"],
                 options=RunOptions(mcap_path=log),
+                mission_overrides=payload.get("mission_overrides") or {},
                 **({} if mission is None else {"mission_path": mission}),
             )
             out: dict[str, Any] = {"summary": rep.summary, "trace": rep.trace}
@@ -270,6 +271,7 @@ def execute(
             "mode_3d": s.mode_3d,
             "max_wall_s": max_wall_s,
             "mission_path": None if mission_path is None else str(mission_path),
+            "mission_overrides": s.mission,
             "flight_log": keeps_log(s),
             # A local worker writes the log in place; a cluster's has no shared disk (None: bytes back).
             "log_path": str((out_dir / "runs" / s.run_id / LOG_FILE).resolve())

@@ -11,6 +11,7 @@ from __future__ import annotations
 import copy
 import hashlib
 import json
+import re
 import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -62,6 +63,7 @@ class Dist(Strict):
 
 
 Overrides = dict[str, Value | list[Value]]
+MissionOverrides = dict[str, Value | list[Value] | None]  # null: e.g. landing.max_incline_ci95_deg off
 # What the mission does about a fault (docs/reliability.md): documentation only, never compared with a run.
 Action = Literal["continue", "retry", "re-probe", "hold", "abort-and-land", "abort-and-fly-home"]
 
@@ -102,12 +104,14 @@ class RunSet(Strict):
     set: Overrides = Field(default_factory=dict, description="fixed overrides, dotted keys")
     variations: list[Overrides] = Field(default_factory=list, max_length=1000)
     random: dict[str, Dist] = Field(default_factory=dict, description="dotted key -> distribution")
+    mission: MissionOverrides = Field(
+        default_factory=dict,
+        description="mission config overrides for this set, dotted keys (the method under test)",
+    )
     expect: Expect | None = Field(default=None, description="expected ending of every run (fault sets)")
 
     @model_validator(mode="after")
     def _keys(self) -> Self:
-        import re
-
         keys = [*self.set, *self.random, *(k for v in self.variations for k in v)]
         for k in keys:
             if not re.match(KEY_PATTERN, k):
@@ -147,11 +151,15 @@ class RunSpec:
     mode_3d: Mode3D | None
     overrides: dict[str, Any] = field(default_factory=dict)
     expect: Expect | None = None  # not part of the digest: what a run flies does not depend on it
+    mission: dict[str, Any] = field(default_factory=dict)  # the set's mission config overrides
 
     @property
     def digest(self) -> str:
         """Identity of what the run flies: resume trusts a finished run only if this matches."""
-        blob = json.dumps([self.scenario.model_dump(mode="json"), self.mode_3d], sort_keys=True)
+        what: list[Any] = [self.scenario.model_dump(mode="json"), self.mode_3d]
+        if self.mission:  # (absent from older runs' digests: they stay valid)
+            what.append(self.mission)
+        blob = json.dumps(what, sort_keys=True)
         return hashlib.sha256(blob.encode()).hexdigest()[:16]
 
     def params(self) -> dict[str, Any]:
@@ -167,6 +175,7 @@ class RunSpec:
             "mocap_noise_m": sc.noise.mocap_position_m,
             "probe_start_ned_m": None if sc.probe_start_ned_m is None else list(sc.probe_start_ned_m),
             "overrides": self.overrides,
+            "mission": self.mission,
         }
 
 
@@ -259,6 +268,27 @@ def _check_ranges(rs: RunSet, base: dict[str, Any]) -> list[str]:
     return out
 
 
+def _check_mission(rs: RunSet) -> list[str]:
+    """The set's mission overrides must make a valid mission config (of config/mission.yaml)."""
+    if not rs.mission:
+        return []
+    from uamflight.config import CONFIG_DIR, load_mission
+    from uamflight_sim.inprocess.sitl import override_mission
+
+    bad = [k for k in rs.mission if not re.match(KEY_PATTERN, k)]
+    if bad:
+        return [
+            f"set '{rs.name}': mission.{k} is not a dotted key like landing.max_incline_ci95_deg" for k in bad
+        ]
+    try:
+        override_mission(load_mission(CONFIG_DIR / "mission.yaml"), rs.mission)
+    except ValidationError as exc:
+        return format_validation(f"set '{rs.name}': mission", exc, {})
+    except ValueError as exc:
+        return [f"set '{rs.name}': {exc}"]
+    return []
+
+
 def _first_seed(campaign: Campaign, rs: RunSet) -> int:
     if rs.seed is not None:
         return rs.seed
@@ -277,7 +307,7 @@ def expand(campaign: Campaign, campaign_dir: Path = Path(), seeds: int | None = 
             problems += [f"set '{rs.name}': {p}" for p in exc.problems]
             continue
         base.pop("seed", None)
-        bad = _check_ranges(rs, base)
+        bad = _check_ranges(rs, base) + _check_mission(rs)
         if bad:
             problems += bad
             continue
@@ -300,7 +330,9 @@ def expand(campaign: Campaign, campaign_dir: Path = Path(), seeds: int | None = 
                     problems.append(f"set '{rs.name}' run {k}: {exc}")
                     break
                 var = None if variation is None else v
-                specs.append(RunSpec(run_id, rs.name, k, var, sc, rs.mode_3d, overrides, rs.expect))
+                specs.append(
+                    RunSpec(run_id, rs.name, k, var, sc, rs.mode_3d, overrides, rs.expect, dict(rs.mission))
+                )
             else:
                 continue
             break  # one message per bad set is enough: the others would repeat it

@@ -2,12 +2,13 @@
 
 `uamflight.backends.open_backends` finds `open_sim` by entry point (group `uamflight.backends`, name
 `sim`), never on the drone. `mission_for` is the scenario's part of the mission config (the probing start
-above its roof), for every SITL root.
+above its roof), for every SITL root; `override_mission` a campaign set's changes to the method.
 """
 
 from __future__ import annotations
 
 import contextlib
+from collections.abc import Mapping
 from typing import Any
 
 from uamflight.backends import Backends
@@ -34,6 +35,31 @@ def mission_for(scenario: Scenario, cfg: MissionConfig, mode_3d: str | None) -> 
     return MissionConfig.model_validate(
         {**cfg.model_dump(), **{k: v.model_dump() for k, v in update.items()}}
     )
+
+
+def override_mission(cfg: MissionConfig, overrides: Mapping[str, Any]) -> MissionConfig:
+    """The mission config with dotted-key overrides (a campaign set's `mission:`, the method under test).
+
+    Raises ValueError for a key the config does not have, pydantic's ValidationError for a bad value.
+    """
+    if not overrides:
+        return cfg
+    data = cfg.model_dump(mode="json")
+    for key, value in overrides.items():
+        node: Any = data
+        parts = key.split(".")
+        for i, part in enumerate(parts):
+            if isinstance(node, list) and part.isdigit() and int(part) < len(node):
+                idx: Any = int(part)
+            elif isinstance(node, dict) and part in node:
+                idx = part
+            else:
+                raise ValueError(f"mission key '{key}': '{'.'.join(parts[: i + 1])}' is not in the config")
+            if i == len(parts) - 1:
+                node[idx] = value
+            else:
+                node = node[idx]
+    return MissionConfig.model_validate(data)
 
 
 def open_sim(vehicle: VehicleConfig, stack: contextlib.AsyncExitStack) -> Backends:
