@@ -88,3 +88,13 @@ sets:
       <<: *hardware
       hardware.joint_zero_offset_deg_std: 0.3
     mission: {surface.uncertainty.joint_zero_std_deg: 0.3}
+  - name: compensated
+    description: "ours, contact points corrected for the unseen deflection (model.deflection) with the profile's own compliance: stage 0.5 deg/N m on q1 and q3, link flex 0.2 mm/N as 0.0027 rad/N m at the elbow"
+    base: paper-20.6
+    seed: 8000
+    runs: 1
+    variations: *runs
+    set: *hardware
+    mission:
+      surface.unseen_compliance_rad_per_nm.right: [0.008727, 0.0, 0.011411]
+      surface.unseen_compliance_rad_per_nm.left: [0.008727, 0.0, 0.011411]

@@ -13,6 +13,9 @@ Axis = Literal["x", "y", "z"]
 # A joint angle [rad]: the vehicle config has the real limits, this only refuses what is no angle at all.
 JointRad = Annotated[float, Field(ge=-2 * math.pi, le=2 * math.pi, allow_inf_nan=False)]
 Joints3 = tuple[JointRad, JointRad, JointRad]
+# A joint compliance [rad/N m]: 0.5 is 29 deg per N m, far beyond any arm that holds its pose.
+Compliance = Annotated[float, Field(ge=0.0, le=0.5, allow_inf_nan=False)]
+Compliance3 = tuple[Compliance, Compliance, Compliance]
 
 
 class MotorLagConfig(Strict):
@@ -159,6 +162,14 @@ class SurfaceConfig(Strict):
     level_window_s: float = Field(default=1.0, gt=0.0, le=10.0, description="averaging window on the pad [s]")
     # With 5 or more contacts one that lies off the plane the others define is seen (model.robust_plane):
     # its distance to that plane, over the std the error sources give it, above this -> left out.
+    # Joint compliance the encoders do not see (a reduction stage beyond the servo; a link's bending as an
+    # elbow compliance, its flex / L3^2), per arm and joint: the contact points are corrected for it under
+    # the contact force (model.deflection). Measured on the bench (a weight on the end-effector, a dial
+    # gauge on the link, the servo holding); 0: no correction.
+    unseen_compliance_rad_per_nm: dict[Literal["right", "left"], Compliance3] = Field(
+        default={"right": (0.0, 0.0, 0.0), "left": (0.0, 0.0, 0.0)},
+        description="unseen joint compliance per arm and joint [rad/N m]",
+    )
     outlier_sigma: float = Field(
         default=4.0, ge=2.0, le=20.0, description="leave out a contact this many std off the others' plane"
     )

@@ -125,7 +125,7 @@ async def _arms_to_probing_start(arms: ArmMotion, cfg: MissionConfig) -> None:
 
 
 def plane_contacts(contacts: list[ContactRecord]) -> list[PlaneContact]:
-    return [PlaneContact(c.arm, c.point_world_m, c.p_e_body_m, c.q_rad, c.q_wxyz) for c in contacts]
+    return [PlaneContact(c.arm, c.point_world_m, c.p_e_body_m, c.q_rad, c.q_wxyz, c.tau_nm) for c in contacts]
 
 
 def estimate_plane(io: VehicleIO, record: MissionRecord, vehicle: VehicleConfig, cfg: MissionConfig) -> Plane:

@@ -11,8 +11,11 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
+import numpy as np
+
 from uamflight.errors import DegenerateGeometryError
-from uamflight.model.frames import FloatArray, matrix_to_euler
+from uamflight.model.deflection import deflection_shift_world
+from uamflight.model.frames import FloatArray, matrix_to_euler, quat_to_matrix
 from uamflight.model.plane_uncertainty import (
     ContactGeometry,
     Sources,
@@ -41,6 +44,7 @@ class PlaneContact:
     p_body_m: Vec3f
     q_rad: Vec3f | None = None
     q_wxyz: Quat | None = None
+    tau_nm: Vec3f | None = None  # the torque residual at the contact (deflection compensation)
 
 
 @dataclass(frozen=True)
@@ -59,6 +63,32 @@ def _geometry(contacts: Sequence[PlaneContact], vehicle: VehicleConfig) -> list[
     return out
 
 
+def _compensated(
+    contacts: Sequence[PlaneContact], vehicle: VehicleConfig, surface: SurfaceConfig, normal_up: Vec3f
+) -> list[PlaneContact]:
+    """The contacts with their points moved by the unseen deflection under the contact force."""
+    n = np.asarray(normal_up, dtype=float)
+    out = []
+    for c in contacts:
+        C = surface.unseen_compliance_rad_per_nm.get(c.arm, (0.0, 0.0, 0.0))  # type: ignore[call-overload]
+        if c.q_rad is None or c.q_wxyz is None or c.tau_nm is None or not any(C):
+            out.append(c)
+            continue
+        shift = deflection_shift_world(
+            c.q_rad,
+            vehicle.arms[c.arm],  # type: ignore[index]
+            C,
+            c.tau_nm,
+            c.p_body_m,
+            vehicle.com_offset_body_m,
+            quat_to_matrix(c.q_wxyz),
+            n,
+        )
+        p = np.asarray(c.point_world_m, dtype=float) + shift
+        out.append(dataclasses.replace(c, point_world_m=(float(p[0]), float(p[1]), float(p[2]))))
+    return out
+
+
 def estimate_roof(
     contacts: Sequence[PlaneContact],
     vehicle: VehicleConfig,
@@ -68,9 +98,25 @@ def estimate_roof(
 ) -> RoofEstimate:
     """The plane under `contacts` (attitude `R_plan` and position at planning time), with its interval.
 
-    Raises DegenerateGeometryError when the kept points do not define a plane. The interval stays None
-    where a contact lacks its joints or attitude, or the perturbed points stop defining a plane.
+    With `surface.unseen_compliance_rad_per_nm` set, the points are first corrected for the deflection
+    under the contact force along the normal of the uncorrected plane (model.deflection), then fitted
+    again. Raises DegenerateGeometryError when the kept points do not define a plane. The interval stays
+    None where a contact lacks its joints or attitude, or the perturbed points stop defining a plane.
     """
+    first = _estimate(contacts, vehicle, surface, R_plan, plan_pos_ned_m)
+    if not any(any(c) for c in surface.unseen_compliance_rad_per_nm.values()):
+        return first
+    corrected = _compensated(contacts, vehicle, surface, first.plane.normal)
+    return _estimate(corrected, vehicle, surface, R_plan, plan_pos_ned_m)
+
+
+def _estimate(
+    contacts: Sequence[PlaneContact],
+    vehicle: VehicleConfig,
+    surface: SurfaceConfig,
+    R_plan: FloatArray,
+    plan_pos_ned_m: Vec3f,
+) -> RoofEstimate:
     points = [c.point_world_m for c in contacts]
     geometry = _geometry(contacts, vehicle)
     src = Sources.from_config(surface.uncertainty)

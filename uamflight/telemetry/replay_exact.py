@@ -80,7 +80,9 @@ class _Replay:
     def take(self, c: Contact, confirmed_t_s: float | None, by: str) -> None:
         self.contacts.append(_contact(c, confirmed_t_s, by))
         self.points.append(c.point_world_m)
-        self.plane_contacts.append(PlaneContact(c.arm, c.point_world_m, c.p_e_body_m, c.q_rad, c.q_wxyz))
+        self.plane_contacts.append(
+            PlaneContact(c.arm, c.point_world_m, c.p_e_body_m, c.q_rad, c.q_wxyz, c.tau_nm)
+        )
         self.awaiting, self.done = None, True
 
     def reject(self, t_s: float, why: str) -> None:
