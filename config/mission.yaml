@@ -20,7 +20,8 @@ probing:
     left: [-1.0472, 0.0, -1.6]
   workspace_margin_m: 0.02
   first_arm: auto
-  max_contacts: 6                     # the probing budget (landing.max_incline_ci95_deg)
+  max_contacts: 6                     # the probing budget
+  refine_to_ci95_deg: 2.5             # probe more while the incline's 95 % half-width is wider
   refine_margin_m: 0.06               # a refining stroke starts this far before the predicted touch
   # Contact confirmation (docs/reliability.md): after a torque event the stroke goes on for 0.4 s, the arm
   # presses on; the residual about the event's axis (its sign), averaged over the last 0.1 s, must be at
@@ -29,6 +30,10 @@ probing:
   confirm_s: 0.4
   confirm_fraction: 0.4
   confirm_peak_ratio: 0.3
+  # Press guard: a stroke whose torque residual exceeds this is pressing on something (the normal press
+  # while confirming peaks at 1.3-1.6 N m on the hardware profile); it stops and the end-effector is the
+  # contact, instead of pressing on to the workspace end.
+  max_press_torque_nm: 2.0
 
 search:
   step_down_m: 0.1                    # seed: hover 0.1 m lower and probe again
@@ -103,9 +108,11 @@ landing:
   # degree high on a 35 deg roof is not refused, and stays 2 deg under the steepest landing flown.
   max_incline_deg: 38.0
   min_contacts: 2
-  # The landing waits for confidence: probe more (up to probing.max_contacts) while the incline's 95 %
-  # half-width is wider than this, then refuse (plane_uncertain). The seed landed on any plane (null).
-  max_incline_ci95_deg: 2.5
+  # The landing waits for confidence: probe more (probing.refine_to_ci95_deg, up to probing.max_contacts),
+  # then refuse a plane whose incline's 95 % half-width is still wider than this (plane_uncertain). A deep
+  # trapezoidal sheet (35 mm) keeps 2.9-3.3 deg after 6 contacts (randomized-hardware); its landing tilt is
+  # set by the joint zero errors (3-6 deg), not by that. The seed landed on any plane (null).
+  max_incline_ci95_deg: 3.5
   descend_speed_m_s: 0.1              # seed
   # x = 0.18 is out of reach on flat ground with q2 in +-0.6 rad: step back toward the stowed pose.
   ee_forward_min_m: 0.05

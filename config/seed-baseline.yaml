@@ -39,7 +39,8 @@ probing:
   workspace_margin_m: 0.02
   blocked_lag_m: 0.0                  # SEED: no blocked channel (torque contacts only)
   first_arm: auto
-  max_contacts: 6                     # the probing budget (landing.max_incline_ci95_deg)
+  max_contacts: 6                     # the probing budget
+  refine_to_ci95_deg: null            # SEED: no refining
   refine_margin_m: 0.06               # a refining stroke starts this far before the predicted touch
   # Contact confirmation (docs/reliability.md): after a torque event the stroke goes on for 0.4 s, the arm
   # presses on; the residual about the event's axis (its sign), averaged over the last 0.1 s, must be at
@@ -48,6 +49,10 @@ probing:
   confirm_s: 0.0                      # SEED: no confirmation, the first event is the contact
   confirm_fraction: 0.4
   confirm_peak_ratio: 0.3
+  # Press guard: a stroke whose torque residual exceeds this is pressing on something (the normal press
+  # while confirming peaks at 1.3-1.6 N m on the hardware profile); it stops and the end-effector is the
+  # contact, instead of pressing on to the workspace end.
+  max_press_torque_nm: 2.0
 
 search:
   step_down_m: 0.1                    # seed: hover 0.1 m lower and probe again

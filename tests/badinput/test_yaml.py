@@ -93,7 +93,11 @@ BAD_NUMBERS: list[tuple[str, Any]] = [
 
 # Numeric fields whose null is a documented value: the scenario's default probing start, and the landing
 # that does not wait for confidence (config/seed-baseline.yaml).
-NULLABLE = {("scenario", "probe_start_ned_m"), ("mission", "landing.max_incline_ci95_deg")}
+NULLABLE = {
+    ("scenario", "probe_start_ned_m"),
+    ("mission", "landing.max_incline_ci95_deg"),
+    ("mission", "probing.refine_to_ci95_deg"),
+}
 
 
 def _dotted(path: tuple[Any, ...]) -> str:

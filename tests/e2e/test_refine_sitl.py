@@ -51,6 +51,7 @@ def test_an_unsure_plane_is_refined_and_the_log_replays_to_the_same_plane(tmp_pa
     n = len(s["contacts"])
     assert 3 < n <= cfg.probing.max_contacts
     assert s["incline_ci95_deg"] <= cfg.landing.max_incline_ci95_deg
+    assert n == cfg.probing.max_contacts or s["incline_ci95_deg"] <= cfg.probing.refine_to_ci95_deg
     # (whether the true incline lies inside is a campaign's statistic: docs/accuracy.md, coverage)
     # Spread: the refining contacts are at body-x shifts the first three did not use.
     xs = sorted({round(c["point_world_m"][0], 1) for c in s["contacts"]})
@@ -64,7 +65,11 @@ def test_an_unsure_plane_is_refined_and_the_log_replays_to_the_same_plane(tmp_pa
 
 
 def test_a_plane_that_stays_unsure_is_refused_and_the_vehicle_flies_home(tmp_path: Path) -> None:
-    mission = _mission(tmp_path, landing={"max_incline_ci95_deg": 0.3}, probing={"max_contacts": 4})
+    mission = _mission(
+        tmp_path,
+        landing={"max_incline_ci95_deg": 0.3},
+        probing={"max_contacts": 4, "refine_to_ci95_deg": None},
+    )
     s = run_sim(scenario="hardware", mission_path=mission).summary
     assert s["outcome"] == "aborted" and s["reason"] == "plane_uncertain", s
     assert len(s["contacts"]) == 4

@@ -30,6 +30,7 @@ SEED_KEYS: dict[str, Any] = {
     "localization.joint_state_rate_hz": 25.0,
     "surface.planner_frame": "yaw_only_body_points",
     "landing.max_incline_ci95_deg": None,
+    "probing.refine_to_ci95_deg": None,
     "surface.level_from_ground": False,
 }
 

@@ -201,9 +201,30 @@ def test_estimate_plane_three_points_by_svd_and_too_few_raise() -> None:
         estimate_plane(pts[:1], [0.02], (1.0, 0.0, 0.0))
 
 
+def test_the_press_guard_stops_a_stroke_that_presses_however_its_end_effector_moves(
+    mission: MissionConfig,
+) -> None:
+    d = (0.0, 0.6, 0.8)
+    limit = mission.probing.max_press_torque_nm
+    lag_off = mission.probing.model_copy(update={"blocked_lag_m": 0.0})
+    guard = BlockedChannel(lag_off, STILL, d)
+    assert guard.enabled
+    # Sliding along the roof (never still) with the residual rising: the guard trips above its limit only.
+    hits = []
+    for k in range(40):
+        tau = (-0.1 * k, 0.0, 0.01)
+        if guard.update(0.02 * k, (1.0, 0.002 * k, -1.0), (0.0, 0.01 * k, 0.01 * k), tau):
+            hits.append(0.1 * k)
+    assert hits and hits[0] == pytest.approx(limit, abs=0.11) and guard.pressed
+    none = BlockedChannel(lag_off.model_copy(update={"max_press_torque_nm": 0.0}), STILL, d)
+    assert not none.enabled and not none.update(0.0, STILL, STILL, (9.0, 9.0, 9.0))
+
+
 def test_blocked_channel_off_and_its_onset(mission: MissionConfig) -> None:
     d = (0.0, 0.6, 0.8)
-    off = BlockedChannel(mission.probing.model_copy(update={"blocked_lag_m": 0.0}), STILL, d)
+    off = BlockedChannel(
+        mission.probing.model_copy(update={"blocked_lag_m": 0.0, "max_press_torque_nm": 0.0}), STILL, d
+    )
     on = BlockedChannel(mission.probing, STILL, d)
     assert not off.enabled and on.enabled
     w = (1.0, 0.0, -1.0)  # the end-effector stands still in the world while the arm extends 1 cm per tick

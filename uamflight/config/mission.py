@@ -186,8 +186,8 @@ class LandingConfig(Strict):
     max_incline_deg: float = Field(default=35.0, gt=0.0, le=60.0, description="refuse steeper roofs [deg]")
     min_contacts: int = Field(default=2, ge=2, le=10, description="refuse with fewer contacts")
     # The landing waits for confidence: while the incline's 95 % half-width is wider, the mission probes
-    # more (probing.max_contacts is the budget), then refuses (reason plane_uncertain). None: land on the
-    # first plane the contacts give (the seed's rule).
+    # more (probing.max_contacts is the budget; probing.refine_to_ci95_deg may aim narrower), then refuses
+    # (reason plane_uncertain). None: land on the first plane the contacts give (the seed's rule).
     max_incline_ci95_deg: float | None = Field(
         default=None, gt=0.0, le=30.0, description="refuse a wider incline interval [deg]"
     )
@@ -228,6 +228,12 @@ class ProbingConfig(Strict):
     # that the stroke starts refine_margin_m before the predicted touch (wider where the plane is less
     # sure), instead of searching down from above.
     max_contacts: int = Field(default=6, ge=2, le=10, description="probing budget: contacts at most")
+    refine_to_ci95_deg: float | None = Field(
+        default=None,
+        gt=0.0,
+        le=30.0,
+        description="probe more while the incline's 95 % half-width is wider [deg]; None: the landing's",
+    )
     refine_margin_m: float = Field(
         default=0.06, gt=0.0, le=0.3, description="a refining stroke starts this far before the touch [m]"
     )
@@ -240,6 +246,12 @@ class ProbingConfig(Strict):
     )
     blocked_hold_s: float = Field(
         default=0.3, ge=0.0, le=5.0, description="end-effector still at least this long [s]"
+    )
+    max_press_torque_nm: float = Field(
+        default=2.0,
+        ge=0.0,
+        le=20.0,
+        description="a stroke whose torque residual exceeds this is pressing: it stops there [N m]; 0 = off",
     )
     blocked_still_m: float = Field(
         default=0.015,

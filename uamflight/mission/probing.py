@@ -101,8 +101,9 @@ class Prober:
         rec.confirmed_by = by
         return rec
 
-    async def stroke(self, active: list[ArmSide]) -> ContactRecord | None:
-        """Advance the active end-effectors to a confirmed, localized contact (returned) or the workspace end.
+    async def stroke(self, active: list[ArmSide], max_travel_m: float | None = None) -> ContactRecord | None:
+        """Advance the active end-effectors to a confirmed, localized contact (returned) or the workspace end
+        (or `max_travel_m` along the stroke: a refining stroke that knows where the roof should be).
 
         A torque contact is not taken at once: the stroke goes on, so the arm keeps pressing on what it
         touched, while the pipeline's confirmer watches the residual for probing.confirm_s (or the arm stops
@@ -112,6 +113,7 @@ class Prober:
         speed = self._cfg.probing.speed_m_s
         confirm = self._cfg.probing.confirm_s > 0.0
         targets: dict[ArmSide, Vec3] = {s: self._arms.ee_body(s) for s in active}
+        steps_left = math.inf if max_travel_m is None else max_travel_m / (speed * TICK_S)
         dirs = {s: self._arms.probe_direction(s) for s in active}
         moving = list(active)
         ended_at: float | None = None
@@ -144,7 +146,11 @@ class Prober:
                     if blocked is not None:
                         self._hold_arms(active)
                         return blocked if pending is None else self._confirmed(pending[0], "blocked")
+                steps_left -= 1
                 for s in list(moving):
+                    if steps_left < 0:
+                        moving.remove(s)
+                        continue
                     nxt = _add(targets[s], dirs[s], speed * TICK_S)
                     pivot = self._arms.pivot_body_m(s)
                     q = (
@@ -166,16 +172,17 @@ class Prober:
             self._pipeline.disarm_detector()
 
     def _blocked(self, side: ArmSide, channel: BlockedChannel) -> ContactRecord | None:
-        """A contact on the joint side (see `model.blocked`): the arm extends, the end-effector stays put."""
+        """A contact on the joint side (see `model.blocked`): the arm extends, the end-effector stays put;
+        or the arm presses on something (the press guard)."""
         if not channel.enabled:
             return None
         now, p_w, p_b = self._io.clock.now(), self._arms.ee_world(side), self._arms.ee_body(side)
         q_rad, q_wxyz = self._arms.q_rad(side), self._io.attitude(self._io.flight.state().q_wxyz)
         # The exact replay re-runs the channel from these.
         self._pipeline.mark(StrokeMarker(now, "check", side, p_b, p_w, q_rad=q_rad, q_wxyz=q_wxyz))
-        if not channel.update(now, p_w, p_b):
+        if not channel.update(now, p_w, p_b, self._pipeline.tau_nm):
             return None
-        onset = now if channel.still_since_s is None else channel.still_since_s
+        onset = now if channel.pressed or channel.still_since_s is None else channel.still_since_s
         got = register_blocked(
             side, now, onset, p_w, p_b, self._pipeline.tau_nm, self._cfg, self._record.points(),
             q_rad=q_rad, q_wxyz=q_wxyz,

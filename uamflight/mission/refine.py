@@ -1,12 +1,12 @@
 """Refining the plane: more contacts, spread along the body x axis, while its incline interval is too wide.
 
 Once the probing phase has its contacts (`Prober.run`), the plane they give is known well enough to aim
-with. While its 95 % half-width is wider than `landing.max_incline_ci95_deg` and the budget
-(`probing.max_contacts`) allows, the next spot is probed: an arm and a step along the body x axis (steps
-0, +1, -1, +2, -2 of `mode_3d.shift_m`, each arm; the spots already touched are skipped). The vehicle is
-placed so that the arm's stroke, started from its last contact's body point backed off by a margin,
-is predicted to touch there: no search from above, a short stroke. The margin grows with the height
-uncertainty of the prediction at that spot.
+with. While its 95 % half-width is wider than `probing.refine_to_ci95_deg` (or the landing's limit,
+`landing.max_incline_ci95_deg`) and the budget (`probing.max_contacts`) allows, the next spot is probed:
+an arm and a step along the body x axis (steps 0, +1, -1, +2, -2 of `mode_3d.shift_m`, each arm; the
+spots already touched are skipped). The vehicle is placed so that the arm's stroke, started from its
+last contact's body point backed off by a margin, is predicted to touch there: no search from above, a
+short stroke. The margin grows with the height uncertainty of the prediction at that spot.
 
 Moving between spots keeps the end-effectors off the roof: the pressing arm backs off along its stroke
 first, the vehicle climbs to above both ends of its path (the plane is linear, so the clearance along
@@ -42,7 +42,9 @@ _MAX_MARGIN_M = 0.2  # the stroke's back-off, at most (the arm's workspace)
 # Rotor hubs and feet at least this far above the predicted roof (a 9-inch disc's rim comes 0.115 sin(35 deg)
 # = 0.07 m closer on a 35 deg roof): a spot that needs the vehicle lower is not probed from that arm.
 _HULL_CLEARANCE_M = 0.2
-_TRAVEL_AFTER_M = 0.12  # stroke left beyond the predicted touch, for a roof lower than predicted
+# A refining stroke goes this far beyond the predicted touch, for a roof lower than predicted, and no
+# further: deeper, an arm reaching down a sheet's valley laid its links on the roof and stalled (SITL).
+_TRAVEL_AFTER_M = 0.08
 
 
 def _other(side: ArmSide) -> ArmSide:
@@ -72,13 +74,21 @@ class Refiner:
 
     def wanted(self, plane: Plane | None) -> bool:
         """More contacts are worth taking: the interval is too wide, and the roof not surely too steep."""
-        limit = self._cfg.landing.max_incline_ci95_deg
-        if limit is None or plane is None:
+        target = self.target_ci95_deg()
+        if target is None or plane is None:
             return False
         ci = plane.incline_ci95_deg
         if ci is not None and plane.incline_deg - ci > self._cfg.landing.max_incline_deg:
             return False  # refused whatever more contacts say
-        return ci is None or ci > limit
+        return ci is None or ci > target
+
+    def target_ci95_deg(self) -> float | None:
+        p = self._cfg.probing
+        return (
+            p.refine_to_ci95_deg
+            if p.refine_to_ci95_deg is not None
+            else self._cfg.landing.max_incline_ci95_deg
+        )
 
     def _step_of(self, c: ContactRecord) -> int:
         d = np.array([c.point_world_m[0] - self._origin[0], c.point_world_m[1] - self._origin[1]])
@@ -99,7 +109,7 @@ class Refiner:
 
     async def run(self) -> None:
         """Probe spot after spot while the plane is unsure and the budget lasts."""
-        if self._cfg.landing.max_incline_ci95_deg is None or self._cfg.mode_3d.enabled == "off":
+        if self.target_ci95_deg() is None or self._cfg.mode_3d.enabled == "off":
             return
         tried: set[tuple[ArmSide, int]] = set()
         while len(self._record.result.contacts) < self._cfg.probing.max_contacts:
@@ -147,7 +157,7 @@ class Refiner:
 
     def _touch_point(self, side: ArmSide, p_last: Vec3) -> Vec3:
         """Where on its stroke line the arm is aimed to touch: where it touched last, or earlier when that
-        leaves less than _TRAVEL_AFTER_M of stroke before the reach limit (the roof may be lower)."""
+        leaves less than _TRAVEL_AFTER_M of stroke before the reach limit."""
         d = np.asarray(self._arms.probe_direction(side), dtype=float)
         S = np.asarray(self._cfg.probing.start_body_m[side], dtype=float)
         rel = S - np.asarray(self._arms.pivot_body_m(side), dtype=float)
@@ -211,7 +221,7 @@ class Refiner:
             await self._arms.move_joints({other: q_up}, t.set_arms_s)
         await self._io.goto((xy[0], xy[1], z_transit), yaw, tol, t.probe_s)
         await self._io.goto(target, yaw, tol, t.probe_s)
-        rec = await self._prober.stroke([side])
+        rec = await self._prober.stroke([side], max_travel_m=margin + _TRAVEL_AFTER_M)
         if rec is None:
             self.misses += 1
             await self._move_ee(side, p_s)

@@ -8,6 +8,12 @@ from when it stopped, not from the stroke start: a gust or a drift that displace
 the stroke leaves a lag behind but no end-effector standing still while the arm extends (campaign runs
 with gusts had such false contacts); an arm lagging its own command (a servo at its speed limit) does
 not extend.
+
+The press guard belongs here too: a torque residual above `probing.max_press_torque_nm` during a stroke
+means the arm is pressing on something however its end-effector moves (one sliding down a sheet's flank
+is not still, and a touch whose joints jerked at the detection sample does not localize): the stroke
+stops there and the end-effector is the contact, rather than pressing on blind to the workspace end (a
+SITL run rolled over doing so, 3.6 N m).
 """
 
 from __future__ import annotations
@@ -24,8 +30,8 @@ Vec3f = tuple[float, float, float]
 class BlockedChannel:
     """One arm's stroke: `update` once per mission tick, True while the end-effector is blocked."""
 
-    __slots__ = ("_dir_b", "_hold_s", "_lag_m", "_origin_b", "_still_m", "extension_at_still_m",
-                 "still_at_world_m", "still_since_s")  # fmt: skip
+    __slots__ = ("_dir_b", "_hold_s", "_lag_m", "_origin_b", "_press_nm2", "_still_m", "extension_at_still_m",
+                 "pressed", "still_at_world_m", "still_since_s")  # fmt: skip
 
     def __init__(self, cfg: ProbingConfig, origin_body_m: Vec3f, dir_body: Vec3f) -> None:
         """`origin_body_m`: the end-effector (measured joints) at the stroke start; `dir_body`: unit."""
@@ -37,13 +43,20 @@ class BlockedChannel:
         self.still_since_s: float | None = None  # when the end-effector last came to stand still
         self.still_at_world_m: Vec3f = (0.0, 0.0, 0.0)  # where it did, world NED
         self.extension_at_still_m = 0.0  # the arm's extension along the stroke then
+        self._press_nm2 = cfg.max_press_torque_nm**2
+        self.pressed = False  # the last True of `update` came from the press guard
 
     @property
     def enabled(self) -> bool:
-        return self._lag_m > 0.0
+        return self._lag_m > 0.0 or self._press_nm2 > 0.0
 
-    def update(self, t_s: float, p_ee_world_m: Vec3f, p_ee_body_m: Vec3f) -> bool:
-        """The end-effector now, in the world and in the body (measured joints)."""
+    def update(
+        self, t_s: float, p_ee_world_m: Vec3f, p_ee_body_m: Vec3f, tau_nm: Vec3f = (0.0, 0.0, 0.0)
+    ) -> bool:
+        """The end-effector now, in the world and in the body (measured joints), and the torque residual."""
+        if self._press_nm2 > 0.0 and tau_nm[0] ** 2 + tau_nm[1] ** 2 + tau_nm[2] ** 2 > self._press_nm2:
+            self.pressed = True
+            return True
         if self._lag_m <= 0.0:
             return False
         p_b, ob, db = p_ee_body_m, self._origin_b, self._dir_b

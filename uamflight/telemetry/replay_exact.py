@@ -143,10 +143,14 @@ class _Replay:
             self.channels[side] = BlockedChannel(self.cfg.probing, _v(d["p_ee_body_m"]), _v(d["dir_body"]))
             return
         ch = self.channels.get(side)
-        if ch is None or self.done or not ch.update(d["t_s"], _v(d["p_ee_world_m"]), _v(d["p_ee_body_m"])):
-            return
-        onset = d["t_s"] if ch.still_since_s is None else ch.still_since_s
         tau = self.pipe.tau_nm
+        if (
+            ch is None
+            or self.done
+            or not ch.update(d["t_s"], _v(d["p_ee_world_m"]), _v(d["p_ee_body_m"]), tau)
+        ):
+            return
+        onset = d["t_s"] if ch.pressed or ch.still_since_s is None else ch.still_since_s
         q_rad, q_wxyz = d.get("q_rad"), d.get("q_wxyz")
         got = register_blocked(
             side, d["t_s"], onset, _v(d["p_ee_world_m"]), _v(d["p_ee_body_m"]), tau, self.cfg, self.points,
