@@ -105,3 +105,14 @@ def test_residuals_update_the_roughness_prior() -> None:
     # Six points on the plane: the residuals (zero) pull the prior down; scattered ones push it up.
     assert flat < 0.8 * prior_only
     assert rough > prior_only
+
+
+def test_the_only_contact_off_a_line_is_never_left_out() -> None:
+    """Five contacts of one arm along the body x axis and one of the other arm: without the lone one the
+    rest is consistent but defines no plane (they are on a line, a few mm apart)."""
+    rng = np.random.default_rng(4)
+    line = [_roof(x, 0.15 + float(rng.normal(0.0, 0.005))) for x in (-0.5, -0.25, 0.0, 0.25, 0.5)]
+    lone = _roof(0.0, -0.45)
+    pts = [*line, (lone[0], lone[1], lone[2] - 0.03)]
+    kept, out = reject_outliers(pts, [0.004] * 6, k=4.0)
+    assert 5 in kept and all(o.index != 5 for o in out)

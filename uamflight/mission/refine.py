@@ -68,6 +68,8 @@ class Refiner:
         R = quat_to_matrix(io.flight.state().q_wxyz)
         fwd = np.array([R[0, 0], R[1, 0]])
         self._fwd = fwd / float(np.linalg.norm(fwd))
+        # The end-effector sphere (the larger, if the arms differ: the prediction errs to the safe side).
+        self._radius_m = max(a.end_effector_radius_m for a in vehicle.arms.values())
         self._pressing: ArmSide | None = None  # the arm left on the roof by the last refining stroke
         self.misses = 0  # refining strokes that ended without a contact
         self.skipped = 0  # spots not probed: the vehicle would have had to come too close to the roof
@@ -132,14 +134,14 @@ class Refiner:
         """The vehicle height (NED z) at `xy` that puts body point `p_body` on the roof (sphere centre)."""
         n = np.asarray(plane.normal, dtype=float)
         c = np.asarray(plane.centroid_ned_m, dtype=float)
-        r = self._vehicle.arms["right"].end_effector_radius_m
+        r = self._radius_m
         w = R @ np.asarray(p_body, dtype=float)
         return float((r + n @ c - n[0] * (xy[0] + w[0]) - n[1] * (xy[1] + w[1]) - n[2] * w[2]) / n[2])
 
     def _clearance(self, plane: Plane, R: FloatArray, pos: Vec3, p_body: Vec3) -> float:
         n = np.asarray(plane.normal, dtype=float)
         x = np.asarray(pos, dtype=float) + R @ np.asarray(p_body, dtype=float)
-        r = self._vehicle.arms["right"].end_effector_radius_m
+        r = self._radius_m
         return float(n @ (x - np.asarray(plane.centroid_ned_m, dtype=float))) - r
 
     def _hull_clearance(self, plane: Plane, R: FloatArray, pos: Vec3) -> float:
@@ -212,13 +214,18 @@ class Refiner:
             return
         z_here = self._vehicle_z_for(plane, R, (here[0], here[1]), p_t)
         z_transit = min(here[2], z_target, z_here) - _TRANSIT_CLEARANCE_M
+        target: Vec3 = (xy[0], xy[1], z_target)
+        other = _other(side)
+        q_other = self._clear_pose(other, plane, R, target)
+        raised = self._cfg.after_contact.raised_q_rad
+        if q_other == raised[other] or self._is_raised(side):
+            # A swing to or from the raised pose sweeps the end-effector out past body level: room first,
+            # as after a first contact (after_contact.climb_m).
+            z_transit = min(z_transit, here[2] - self._cfg.after_contact.climb_m)
         await self._io.goto((here[0], here[1], z_transit), yaw, tol, t.probe_s)
         await self._arms.move_joints({side: q_s}, t.set_arms_s)
-        other = _other(side)
-        target: Vec3 = (xy[0], xy[1], z_target)
-        if self._clearance(plane, R, target, self._arms.ee_body(other)) < _MIN_ARM_CLEARANCE_M:
-            q_up = self._cfg.after_contact.raised_q_rad[other]
-            await self._arms.move_joints({other: q_up}, t.set_arms_s)
+        if q_other is not None:
+            await self._arms.move_joints({other: q_other}, t.set_arms_s)
         await self._io.goto((xy[0], xy[1], z_transit), yaw, tol, t.probe_s)
         await self._io.goto(target, yaw, tol, t.probe_s)
         rec = await self._prober.stroke([side], max_travel_m=margin + _TRAVEL_AFTER_M)
@@ -228,6 +235,21 @@ class Refiner:
             return
         self._record.add_contact(rec)
         self._pressing = side
+
+    def _is_raised(self, side: ArmSide) -> bool:
+        return abs(self._arms.q_target(side)[0] - self._cfg.after_contact.raised_q_rad[side][0]) < 0.05
+
+    def _clear_pose(self, side: ArmSide, plane: Plane, R: FloatArray, target: Vec3) -> Vec3 | None:
+        """Where the idle arm goes so that it stays off the roof at `target`: None (where it is), its stroke
+        start point (back along its stroke line), or the raised pose."""
+        if self._clearance(plane, R, target, self._arms.ee_body(side)) >= _MIN_ARM_CLEARANCE_M:
+            return None
+        start = self._cfg.probing.start_body_m[side]
+        if self._clearance(plane, R, target, start) >= _MIN_ARM_CLEARANCE_M:
+            q = self._arms.ik(side, start)
+            if q is not None:
+                return q
+        return self._cfg.after_contact.raised_q_rad[side]
 
     async def _leave_roof(self) -> None:
         if self._pressing is not None:

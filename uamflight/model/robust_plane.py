@@ -25,6 +25,10 @@ from uamflight.model.frames import FloatArray
 from uamflight.model.surface import fit_plane
 
 MIN_POINTS_TESTED = 5
+# A kept set must span at least this share of the whole set's narrower in-plane extent: the points of one
+# arm lie on a line along the body x axis, and leaving out the other arm's only contact would keep a
+# consistent set that defines no plane (SITL: a 75 deg estimate of a 32 deg roof).
+MIN_SPREAD_KEPT = 0.5
 
 
 @dataclass(frozen=True)
@@ -53,6 +57,12 @@ def _score(P: FloatArray, sigmas: Sequence[float], i: int) -> tuple[float, float
     return d, abs(d) / math.sqrt(var) if var > 0.0 else math.inf
 
 
+def _minor_spread_m(P: FloatArray) -> float:
+    """The RMS extent of the points across their longer in-plane axis (0: collinear)."""
+    s = np.linalg.svd(P - P.mean(axis=0), compute_uv=False)
+    return float(s[1]) / math.sqrt(len(P))
+
+
 def _worst(P: FloatArray, sigmas: Sequence[float]) -> tuple[float, float]:
     """(the highest leave-one-out score, the sum of squared scores) of a set of points; inf if degenerate."""
     scores = []
@@ -71,7 +81,8 @@ def reject_outliers(
 
     The fewest contacts are left out that make the rest consistent (every kept point within k of the
     plane of the other kept points): all sets of 0, 1, ... removals are tried (N is small), up to
-    (N - 3) // 2 and while 4 remain, so the kept points are always a clear majority. Of several
+    (N - 3) // 2 and while 4 remain, so the kept points are always a clear majority, and never one that
+    leaves the rest without their spread (MIN_SPREAD_KEPT). Of several
     consistent sets of the same size the tightest (sum of squared scores) wins. When no such set exists
     the scatter is the roof's, not one contact's: nothing is left out (the interval widens instead).
     """
@@ -82,10 +93,13 @@ def reject_outliers(
     every = list(range(n))
     if n < MIN_POINTS_TESTED:
         return every, []
+    spread = _minor_spread_m(P)
     for r in range(0, min((n - 3) // 2, n - 4) + 1):
         best: tuple[float, tuple[int, ...]] | None = None
         for removed in itertools.combinations(every, r):
             kept = [j for j in every if j not in removed]
+            if r and _minor_spread_m(P[kept]) < MIN_SPREAD_KEPT * spread:
+                continue
             worst, total = _worst(P[kept], [sigmas_m[j] for j in kept])
             if worst <= k and (best is None or total < best[0]):
                 best = (total, removed)
