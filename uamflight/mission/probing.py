@@ -226,7 +226,9 @@ class Prober:
         origin: Vec3 = self._io.guidance.goal
         async with self._io.clock.timeout(self._cfg.timeouts.probe_s):
             await self._gather(origin)
-            refiner = Refiner(self._io, self._arms, self, self._record, self._vehicle, self._cfg, origin)
+            refiner = Refiner(
+                self._io, self._arms, self, self._pipeline, self._record, self._vehicle, self._cfg, origin
+            )
             await refiner.run()
             if (refiner.misses or refiner.skipped) and self._record.result.phases:
                 self._record.result.phases[

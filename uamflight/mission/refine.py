@@ -25,6 +25,7 @@ from uamflight.config import ArmSide, MissionConfig, VehicleConfig
 from uamflight.errors import DegenerateGeometryError, MissionAborted
 from uamflight.mission.arm_motion import ArmMotion
 from uamflight.mission.phases import estimate_plane
+from uamflight.mission.pipeline import Pipeline
 from uamflight.mission.record import MissionRecord
 from uamflight.mission.result import ContactRecord
 from uamflight.mission.vehicle_io import VehicleIO
@@ -45,6 +46,10 @@ _HULL_CLEARANCE_M = 0.2
 # A refining stroke goes this far beyond the predicted touch, for a roof lower than predicted, and no
 # further: deeper, an arm reaching down a sheet's valley laid its links on the roof and stalled (SITL).
 _TRAVEL_AFTER_M = 0.08
+# Positioning for a refining stroke stops at this share of probing.max_press_torque_nm (nothing should
+# touch yet), climbs this far and skips the spot.
+_POSITIONING_PRESS_SHARE = 0.5
+_ESCAPE_CLIMB_M = 0.15
 
 
 def _other(side: ArmSide) -> ArmSide:
@@ -57,12 +62,14 @@ class Refiner:
         io: VehicleIO,
         arms: ArmMotion,
         prober: Prober,
+        pipeline: Pipeline,
         record: MissionRecord,
         vehicle: VehicleConfig,
         cfg: MissionConfig,
         origin_ned_m: Vec3,
     ) -> None:
         self._io, self._arms, self._prober, self._record = io, arms, prober, record
+        self._pipeline = pipeline
         self._vehicle, self._cfg = vehicle, cfg
         self._origin = origin_ned_m
         R = quat_to_matrix(io.flight.state().q_wxyz)
@@ -226,8 +233,14 @@ class Refiner:
         await self._arms.move_joints({side: q_s}, t.set_arms_s)
         if q_other is not None:
             await self._arms.move_joints({other: q_other}, t.set_arms_s)
-        await self._io.goto((xy[0], xy[1], z_transit), yaw, tol, t.probe_s)
-        await self._io.goto(target, yaw, tol, t.probe_s)
+        for goal in ((xy[0], xy[1], z_transit), target):
+            if not await self._goto_guarded(goal, yaw, tol, t.probe_s):
+                # Something presses on an arm before its stroke: the roof is higher than predicted here.
+                self.skipped += 1
+                here = self._io.flight.state().pos_ned_m
+                await self._io.goto((here[0], here[1], here[2] - _ESCAPE_CLIMB_M), yaw, tol, t.probe_s)
+                await self._move_ee(side, self._cfg.probing.start_body_m[side])
+                return
         rec = await self._prober.stroke([side], max_travel_m=margin + _TRAVEL_AFTER_M)
         if rec is None:
             self.misses += 1
@@ -235,6 +248,23 @@ class Refiner:
             return
         self._record.add_contact(rec)
         self._pressing = side
+
+    async def _goto_guarded(self, goal: Vec3, yaw: float, tol_m: float, timeout_s: float) -> bool:
+        """Fly to `goal`; False (holding where it is) as soon as the torque residual shows a press.
+
+        Off a stroke nothing should touch the roof; a predicted roof lower than the real one would have an
+        arm resting on it while the vehicle hovers, and its roll oscillation grow (a SITL run flipped).
+        """
+        limit2 = (_POSITIONING_PRESS_SHARE * self._cfg.probing.max_press_torque_nm) ** 2
+        self._io.guidance.set_goal(goal, yaw)
+        async with self._io.clock.timeout(timeout_s):
+            while not self._io.guidance.at_goal(tol_m):
+                tau = self._pipeline.tau_nm
+                if limit2 > 0.0 and tau[0] ** 2 + tau[1] ** 2 + tau[2] ** 2 > limit2:
+                    self._io.guidance.hold_here()
+                    return False
+                await self._io.tick()
+        return True
 
     def _is_raised(self, side: ArmSide) -> bool:
         return abs(self._arms.q_target(side)[0] - self._cfg.after_contact.raised_q_rad[side][0]) < 0.05
