@@ -53,7 +53,7 @@ sets:
     runs: 1
     variations: *runs
     set: *hardware
-    mission: {mode_3d.enabled: "off", landing.max_incline_ci95_deg: null}
+    mission: {mode_3d.enabled: "off", landing.max_incline_ci95_deg: null, probing.refine_to_ci95_deg: null}
   - name: three-contacts
     description: "3 contacts (mode_3d on), no refining"
     base: paper-20.6
@@ -61,7 +61,7 @@ sets:
     runs: 1
     variations: *runs
     set: *hardware
-    mission: {mode_3d.enabled: "on", landing.max_incline_ci95_deg: null}
+    mission: {mode_3d.enabled: "on", landing.max_incline_ci95_deg: null, probing.refine_to_ci95_deg: null}
   - name: no-outlier-test
     description: "ours, every contact kept (the outlier threshold at its maximum)"
     base: paper-20.6
@@ -89,7 +89,7 @@ sets:
       hardware.joint_zero_offset_deg_std: 0.3
     mission: {surface.uncertainty.joint_zero_std_deg: 0.3}
   - name: compensated
-    description: "ours, contact points corrected for the unseen deflection (model.deflection) with the profile's own compliance: stage 0.5 deg/N m on q1 and q3, link flex 0.2 mm/N as 0.0027 rad/N m at the elbow"
+    description: "ours, contact points corrected for the unseen deflection under the contact force and the arm's weight (model.deflection) with the profile's own compliance: stage 0.5 deg/N m on q1 and q3, link flex 0.2 mm/N as 0.0027 rad/N m at the elbow"
     base: paper-20.6
     seed: 8000
     runs: 1

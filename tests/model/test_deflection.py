@@ -9,7 +9,7 @@ import pytest
 
 from uamflight.config import MissionConfig, VehicleConfig
 from uamflight.model.arm import forward_kinematics
-from uamflight.model.deflection import contact_force_body, deflection_shift_world
+from uamflight.model.deflection import contact_force_body, deflection_shift_world, gravity_joint_torque
 from uamflight.model.frames import euler_to_matrix, matrix_to_quat
 from uamflight.model.roof_estimate import PlaneContact, estimate_roof
 
@@ -41,7 +41,7 @@ def test_the_shift_is_the_forward_kinematics_of_the_deflected_joints(vehicle: Ve
     # What the joints do under J^T F: FK at the deflected angles, to first order.
     from uamflight.model.arm import jacobian
 
-    dq = np.asarray(C) * (jacobian(q, arm).T @ F)
+    dq = np.asarray(C) * (jacobian(q, arm).T @ F + gravity_joint_torque(q, arm, R))
     want = R @ (forward_kinematics(tuple(np.asarray(q) + dq), arm) - p)  # type: ignore[arg-type]
     assert shift == pytest.approx(want, rel=0.03, abs=1e-5)  # first order: 1 % off at 5 mm
     assert float(np.linalg.norm(shift)) > 5e-4  # a few tenths of a millimetre and more: worth correcting
@@ -49,6 +49,19 @@ def test_the_shift_is_the_forward_kinematics_of_the_deflected_joints(vehicle: Ve
         q, arm, (0.0, 0.0, 0.0), (1.0, 1.0, 1.0), (0.0, 0.4, 0.5), (0, 0, 0), R, UP_BODY
     )
     assert np.all(zero == 0.0)
+
+
+def test_the_arms_own_weight_loads_its_joints(vehicle: VehicleConfig) -> None:
+    arm = vehicle.arms["right"]
+    level = np.eye(3)
+    # Hanging straight down (q1 = pi): no torque; held out sideways (q1 = pi / 2): each link's weight times
+    # its midpoint's reach, on the pivot.
+    assert gravity_joint_torque((math.pi, 0.0, 0.0), arm, level) == pytest.approx(np.zeros(3), abs=1e-6)
+    L1, L2, L3 = arm.link_lengths_m
+    m1, m2, m3 = arm.link_masses_kg
+    reach = m1 * L1 / 2 + m2 * (L1 + L2 / 2) + m3 * (L1 + L2 + L3 / 2)
+    out = gravity_joint_torque((math.pi / 2, 0.0, 0.0), arm, level)
+    assert abs(out[0]) == pytest.approx(9.80665 * reach, rel=1e-6)
 
 
 def test_the_roof_estimate_takes_the_deflection_out(vehicle: VehicleConfig, mission: MissionConfig) -> None:
