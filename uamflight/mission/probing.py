@@ -230,12 +230,10 @@ class Prober:
                 self._io, self._arms, self, self._pipeline, self._record, self._vehicle, self._cfg, origin
             )
             await refiner.run()
-            if (refiner.misses or refiner.skipped) and self._record.result.phases:
-                self._record.result.phases[
-                    -1
-                ].note = (
-                    f"refining: {refiner.misses} strokes without contact, {refiner.skipped} spots skipped"
-                )
+            phases = self._record.result.phases
+            if (refiner.misses or refiner.skipped) and phases:
+                misses, skipped = refiner.misses, refiner.skipped
+                phases[-1].note = f"refining: {misses} strokes without contact, {skipped} spots skipped"
 
     async def _gather(self, base: Vec3) -> None:
         t = self._cfg.timeouts
