@@ -227,7 +227,14 @@ class Prober:
         async with self._io.clock.timeout(self._cfg.timeouts.probe_s):
             await self._gather(origin)
             refiner = Refiner(
-                self._io, self._arms, self, self._pipeline, self._record, self._vehicle, self._cfg, origin
+                self._io,
+                self._arms,
+                self.stroke,
+                self._pipeline,
+                self._record,
+                self._vehicle,
+                self._cfg,
+                origin,
             )
             await refiner.run()
             phases = self._record.result.phases

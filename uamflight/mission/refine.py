@@ -17,7 +17,7 @@ short is raised, and only then the vehicle moves across and down.
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING
+from collections.abc import Awaitable, Callable
 
 import numpy as np
 
@@ -34,8 +34,9 @@ from uamflight.model.surface import Plane
 from uamflight.ports import Vec3
 
 SPOT_STEPS = (0, 1, -1, 2, -2)
-if TYPE_CHECKING:
-    from uamflight.mission.probing import Prober
+# The probing phase's stroke (`Prober.stroke`): the arms advancing, at most this far [m] (None: to the
+# workspace end), to a confirmed contact or None. Passed in, so refining needs no import of the prober.
+Stroke = Callable[[list[ArmSide], float | None], Awaitable[ContactRecord | None]]
 
 _TRANSIT_CLEARANCE_M = 0.03  # the vehicle's transit height above what both ends of its path need
 _MIN_ARM_CLEARANCE_M = 0.08  # an idle end-effector predicted closer to the roof than this is raised
@@ -61,14 +62,14 @@ class Refiner:
         self,
         io: VehicleIO,
         arms: ArmMotion,
-        prober: Prober,
+        stroke: Stroke,
         pipeline: Pipeline,
         record: MissionRecord,
         vehicle: VehicleConfig,
         cfg: MissionConfig,
         origin_ned_m: Vec3,
     ) -> None:
-        self._io, self._arms, self._prober, self._record = io, arms, prober, record
+        self._io, self._arms, self._stroke, self._record = io, arms, stroke, record
         self._pipeline = pipeline
         self._vehicle, self._cfg = vehicle, cfg
         self._origin = origin_ned_m
@@ -241,7 +242,7 @@ class Refiner:
                 await self._io.goto((here[0], here[1], here[2] - _ESCAPE_CLIMB_M), yaw, tol, t.probe_s)
                 await self._move_ee(side, self._cfg.probing.start_body_m[side])
                 return
-        rec = await self._prober.stroke([side], max_travel_m=margin + _TRAVEL_AFTER_M)
+        rec = await self._stroke([side], margin + _TRAVEL_AFTER_M)
         if rec is None:
             self.misses += 1
             await self._move_ee(side, p_s)

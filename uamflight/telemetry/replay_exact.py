@@ -210,11 +210,13 @@ def replay_exact(path: str | Path, vehicle: VehicleConfig, cfg: MissionConfig) -
     if len(r.points) >= cfg.landing.min_contacts and r.points:
         R = np.eye(3) if r.R_plan is None else r.R_plan
         try:
-            plane = estimate_roof(r.plane_contacts, vehicle, cfg.surface, R, r.last_pos_ned_m).plane
+            est = estimate_roof(r.plane_contacts, vehicle, cfg.surface, R, r.last_pos_ned_m)
         except ModelError as exc:
             error = str(exc)
-    for i in () if plane is None else plane.outliers:
-        r.contacts[i]["outlier"] = True
+        else:
+            plane = est.plane
+            for o in est.outliers:  # as the flight's summary marks them
+                r.contacts[o.index]["outlier_distance_m"] = o.distance_m
     return {
         "source": "mcap",
         "mode": "exact",
