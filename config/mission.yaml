@@ -86,6 +86,7 @@ surface:
     position_std_m: 0.0015            # mocap 1 mm noise + 15 ms latency at ~0.05 m/s drift
     roughness_std_m: 0.008            # the roof is unknown: corrugated 6, trapezoidal 14, shingle 3 mm std
     roughness_prior_dof: 2.0          # the residuals of 2 extra contacts weigh as much as that prior
+    quantile: student_t               # the roughness is estimated: a t quantile (or: normal, 1.96)
   # Joint compliance the encoders do not see (stage beyond the servo; link flex as elbow compliance) per
   # joint [rad/N m]: contact points corrected for it under the contact force. 0: not measured, no correction.
   unseen_compliance_rad_per_nm:

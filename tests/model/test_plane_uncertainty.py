@@ -281,3 +281,51 @@ def test_a_level_estimate_has_an_incline_bound_and_no_heading() -> None:
     ci = plane_interval(geo, (1.0, 0.0, 0.0), R, Sources(position_m=0.002))
     assert ci.heading_ci95_deg is None
     assert ci.incline_ci95_deg > 0.1
+
+
+def _roughness_only(points: Sequence[Vec3], s0_m: float, dof: float) -> PlaneInterval:
+    R = np.eye(3)
+    geo = [ContactGeometry("right", p, p, np.zeros((3, 3)), R) for p in points]
+    return plane_interval(geo, (1.0, 0.0, 0.0), R, Sources(roughness_m=s0_m, roughness_dof=dof))
+
+
+def test_an_estimated_roughness_takes_a_student_t_quantile_and_known_sources_the_normal() -> None:
+    tan_a = math.tan(math.radians(INCLINE_DEG))
+    three = [(0.0, 0.0, 0.0), (0.5, 0.0, 0.5 * tan_a), (0.0, 0.5, 0.0)]
+    ci = _roughness_only(three, 0.008, 2.0)
+    assert ci.incline_ci95_deg / ci.incline_std_deg == pytest.approx(4.3027, rel=1e-3)  # t_975(2)
+    R0 = np.eye(3)
+    as_known = plane_interval(
+        [ContactGeometry("right", p, p, np.zeros((3, 3)), R0) for p in three],
+        (1.0, 0.0, 0.0),
+        R0,
+        Sources(roughness_m=0.008, roughness_dof=2.0, student_t=False),  # quantile: normal
+    )
+    assert as_known.incline_std_deg == pytest.approx(ci.incline_std_deg)
+    assert as_known.incline_ci95_deg / as_known.incline_std_deg == pytest.approx(1.95996, rel=1e-4)
+    R = np.eye(3)
+    geo = [ContactGeometry("right", p, p, np.zeros((3, 3)), R) for p in three]
+    known = plane_interval(geo, (1.0, 0.0, 0.0), R, Sources(position_m=0.008))
+    assert known.incline_ci95_deg / known.incline_std_deg == pytest.approx(1.95996, rel=1e-4)
+
+
+def test_roofs_whose_roughness_is_drawn_from_the_prior_are_covered_95_percent() -> None:
+    """The Bayesian model the interval assumes, sampled: each roof's roughness variance from the prior
+    (nu0 s0^2 / chi^2_nu0), five contacts with that scatter along the normal. The true incline lies
+    inside 95 % of the intervals (with the normal's 1.96 instead of the t quantile: about 88 %)."""
+    rng = np.random.default_rng(11)
+    tan_a = math.tan(math.radians(INCLINE_DEG))
+    n = np.array([-tan_a, 0.0, -1.0]) / math.hypot(tan_a, 1.0)  # NED, up-pointing: z = x tan a below
+    xy = [(0.0, 0.0), (0.5, 0.0), (0.0, 0.6), (0.5, 0.6), (0.25, 0.3)]
+    s0, nu0 = 0.008, 2.0
+    inside, trials = 0, 800
+    for _ in range(trials):
+        sigma = s0 * math.sqrt(nu0 / rng.chisquare(nu0))
+        pts = []
+        for x, y in xy:
+            p = np.array([x, y, -x * tan_a]) + sigma * float(rng.standard_normal()) * n
+            pts.append((float(p[0]), float(p[1]), float(p[2])))
+        plane = estimate_plane(pts, [0.0] * 5, (1.0, 0.0, 0.0))
+        ci = _roughness_only(pts, s0, nu0)
+        inside += abs(plane.incline_deg - INCLINE_DEG) <= ci.incline_ci95_deg
+    assert 0.93 <= inside / trials <= 0.97

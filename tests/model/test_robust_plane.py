@@ -95,13 +95,17 @@ def test_the_roughness_prior_widens_a_three_point_interval() -> None:
     assert rough > 3.0 * smooth
 
 
+def _std(points: list[tuple[float, float, float]], src: Sources) -> float:
+    return plane_interval(_geometry(points), (1.0, 0.0, 0.0), np.eye(3), src).incline_std_deg
+
+
 def test_residuals_update_the_roughness_prior() -> None:
     src = Sources(position_m=0.001, roughness_m=0.01, roughness_dof=2.0)
-    flat = _ci(GRID, src)
-    prior_only = _ci(GRID, Sources(position_m=0.001, roughness_m=0.01, roughness_dof=1e9))
+    flat = _std(GRID, src)
+    prior_only = _std(GRID, Sources(position_m=0.001, roughness_m=0.01, roughness_dof=1e9))
     rng = np.random.default_rng(3)
     rough_pts = [(p[0], p[1], p[2] + float(rng.choice([-0.02, 0.02]))) for p in GRID]
-    rough = _ci(rough_pts, src)
+    rough = _std(rough_pts, src)
     # Six points on the plane: the residuals (zero) pull the prior down; scattered ones push it up.
     assert flat < 0.8 * prior_only
     assert rough > prior_only

@@ -140,6 +140,11 @@ class PlaneUncertaintyConfig(Strict):
     roughness_prior_dof: float = Field(
         default=2.0, gt=0.0, le=100.0, description="weight of that prior against the residuals [dof]"
     )
+    # The roughness variance is estimated on that prior's and the residuals' dof: student_t takes its
+    # quantile (Welch-Satterthwaite, model.student_t); normal takes 1.96 as if it were known (an ablation).
+    quantile: Literal["student_t", "normal"] = Field(
+        default="student_t", description="the interval's quantile for the estimated roughness"
+    )
 
 
 class SurfaceConfig(Strict):

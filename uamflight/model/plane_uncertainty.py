@@ -17,10 +17,15 @@ to the roof gradient g = (n_x, n_y) / -n_z, whose length is tan(incline) and who
 downhill heading. With more points than the fit needs, the residuals' scatter beyond what the other
 independent sources explain is the roughness evidence pooled with its prior.
 
-The half-widths are 1.96 std of the linearized estimate: the true value is expected within
-estimate +- half-width. A 2-point plane assumes the roof's heading from the body x axis: its heading
-half-width is None, because the one thing that sets its error (how far the roof is from heading-aligned)
-no sensor sees; its incline interval holds under that assumption.
+The half-widths are a 95 % quantile times the std of the linearized estimate: the true value is
+expected within estimate +- half-width. The roughness variance is itself estimated (on its prior's
+`roughness_dof` plus the residuals' N - 3 degrees of freedom), so the quantile is a Student t's with
+the Welch-Satterthwaite degrees of freedom of known-plus-roughness variance (1.96 when the known sources
+dominate, 4.3 for a 3-point plane on a rough roof): an interval on few residuals is as wide as they
+allow. A level estimate (|g| is not differentiable at 0) takes the F(2, dof) quantile of |g| along its
+widest direction (Rayleigh's sqrt(-2 ln 0.05) as dof grows). A 2-point plane assumes the roof's heading
+from the body x axis: its heading half-width is None, because the one thing that sets its error (how far
+the roof is from heading-aligned) no sensor sees; its incline interval holds under that assumption.
 """
 
 from __future__ import annotations
@@ -34,6 +39,7 @@ import numpy as np
 
 from uamflight.model.arm import jacobian
 from uamflight.model.frames import FloatArray, euler_to_matrix, matrix_to_euler, quat_to_matrix
+from uamflight.model.student_t import rayleigh_quantile_95, t_quantile_975, welch_satterthwaite_dof
 from uamflight.model.surface import fit_plane, plane_from_two_points_and_axis
 
 if TYPE_CHECKING:
@@ -41,10 +47,6 @@ if TYPE_CHECKING:
     from uamflight.config.vehicle import ArmConfig
 
 Vec3f = tuple[float, float, float]
-Z95 = 1.959963984540054  # two-sided 95 % quantile of the normal distribution
-# sqrt(-2 ln 0.05): the 95 % quantile of |g| / std for an isotropic 2-D normal g (Rayleigh), used for a
-# level estimate whose incline has no linearization (|g| is not differentiable at 0).
-_RAYLEIGH95 = math.sqrt(-2.0 * math.log(0.05))
 _STEP_M = 1e-6  # central-difference step on point and axis coordinates
 _STEP_RAD = 1e-6  # central-difference step on the attitude angles
 _LEVEL_GRADIENT = 1e-9  # |g| below this: a level estimate, heading undefined
@@ -61,6 +63,7 @@ class Sources:
     position_m: float = 0.0
     roughness_m: float = 0.0
     roughness_dof: float = 2.0
+    student_t: bool = True  # False: the normal's quantile, as if the roughness variance were known
 
     @classmethod
     def from_config(cls, cfg: PlaneUncertaintyConfig) -> Sources:
@@ -72,6 +75,7 @@ class Sources:
             position_m=cfg.position_std_m,
             roughness_m=cfg.roughness_std_m,
             roughness_dof=cfg.roughness_prior_dof,
+            student_t=cfg.quantile == "student_t",
         )
 
 
@@ -199,23 +203,37 @@ def plane_interval(
     g = _gradient(x, n)
     normal = np.array([g[0], g[1], -1.0]) / math.sqrt(1.0 + g[0] ** 2 + g[1] ** 2)
     rough_var = src.roughness_m**2 if n <= 3 else _pooled_roughness(pts, normal, cov_ind, src)
-    cov = cov + _per_point_normal(n, normal, rough_var, x.size)
+    # The roughness variance is estimated (its prior's dof plus the residuals'): its share of the
+    # interval is a Student t's, the known sources' a normal's (Welch-Satterthwaite combines them).
+    rough_dof = src.roughness_dof + max(0, n - 3) if src.student_t else math.inf
     H = _gradient_jacobian(x, n)
     cov_g = H @ cov @ H.T
+    cov_g_rough = H @ _per_point_normal(n, normal, rough_var, x.size) @ H.T
     r = float(np.hypot(g[0], g[1]))
     if r < _LEVEL_GRADIENT:
         # Level: the incline's spread is that of |g|; bound it by the widest direction.
-        lam = float(np.max(np.linalg.eigvalsh(cov_g)))
-        std = math.degrees(math.sqrt(max(lam, 0.0)))
-        return PlaneInterval(_RAYLEIGH95 * std, None, std, None)
+        lam, vecs = np.linalg.eigh(cov_g + cov_g_rough)
+        w = vecs[:, -1]
+        var, var_r = float(lam[-1]), float(w @ cov_g_rough @ w)
+        dof = welch_satterthwaite_dof(var - var_r, var_r, rough_dof)
+        std = math.degrees(math.sqrt(max(var, 0.0)))
+        return PlaneInterval(rayleigh_quantile_95(dof) * std, None, std, None)
     d_incline = g / (r * (1.0 + r * r))
-    var_i = float(d_incline @ cov_g @ d_incline)
-    std_i = math.degrees(math.sqrt(max(var_i, 0.0)))
+    var_i, var_ir = _variances(d_incline, cov_g, cov_g_rough)
+    std_i = math.degrees(math.sqrt(var_i + var_ir))
+    ci_i = t_quantile_975(welch_satterthwaite_dof(var_i, var_ir, rough_dof)) * std_i
     if n < 3:
-        return PlaneInterval(Z95 * std_i, None, std_i, None)
+        return PlaneInterval(ci_i, None, std_i, None)
     d_heading = np.array([-g[1], g[0]]) / (r * r)
-    std_h = math.degrees(math.sqrt(max(float(d_heading @ cov_g @ d_heading), 0.0)))
-    return PlaneInterval(Z95 * std_i, min(Z95 * std_h, 180.0), std_i, std_h)
+    var_h, var_hr = _variances(d_heading, cov_g, cov_g_rough)
+    std_h = math.degrees(math.sqrt(var_h + var_hr))
+    ci_h = t_quantile_975(welch_satterthwaite_dof(var_h, var_hr, rough_dof)) * std_h
+    return PlaneInterval(ci_i, min(ci_h, 180.0), std_i, std_h)
+
+
+def _variances(d: FloatArray, cov_known: FloatArray, cov_rough: FloatArray) -> tuple[float, float]:
+    """(known, roughness) variance of the scalar d . g."""
+    return max(float(d @ cov_known @ d), 0.0), max(float(d @ cov_rough @ d), 0.0)
 
 
 def _per_point_normal(n_points: int, normal: FloatArray, var_m2: float, dim: int) -> FloatArray:
