@@ -21,6 +21,7 @@ probing:
   workspace_margin_m: 0.02
   first_arm: auto
   max_contacts: 6                     # the probing budget
+  refine_spots: designed              # the spot that narrows the incline most (or: ordered)
   refine_to_ci95_deg: 2.5             # probe more while the incline's 95 % half-width is wider
   refine_margin_m: 0.06               # a refining stroke starts this far before the predicted touch
   # Contact confirmation (docs/reliability.md): after a torque event the stroke goes on for 0.4 s, the arm

@@ -40,6 +40,7 @@ probing:
   blocked_lag_m: 0.0                  # SEED: no blocked channel (torque contacts only)
   first_arm: auto
   max_contacts: 6                     # the probing budget
+  refine_spots: designed              # the spot that narrows the incline most (or: ordered)
   refine_to_ci95_deg: null            # SEED: no refining
   refine_margin_m: 0.06               # a refining stroke starts this far before the predicted touch
   # Contact confirmation (docs/reliability.md): after a torque event the stroke goes on for 0.4 s, the arm

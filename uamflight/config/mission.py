@@ -228,11 +228,15 @@ class ProbingConfig(Strict):
         default=0.02, ge=0.0, le=0.5, description="stop this short of reach [m]"
     )
     first_arm: Literal["right", "left", "auto"] = Field(default="auto", description="which arm probes first")
-    # Refining (landing.max_incline_ci95_deg): once a plane is known, each further contact is taken at the
-    # next spot along the body x axis (0, +-mode_3d.shift_m, +-2 shift_m, each arm), the vehicle placed so
+    # Refining (landing.max_incline_ci95_deg): once a plane is known, each further contact is taken at a
+    # spot along the body x axis (0, +-mode_3d.shift_m, +-2 shift_m, each arm), the vehicle placed so
     # that the stroke starts refine_margin_m before the predicted touch (wider where the plane is less
-    # sure), instead of searching down from above.
+    # sure), instead of searching down from above. refine_spots "designed": the spot whose contact would
+    # narrow the incline most (model.spot_design); "ordered": steps 0, +1, -1, +2, -2 in turn.
     max_contacts: int = Field(default=6, ge=2, le=10, description="probing budget: contacts at most")
+    refine_spots: Literal["designed", "ordered"] = Field(
+        default="designed", description="how the next refining spot is chosen"
+    )
     refine_to_ci95_deg: float | None = Field(
         default=None,
         gt=0.0,

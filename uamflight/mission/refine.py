@@ -3,10 +3,12 @@
 Once the probing phase has its contacts (`Prober.run`), the plane they give is known well enough to aim
 with. While its 95 % half-width is wider than `probing.refine_to_ci95_deg` (or the landing's limit,
 `landing.max_incline_ci95_deg`) and the budget (`probing.max_contacts`) allows, the next spot is probed:
-an arm and a step along the body x axis (steps 0, +1, -1, +2, -2 of `mode_3d.shift_m`, each arm; the
-spots already touched are skipped). The vehicle is placed so that the arm's stroke, started from its
-last contact's body point backed off by a margin, is predicted to touch there: no search from above, a
-short stroke. The margin grows with the height uncertainty of the prediction at that spot.
+an arm and a step along the body x axis (steps 0, +-1, +-2 of `mode_3d.shift_m`, each arm; the spots
+already touched are skipped), the one whose predicted contact narrows the incline most first
+(`probing.refine_spots: designed`, model.spot_design) or in the order 0, +1, -1, +2, -2 (`ordered`).
+The vehicle is placed so that the arm's stroke, started from its last contact's body point backed off
+by a margin, is predicted to touch there: no search from above, a short stroke. The margin grows with
+the height uncertainty of the prediction at that spot.
 
 Moving between spots keeps the end-effectors off the roof: the pressing arm backs off along its stroke
 first, the vehicle climbs to above both ends of its path (the plane is linear, so the clearance along
@@ -30,6 +32,7 @@ from uamflight.mission.record import MissionRecord
 from uamflight.mission.result import ContactRecord
 from uamflight.mission.vehicle_io import VehicleIO
 from uamflight.model.frames import FloatArray, quat_to_matrix
+from uamflight.model.spot_design import rank_spots
 from uamflight.model.surface import Plane
 from uamflight.ports import Vec3
 
@@ -111,6 +114,31 @@ class Refiner:
         order = [(a, k) for k in SPOT_STEPS for a in (first, _other(first))]
         return [s for s in order if s not in done]
 
+    def _ranked(self, spots: list[tuple[ArmSide, int]], plane: Plane) -> list[tuple[ArmSide, int]]:
+        """The spots, the one whose predicted contact narrows the incline most first (model.spot_design);
+        an arm without a contact yet (no touch to aim from) last."""
+        R = quat_to_matrix(self._io.attitude(self._io.flight.state().q_wxyz))
+        pts = [(c.point_world_m[0], c.point_world_m[1]) for c in self._record.result.contacts]
+        nx, ny, nz = plane.normal
+        gradient = (nx / -nz, ny / -nz)
+        aimed, blind = [], []
+        cand: list[tuple[float, float]] = []
+        for side, step in spots:
+            last = self._last_contact(side)
+            if last is None:
+                blind.append((side, step))
+                continue
+            w = R @ np.asarray(self._touch_point(side, last.p_e_body_m), dtype=float)
+            shift = step * self._cfg.mode_3d.shift_m
+            cand.append(
+                (
+                    self._origin[0] + shift * float(self._fwd[0]) + float(w[0]),
+                    self._origin[1] + shift * float(self._fwd[1]) + float(w[1]),
+                )
+            )
+            aimed.append((side, step))
+        return [aimed[i] for i in rank_spots(pts, cand, gradient)] + blind
+
     def _plane(self) -> Plane | None:
         try:
             return estimate_plane(self._io, self._record, self._vehicle, self._cfg)
@@ -130,6 +158,8 @@ class Refiner:
             spots = [s for s in self._spots() if s not in tried]
             if not spots:
                 break
+            if self._cfg.probing.refine_spots == "designed":
+                spots = self._ranked(spots, plane)
             tried.add(spots[0])
             await self._probe(spots[0][0], spots[0][1], plane)
         await self._leave_roof()
