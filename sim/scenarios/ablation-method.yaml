@@ -98,3 +98,19 @@ sets:
     mission:
       surface.unseen_compliance_rad_per_nm.right: [0.008727, 0.0, 0.011411]
       surface.unseen_compliance_rad_per_nm.left: [0.008727, 0.0, 0.011411]
+  - name: ordered-spots
+    description: "ours, refining spots in the fixed order 0, +1, -1, +2, -2 body-x steps instead of the one that narrows the incline most"
+    base: paper-20.6
+    seed: 8000
+    runs: 1
+    variations: *runs
+    set: *hardware
+    mission: {probing.refine_spots: ordered}
+  - name: normal-quantile
+    description: "ours, the interval's quantile 1.96 as if the roughness variance were known (no Student t)"
+    base: paper-20.6
+    seed: 8000
+    runs: 1
+    variations: *runs
+    set: *hardware
+    mission: {surface.uncertainty.quantile: normal}
