@@ -80,15 +80,24 @@ def _touch(marker: Path | None) -> None:
         marker.write_text(f"pid {os.getpid()}\n")
 
 
+def load_configs(config: Path) -> tuple[AppConfig, VehicleConfig, MissionConfig]:
+    """The app config and the vehicle and mission files it names; the app's `approach` (the site) over
+    the mission file's."""
+    app = load_app(config)
+    vehicle = load_vehicle(config.parent / app.vehicle_file)
+    cfg = load_mission(config.parent / app.mission_file)
+    if app.approach is not None:
+        cfg = cfg.model_copy(update={"approach": app.approach})
+    return app, vehicle, cfg
+
+
 async def _main(
     config: Path, marker: Path | None, recovering: bool, ports_hook: PortsHook | None
 ) -> tuple[int, bool]:
     """(exit code, whether the run ended cleanly: the vehicle is down in a known state)."""
     life = Lifecycle()
     life.install_signals()  # first: a stop during start-up must not kill us mid-way
-    app = load_app(config)
-    vehicle = load_vehicle(config.parent / app.vehicle_file)
-    cfg = load_mission(config.parent / app.mission_file)
+    app, vehicle, cfg = load_configs(config)
     if recovering:
         return await _recover(app, vehicle, life)
     async with contextlib.AsyncExitStack() as stack:

@@ -17,7 +17,7 @@ from uamflight.errors import ConfigError
 SIM_DIST = "uamflight-sim"
 SIM_INSTALL = "pip install -e ./sim (from the repository root), or make sim"
 #: What the simulator provides, so their absence is explained rather than a bare "invalid choice".
-SIM_COMMANDS = ("sim", "campaign", "plot")
+SIM_COMMANDS = ("sim", "campaign", "plot", "sitl")
 
 
 @cache

@@ -83,6 +83,26 @@ def test_the_wire_run_is_an_app_config_of_uamflight_run(tmp_path: Path) -> None:
     assert not plain.telemetry.enabled and plain.log_dir is None
 
 
+def test_the_shipped_wire_config_is_the_wire_runs_and_names_the_servo_link_sitl_serve_makes() -> None:
+    from uamflight.app import load_configs
+    from uamflight.config import CONFIG_DIR, load_mission
+    from uamflight_sim.commands.sitl import DEFAULT_SCENARIO, DEFAULT_SERVO_LINK
+    from uamflight_sim.scenario import load_scenario
+    from uamflight_sim.wire.run import WIRE_BUS_MARGIN_S
+    from uamflight_sim.wire.serve import probe_start_ned_m
+
+    app, _, cfg = load_configs(CONFIG_DIR / "sitl-wire.yaml")
+    assert app.flight.type == "mavsdk" and app.flight.url == "udpin://127.0.0.1:14540"
+    assert app.arms.type == "feetech" and app.arms.port == str(DEFAULT_SERVO_LINK)
+    assert app.arms.bus_margin_s == WIRE_BUS_MARGIN_S
+    # The site's approach replaces the mission file's: the probing start `sitl serve` prints for its roof.
+    mission_file = load_mission(CONFIG_DIR / "mission.yaml")
+    assert app.approach is not None and cfg.approach == app.approach != mission_file.approach
+    above = mission_file.approach.above_roof_m
+    assert cfg.approach.probe_start_ned_m == probe_start_ned_m(load_scenario(DEFAULT_SCENARIO), above)
+    assert cfg.model_copy(update={"approach": mission_file.approach}) == mission_file  # nothing else
+
+
 class _Clock:
     t = 0.0
 

@@ -44,6 +44,7 @@ BASES = {
     "replay": ["replay", NOFILE],
     "campaign": ["campaign", NOFILE],
     "plot": ["plot", NOFILE],
+    "sitl-serve": ["sitl", "serve", "--vehicle", NOFILE],
     "telemetry-schema": ["telemetry", "schema", "--topic", "no-such-topic"],
     "bench": ["bench", "no-such-bench"],
     "servo-emulate": ["servo", "emulate", "--ids", "999"],
@@ -57,6 +58,8 @@ NUMERIC = [
     ("sim", "--max-wall-s", "float"),
     ("sim", "--seed", "int"),
     ("sim", "--port", "int"),
+    ("sitl-serve", "--seed", "int"),
+    ("sitl-serve", "--mavlink-port", "int"),
     ("workspace", "--samples", "int"),
     ("monitor", "--refresh-hz", "float"),
     ("replay", "--from", "float"),
@@ -78,6 +81,8 @@ OUT_OF_RANGE = [
     ("sim", "--roof-heading", ["-361", "361", "1e308", "nan", "inf"]),
     ("sim", "--max-wall-s", ["0", "-5", "0.5", "86401", "nan", "inf"]),
     ("sim", "--seed", ["-1", str(2**32), str(10**40)]),
+    ("sitl-serve", "--seed", ["-1", str(2**32), str(10**40)]),
+    ("sitl-serve", "--mavlink-port", ["0", "-1", "1023", "65536", str(10**30)]),
     ("workspace", "--samples", ["0", "-1", "99", "5000001", str(10**30)]),
     ("monitor", "--refresh-hz", ["0", "-1", "nan", "inf", "1000"]),
     ("campaign", "--jobs", ["0", "-1", "257", str(10**30)]),
@@ -210,6 +215,10 @@ EMPTY_STRINGS = [
     ["replay", NOFILE, "--torque-scale-nm", ""],
     ["campaign", ""],
     ["plot", ""],
+    ["sitl", "serve", "--scenario", ""],
+    ["sitl", "serve", "--servo-link", ""],
+    ["sitl", "serve", "--summary", ""],
+    ["sitl", "serve", "--vehicle", ""],
     ["bench", ""],
     ["telemetry", "schema", "--topic", ""],
     ["monitor", "--vehicle", "", "--password-file", NOFILE],
@@ -243,6 +252,11 @@ MISSING_REQUIRED = [
     ["campaign"],
     ["plot"],
     ["bench"],
+    ["sitl"],
+    ["sitl", "serve", "--scenario", "no-such-scenario"],
+    ["sitl", "serve", "--servo-link", "/nonexistent/dir/servos"],
+    ["sitl", "serve", "--servo-link", "/etc/hostname"],
+    ["sitl", "serve", "--summary", "/nonexistent/dir/summary.json"],
     ["sim", "--slope"],
     ["sim", "--scenario", "x", "--slope", "10"],
     ["replay", NOFILE, "--torque-scale-nm", "1", "2"],
@@ -289,7 +303,20 @@ def test_replay_set_values_are_bounded(value: str) -> None:
 
 
 TOKENS = st.sampled_from(
-    ["sim", "run", "config", "check", "servo", "ping", "scan", "replay", "campaign", "plot", "monitor"]
+    [
+        "sim",
+        "run",
+        "config",
+        "check",
+        "servo",
+        "ping",
+        "scan",
+        "replay",
+        "campaign",
+        "plot",
+        "monitor",
+        "sitl",
+    ]
 )
 JUNK = st.text(alphabet=st.characters(exclude_categories=["Cs"]), max_size=30)
 

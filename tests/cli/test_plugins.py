@@ -26,7 +26,7 @@ def no_sim(monkeypatch: pytest.MonkeyPatch) -> None:
 
 
 def test_the_simulators_entry_points_are_installed() -> None:
-    assert set(plugins.entries("uamflight.commands")) == {"sim", "campaign", "plot"}
+    assert set(plugins.entries("uamflight.commands")) == {"sim", "campaign", "plot", "sitl"}
     assert set(plugins.entries("uamflight.bench")) == {"sim"}
     (sim,) = plugins.entries("uamflight.backends").values()
     assert sim.value == "uamflight_sim.inprocess.sitl:open_sim"
@@ -39,6 +39,7 @@ def test_the_simulators_entry_points_are_installed() -> None:
         ["sim", "--slope", "20.6", "--json"],
         ["campaign", "run", "sim/scenarios/paper.yaml"],
         ["plot", "runs/x"],
+        ["sitl", "serve"],
         ["bench", "sim"],
         ["run", "--config", str(CONFIG_DIR / "sitl.yaml")],
         ["config", "check", str(ROOT / "sim/scenarios/paper-20.6.yaml")],

@@ -14,26 +14,16 @@ import socket
 import subprocess
 import sys
 import time
-from collections.abc import Callable, Iterator
-from pathlib import Path
+from collections.abc import Callable
 
 import pytest
+
+from tests.e2e.notify import Message, collect, statuses, watchdogs
 
 pytestmark = [pytest.mark.sitl, pytest.mark.slow]
 
 UAMFLIGHT = [sys.executable, "-m", "uamflight.cli"]
 WATCHDOG_USEC = 200_000  # the app pings every 0.1 s while healthy
-Message = tuple[float, str]
-
-
-@pytest.fixture
-def notify_socket(tmp_path: Path) -> Iterator[tuple[str, socket.socket]]:
-    path = tmp_path / "notify.sock"
-    sock = socket.socket(socket.AF_UNIX, socket.SOCK_DGRAM)
-    sock.bind(str(path))
-    sock.settimeout(0.05)
-    yield str(path), sock
-    sock.close()
 
 
 def fly(
@@ -52,47 +42,7 @@ def fly(
         stderr=subprocess.PIPE,
         text=True,
     )
-    messages: list[Message] = []
-    t0 = time.monotonic()
-    try:
-        while proc.poll() is None or _pending(sock):
-            if time.monotonic() - t0 > timeout_s:
-                raise AssertionError(f"uamflight sim did not end in {timeout_s} s")
-            try:
-                data = sock.recv(4096).decode()
-            except TimeoutError:
-                continue
-            t = time.monotonic() - t0
-            messages.append((t, data))
-            if on_message is not None:
-                on_message(t, data, proc)
-        out, err = proc.communicate(timeout=10)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-            proc.communicate()
-    return subprocess.CompletedProcess(proc.args, proc.returncode, out, err), messages
-
-
-def _pending(sock: socket.socket) -> bool:
-    try:
-        sock.recv(1, socket.MSG_PEEK | socket.MSG_DONTWAIT)
-    except (BlockingIOError, TimeoutError):  # a socket with a timeout reports EAGAIN as a timeout
-        return False
-    return True
-
-
-def statuses(messages: list[Message]) -> list[tuple[float, str]]:
-    out = []
-    for t, m in messages:
-        for line in m.splitlines():
-            if line.startswith("STATUS="):
-                out.append((t, line.removeprefix("STATUS=")))
-    return out
-
-
-def watchdogs(messages: list[Message]) -> list[float]:
-    return [t for t, m in messages if "WATCHDOG=1" in m.splitlines()]
+    return collect(proc, sock, timeout_s, on_message)
 
 
 def test_ready_status_watchdog_and_no_watchdog_when_the_mission_stalls(

@@ -7,6 +7,7 @@ from typing import Annotated, Literal
 from pydantic import Field
 
 from uamflight.config.base import Strict
+from uamflight.config.mission import ApproachConfig
 
 
 class SimFlightConfig(Strict):
@@ -91,3 +92,8 @@ class AppConfig(Strict):
     arms: ArmsBackend = SimArmsConfig()
     telemetry: TelemetryConfig = TelemetryConfig()
     log_dir: str | None = Field(default=None, description="flight logs go here when set")
+    # Where this vehicle's roof is: the site, not the method. Set, it replaces mission_file's `approach`
+    # (one mission file for the lab and the wire SITL, whose roof is elsewhere: config/sitl-wire.yaml).
+    approach: ApproachConfig | None = Field(
+        default=None, description="the probing start and heading of this site, over mission_file's"
+    )

@@ -129,10 +129,10 @@ class MavlinkBridge:
         return fut.result(timeout_s)
 
     # --- the loop -------------------------------------------------------------------------------------
-    def serve(self) -> None:
-        """Run in real time until stop() or the scenario's max sim time."""
+    def serve(self, until_stopped: bool = False) -> None:
+        """Run in real time until stop() or (unless `until_stopped`) the scenario's max sim time."""
         core, dt = self.core, self.core.dt_s
-        k_max = round(self.scenario.max_sim_time_s / dt)
+        k_max = math.inf if until_stopped else round(self.scenario.max_sim_time_s / dt)
         t0 = time.perf_counter() - core.k * dt
         while not self._stop.is_set() and core.k < k_max:
             now = time.perf_counter()
