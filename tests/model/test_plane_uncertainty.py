@@ -312,7 +312,7 @@ def test_an_estimated_roughness_takes_a_student_t_quantile_and_known_sources_the
 def test_roofs_whose_roughness_is_drawn_from_the_prior_are_covered_95_percent() -> None:
     """The Bayesian model the interval assumes, sampled: each roof's roughness variance from the prior
     (nu0 s0^2 / chi^2_nu0), five contacts with that scatter along the normal. The true incline lies
-    inside 95 % of the intervals (with the normal's 1.96 instead of the t quantile: about 88 %)."""
+    inside 95 % of the intervals (with the normal's 1.96 instead of the t quantile: 86 %)."""
     rng = np.random.default_rng(11)
     tan_a = math.tan(math.radians(INCLINE_DEG))
     n = np.array([-tan_a, 0.0, -1.0]) / math.hypot(tan_a, 1.0)  # NED, up-pointing: z = x tan a below
