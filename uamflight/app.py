@@ -25,7 +25,7 @@ from uamflight.service import Lifecycle
 
 logger = logging.getLogger(__name__)
 
-EXIT_OK, EXIT_FAILED, EXIT_ABORTED = 0, 1, 3
+EXIT_OK, EXIT_FAILED, EXIT_ABORTED, EXIT_REFUSED = 0, 1, 3, 4
 MARKER_NAME = "mission-active"
 RECOVERY_LAND_TIMEOUT_S = 120.0
 
@@ -100,6 +100,8 @@ async def _main(
     app, vehicle, cfg = load_configs(config)
     if recovering:
         return await _recover(app, vehicle, life)
+    if await _preflight_refuses(app, vehicle, life):
+        return EXIT_REFUSED, True  # nothing flew: the next start may try again
     async with contextlib.AsyncExitStack() as stack:
         stack.callback(life.remove_signals)
         be = await open_backends(app, vehicle, stack)
@@ -113,6 +115,23 @@ async def _main(
     if res.outcome == "landed" or res.reason == Reason.SHUTDOWN_SIGNAL:
         return (EXIT_OK if clean else EXIT_FAILED), clean
     return (EXIT_ABORTED if res.outcome == "aborted" and clean else EXIT_FAILED), clean
+
+
+async def _preflight_refuses(app: AppConfig, vehicle: VehicleConfig, life: Lifecycle) -> bool:
+    """The preflight checklist (`uamflight preflight`) before anything spins up; True when it fails."""
+    from uamflight.preflight.gather import run_checks
+
+    life.notify.status("preflight checklist")
+    items = await run_checks(app, vehicle)
+    failed = [i for i in items if not i.ok]
+    for i in failed:
+        logger.error("preflight: %s %s: %s (expected %s; fix: %s)", i.group, i.name, i.value, i.expect, i.fix)
+    if failed:
+        names = ", ".join(f"{i.group} {i.name}" for i in failed)
+        logger.error("preflight refused: %d of %d items failed; not taking off", len(failed), len(items))
+        life.notify.status(f"preflight refused: {names}")
+        life.notify.stopping("preflight refused")
+    return bool(failed)
 
 
 async def _recover(app: AppConfig, vehicle: VehicleConfig, life: Lifecycle) -> tuple[int, bool]:

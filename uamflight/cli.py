@@ -21,6 +21,7 @@ from uamflight.errors import ConfigError, UamError
 # (module defining add_parser) in the order `--help` lists them, after the simulator's commands.
 COMMAND_MODULES = (
     "uamflight.commands.run",
+    "uamflight.commands.preflight",
     "uamflight.commands.config",
     "uamflight.commands.workspace",
     "uamflight.commands.bench",

@@ -52,7 +52,7 @@ def test_unit_has_the_service_contract() -> None:
     assert int(one["WatchdogSec"]) >= 10  # >= 2x the longest heartbeat gap (an autopilot command, 5 s)
     assert int(one["TimeoutStopSec"]) >= 120  # time to fly home and land
     assert one["KillMode"] == "mixed" and one["Restart"] == "on-failure"
-    assert {"1", "2", "3"} <= set(one["RestartPreventExitStatus"].split())
+    assert {"1", "2", "3", "4"} <= set(one["RestartPreventExitStatus"].split())  # 4: preflight refused
     assert one["User"] == "uamflight" and "dialout" in one["SupplementaryGroups"]
     assert one["CapabilityBoundingSet"] == "" and one["NoNewPrivileges"] == "yes"
     assert one["ProtectSystem"] == "strict" and one["DevicePolicy"] == "closed"

@@ -7,7 +7,6 @@ $WATCHDOG_USEC), with the shipped config (its ports moved to free ones, since te
 
 from __future__ import annotations
 
-import json
 import os
 import re
 import signal
@@ -15,19 +14,15 @@ import socket
 import subprocess
 import sys
 import time
-from collections.abc import Iterator
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import pytest
-import yaml
 
 from tests.e2e.notify import Message, collect, statuses, watchdogs
-from uamflight.config import CONFIG_DIR
+from tests.e2e.wire_world import World, app_config
 from uamflight.telemetry.log import read_log
 from uamflight_sim.campaign.logcheck import check_log
-from uamflight_sim.wire.process import free_udp_port
 
 # `alone`: both processes run in real time (see tests/e2e/test_wire.py).
 pytestmark = [pytest.mark.sitl, pytest.mark.slow, pytest.mark.alone]
@@ -35,70 +30,6 @@ pytestmark = [pytest.mark.sitl, pytest.mark.slow, pytest.mark.alone]
 UAMFLIGHT = [sys.executable, "-m", "uamflight.cli"]
 WATCHDOG_USEC = 2_000_000  # the app pings every 1 s while healthy
 RUN_LIMIT_S = 600.0  # a hang guard, far above the ~160 s a mission takes
-
-
-@dataclass
-class World:
-    proc: subprocess.Popen[str]
-    port: int
-    link: Path
-    summary: Path
-    banner: list[str]
-
-    def stop(self) -> dict[str, Any]:
-        """SIGTERM, exit 0, and the summary it wrote."""
-        self.proc.send_signal(signal.SIGTERM)
-        out, err = self.proc.communicate(timeout=30)
-        assert self.proc.returncode == 0, err[-2000:]
-        assert f"summary: {self.summary}" in out
-        assert not self.link.exists()  # its link goes with it
-        data: dict[str, Any] = json.loads(self.summary.read_text())
-        return data
-
-
-def _free_tcp_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
-
-
-@pytest.fixture
-def world(tmp_path: Path) -> Iterator[World]:
-    port, link, summary = free_udp_port(), tmp_path / "servos", tmp_path / "world.json"
-    args = ["--mavlink-port", str(port), "--servo-link", str(link), "--summary", str(summary)]
-    proc = subprocess.Popen(
-        [*UAMFLIGHT, "sitl", "serve", *args],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-    )
-    assert proc.stdout is not None
-    banner: list[str] = []
-    end = time.monotonic() + 60.0
-    while not any(line.startswith("roof probing start") for line in banner):
-        line = proc.stdout.readline()
-        assert line or proc.poll() is None, f"sitl serve ended: {proc.stderr.read() if proc.stderr else ''}"
-        assert time.monotonic() < end, banner
-        banner.append(line.strip())
-    w = World(proc, port, link, summary, banner)
-    yield w
-    if proc.poll() is None:
-        proc.kill()
-        proc.communicate()
-
-
-def _app_config(tmp_path: Path, w: World) -> Path:
-    """config/sitl-wire.yaml as shipped, with the world's port and link, a free Zenoh port, logs in tmp."""
-    data = yaml.safe_load((CONFIG_DIR / "sitl-wire.yaml").read_text())
-    data["flight"]["url"] = f"udpin://127.0.0.1:{w.port}"
-    data["arms"]["port"] = str(w.link)
-    data["telemetry"]["listen"] = [f"tcp/127.0.0.1:{_free_tcp_port()}"]
-    data["log_dir"] = str(tmp_path / "logs")
-    data["vehicle_file"] = str(CONFIG_DIR / data["vehicle_file"])
-    data["mission_file"] = str(CONFIG_DIR / data["mission_file"])
-    path = tmp_path / "sitl-wire.yaml"
-    path.write_text(yaml.safe_dump(data))
-    return path
 
 
 def _run(
@@ -126,7 +57,7 @@ def test_the_service_flies_the_wire_world_lands_on_the_roof_and_agrees_with_it(
 ) -> None:
     assert any(re.search(rf"udpin://127\.0\.0\.1:{world.port}", line) for line in world.banner)
     assert world.link.is_symlink() and os.readlink(world.link).startswith("/dev/pts/")
-    run, msgs = _run(_app_config(tmp_path, world), notify_socket)
+    run, msgs = _run(app_config(tmp_path, world), notify_socket)
     assert run.returncode == 0, run.stderr[-3000:]
     assert "mission landed" in run.stderr
 
@@ -175,7 +106,7 @@ def test_sigterm_in_the_air_flies_home_lands_and_exits_0(
             proc.send_signal(signal.SIGTERM)
             sent.append(t)
 
-    run, msgs = _run(_app_config(tmp_path, world), notify_socket, on_message)
+    run, msgs = _run(app_config(tmp_path, world), notify_socket, on_message)
     assert sent, ("never reached the probe phase", run.stderr[-3000:], msgs)
     assert run.returncode == 0, run.stderr[-3000:]
     assert "SIGTERM in the air" in run.stderr and "shutdown_signal" in run.stderr

@@ -1,8 +1,10 @@
 """`uamflight run`: the application on the drone (what the systemd service starts).
 
 Exit 0: the mission ended with the vehicle down (landed on the roof, or stopped by SIGTERM/SIGINT);
-3: the mission aborted and the vehicle came down safely (the reason is logged); 1: failed; 2: bad config.
-The service does not restart on 1, 2 or 3 (a restart would fly a new mission); see systemd/uamflight.service.
+3: the mission aborted and the vehicle came down safely (the reason is logged); 1: failed; 2: bad config;
+4: the preflight checklist (`uamflight preflight`) failed, nothing took off (each failed item is logged).
+The service does not restart on 1-4 (a restart would fly a new mission, or loop a refused start into
+one); see systemd/uamflight.service.
 """
 
 from __future__ import annotations

@@ -7,6 +7,7 @@ terminal 3: `uamflight monitor`. Exit 0 after SIGINT/SIGTERM (the summary writte
 from __future__ import annotations
 
 import argparse
+import math
 from pathlib import Path
 from typing import Any
 
@@ -55,7 +56,38 @@ def add_parser(sub: Any) -> None:
         "--summary", type=Path, metavar="FILE", help="write what the world saw here as JSON at the end"
     )
     s.add_argument("--vehicle", type=Path, default=CONFIG_DIR / "vehicle.yaml", help="vehicle config")
+    s.add_argument(
+        "--dead-servo",
+        type=int,
+        action="append",
+        default=[],
+        metavar="ID",
+        help="this servo never answers (a cut cable; repeatable)",
+    )
+    s.add_argument(
+        "--param",
+        action="append",
+        default=[],
+        metavar="NAME=VALUE",
+        help="an autopilot parameter set to VALUE (a misconfigured PX4; repeatable)",
+    )
     s.set_defaults(func=run_serve)
+
+
+def _params(pairs: list[str]) -> dict[str, float]:
+    from uamflight.errors import ConfigError
+
+    out: dict[str, float] = {}
+    for pair in pairs:
+        name, sep, value = pair.partition("=")
+        try:
+            v = float(value)
+        except ValueError:
+            v = float("nan")
+        if not sep or not name or not math.isfinite(v):
+            raise ConfigError([f"uamflight sitl serve: error: --param must be NAME=NUMBER, got {pair!r}"])
+        out[name] = v
+    return out
 
 
 def run_serve(args: argparse.Namespace) -> int:
@@ -68,16 +100,29 @@ def run_serve(args: argparse.Namespace) -> int:
         raise ConfigError(["uamflight sitl serve: error: --mavlink-port must be within 1024..65535"])
     if args.seed is not None and not 0 <= args.seed <= 2**32 - 1:
         raise ConfigError(["uamflight sitl serve: error: --seed must be within 0..4294967295"])
+    params = _params(args.param)
+    vehicle = load_vehicle(args.vehicle)
+    ids = {s.id for arm in vehicle.arms.values() for s in arm.servos}
+    for sid in args.dead_servo:
+        if sid not in ids:
+            raise ConfigError(
+                [
+                    f"uamflight sitl serve: error: --dead-servo {sid}: not a servo ID of the vehicle "
+                    f"({', '.join(map(str, sorted(ids)))})"
+                ]
+            )
     scenario = load_scenario(args.scenario)
     if args.seed is not None:
         scenario = scenario.model_copy(update={"seed": args.seed})
     above = load_mission(CONFIG_DIR / "mission.yaml").approach.above_roof_m
     serve(
-        load_vehicle(args.vehicle),
+        vehicle,
         scenario,
         mavlink_port=args.mavlink_port,
         servo_link=args.servo_link,
         summary=args.summary,
         above_roof_m=above,
+        dead_servos=tuple(args.dead_servo),
+        params=params,
     )
     return 0

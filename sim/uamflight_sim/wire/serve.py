@@ -18,6 +18,8 @@ import sys
 from pathlib import Path
 from typing import Any, TextIO
 
+from pymavlink.dialects.v20 import common as mav
+
 from uamflight.config import VehicleConfig
 from uamflight.errors import ConfigError
 from uamflight.model.frames import matrix_to_euler, quat_to_matrix
@@ -106,6 +108,10 @@ def world_summary(bridge: MavlinkBridge, stopped_by: str | None) -> dict[str, An
             "failsafe_latched": status["failsafe_latched"],
             "setpoints": status["setpoints"],
             "commands": len(status["commands"]),
+            # ARM_DISARM with param1 1: what a mission that took off sent (a refused start sends none)
+            "arm_commands": sum(
+                1 for _, c, p in status["commands"] if c == mav.MAV_CMD_COMPONENT_ARM_DISARM and p[0] == 1
+            ),
             "arm_force_commands": status["arm_force_commands"],
         },
         "pacing": {"slip_s": status["slip_s"], "max_lag_s": status["max_lag_s"]},
@@ -128,13 +134,20 @@ def serve(
     summary: Path | None,
     above_roof_m: float,
     out: TextIO = sys.stdout,
+    dead_servos: tuple[int, ...] = (),
+    params: dict[str, float] | None = None,
 ) -> dict[str, Any]:
     """Serve the world until SIGINT/SIGTERM; its summary (also written to `summary` when given)."""
     check_link_path(servo_link)
     if summary is not None:
         check_summary_path(summary)
-    sys.setswitchinterval(0.0005)  # the emulator thread must answer the bus within a few ms
     bridge = MavlinkBridge(vehicle, scenario, mavlink_port)
+    for name, value in (params or {}).items():
+        try:
+            bridge.link.set_param(name, value)
+        except KeyError as exc:
+            bridge.close()
+            raise ConfigError([f"--param {name}: {exc.args[0]}"]) from None
     stopped: list[str] = []
 
     def on_signal(sig: int, _frame: object) -> None:
@@ -142,8 +155,12 @@ def serve(
         bridge.stop()
 
     old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+    sys.setswitchinterval(0.0005)  # the emulator thread must answer the bus within a few ms
     try:
         pty = bridge.start()
+        for sid in dead_servos:
+            assert bridge.emu is not None
+            bridge.emu.faults(sid).silent = True
         make_link(pty, servo_link)
         start = probe_start_ned_m(scenario, above_roof_m)
         name = f"{scenario.name} (seed {scenario.seed})"

@@ -98,6 +98,7 @@ class MavsdkFlight(TelemetryStore):
         self._gyro: FanOut[GyroSample] = FanOut()
         self._motors: FanOut[MotorSample] = FanOut()
         self._mavsdk: Mavsdk | None = None
+        self._system: Any = None  # the autopilot's mavsdk System once run() found it (preflight reads it)
         self._tel: TelemetryAsync | None = None
         self._action: ActionAsync | None = None
         self._direct: MavlinkDirectAsync | None = None
@@ -149,6 +150,7 @@ class MavsdkFlight(TelemetryStore):
             system = await self._mavsdk.first_autopilot(timeout_s=-1.0)
             if system is None:
                 raise FlightError("the MAVSDK link closed before an autopilot appeared")
+            self._system = system
             tel, direct = TelemetryAsync(system), MavlinkDirectAsync(system)
             # Action asks for EXTENDED_SYS_STATE at 1 Hz when built: build it before we set our rates.
             self._tel, self._action, self._direct = tel, ActionAsync(system), direct
@@ -361,6 +363,11 @@ class MavsdkFlight(TelemetryStore):
     @property
     def ready(self) -> bool:
         return self._ready.is_set()
+
+    @property
+    def system(self) -> Any:
+        """The autopilot's MAVSDK System (None before run() found it): for reads outside the port."""
+        return self._system
 
 
 if TYPE_CHECKING:

@@ -49,6 +49,7 @@ class Rates:
 class Stats:
     gyro_samples: int = 0
     motor_samples: int = 0
+    attitude_samples: int = 0
     setpoints_sent: int = 0
     setpoints_stale: int = 0
     setpoint_errors: int = 0
@@ -140,6 +141,7 @@ class TelemetryStore:
         )
 
     def _on_attitude(self, q: Any) -> None:
+        self.stats.attitude_samples += 1
         self._update(q_wxyz=(q.w, q.x, q.y, q.z))
 
     def _on_landed(self, ls: Any) -> None:

@@ -10,7 +10,8 @@ applies its PX4 quirks. What MAVSDK needs from an autopilot is in shared notes/m
 - SYS_STATUS with the gyro/accel/mag, VISION_POSITION (indoor mocap: local position) and PREARM bits.
 - Commands (COMMAND_LONG, ACK from 1/1 to the sender): ARM_DISARM, NAV_TAKEOFF, NAV_LAND, DO_SET_MODE,
   SET_MESSAGE_INTERVAL, REQUEST_MESSAGE; anything else UNSUPPORTED. Every COMMAND_LONG is recorded.
-- PARAM_REQUEST_READ / _LIST / PARAM_SET with a PARAM_VALUE (REAL32) answer (MIS_TAKEOFF_ALT etc.).
+- PARAM_REQUEST_READ / _LIST / PARAM_SET with a PARAM_VALUE answer (MIS_TAKEOFF_ALT etc.), REAL32 or,
+  for PX4's INT32 parameters, INT32 encoded bytewise as PX4 does.
 - SET_POSITION_TARGET_LOCAL_NED into the autopilot's offboard setpoint. OFFBOARD is refused unless a
   setpoint arrived within COM_OF_LOSS_T; the autopilot's own offboard-loss failsafe does the rest.
 - Streams at PX4-like default intervals, changed by SET_MESSAGE_INTERVAL like PX4 does per link.
@@ -25,6 +26,7 @@ from __future__ import annotations
 
 import math
 import socket
+import struct
 import sys
 from collections import deque
 from dataclasses import dataclass, field
@@ -52,6 +54,8 @@ from uamflight_sim.wire.mavlink.streams import (
 SYSID, COMPID = 1, 1
 # MAV_RESULT (typed here: the generated dialect's constants are untyped)
 R_ACCEPTED, R_TEMPORARILY_REJECTED, R_DENIED, R_UNSUPPORTED = 0, 1, 2, 3
+#: The parameters PX4 types INT32 (the rest are FLOAT): answered bytewise as PX4 does.
+INT32_PARAMS = frozenset({"COM_OBL_RC_ACT", "EKF2_EV_CTRL", "IMU_INTEG_RATE", "COM_RCL_EXCEPT"})
 FORCE_MAGIC = 21196  # COMPONENT_ARM_DISARM param2: force (MAVSDK's kill() and its buggy arm_force())
 # PX4-like default intervals on an onboard link [s]; 0 = not streamed until requested.
 DEFAULT_INTERVAL_S: dict[int, float] = {
@@ -125,6 +129,11 @@ class Px4Link:
             "MPC_LAND_SPEED": self.ap.params.land_speed_m_s,
             "MPC_TKO_SPEED": self.ap.params.takeoff_speed_m_s,
             "COM_DISARM_LAND": self.ap.params.disarm_after_land_s,
+            # What deploy/PX4.md asks for and `uamflight preflight` reads: EV position and yaw fused,
+            # the IMU integrated at the HIGHRES_IMU rate, RC loss not ending offboard.
+            "EKF2_EV_CTRL": 15.0,
+            "IMU_INTEG_RATE": 250.0,
+            "COM_RCL_EXCEPT": 4.0,
         }
         self.interval_s = dict(DEFAULT_INTERVAL_S)
         self._next_s = dict.fromkeys(self.interval_s, 0.0)
@@ -289,9 +298,20 @@ class Px4Link:
 
     def _param_value(self, name: str) -> None:
         names = sorted(self.params)
-        self.mav.param_value_send(
-            name.encode(), self.params[name], mav.MAV_PARAM_TYPE_REAL32, len(names), names.index(name)
-        )
+        value = self.params[name]
+        if name in INT32_PARAMS:  # PX4 encodes bytewise: the int32's bytes in the float field
+            wire, kind = struct.unpack("<f", struct.pack("<i", round(value)))[0], mav.MAV_PARAM_TYPE_INT32
+        else:
+            wire, kind = value, mav.MAV_PARAM_TYPE_REAL32
+        self.mav.param_value_send(name.encode(), wire, kind, len(names), names.index(name))
+
+    def set_param(self, name: str, value: float) -> None:
+        """Set a parameter as a PARAM_SET would (the world's `--param`, a misconfigured autopilot)."""
+        if name not in self.params:
+            raise KeyError(f"unknown parameter {name!r}; known: {', '.join(sorted(self.params))}")
+        self.params[name] = float(value)
+        if name == "COM_OF_LOSS_T":
+            self.ap.update_params(offboard_timeout_s=float(value))
 
     def _on_param_request_read(self, m: Any) -> None:
         names = sorted(self.params)
@@ -306,10 +326,11 @@ class Px4Link:
             self._param_value(name)
 
     def _on_param_set(self, m: Any) -> None:
-        if m.param_id in self.params and math.isfinite(m.param_value):
-            self.params[m.param_id] = float(m.param_value)
-            if m.param_id == "COM_OF_LOSS_T":
-                self.ap.update_params(offboard_timeout_s=float(m.param_value))
+        value = float(m.param_value)
+        if m.param_id in INT32_PARAMS:
+            value = float(struct.unpack("<i", struct.pack("<f", m.param_value))[0])
+        if m.param_id in self.params and math.isfinite(value):
+            self.set_param(m.param_id, value)
         if m.param_id in self.params:
             self._param_value(m.param_id)
 

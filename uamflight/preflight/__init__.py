@@ -1,0 +1,1 @@
+"""The preflight checklist (`uamflight preflight`, and `uamflight run` before it takes off)."""
