@@ -27,7 +27,7 @@ def no_sim(monkeypatch: pytest.MonkeyPatch) -> None:
 
 def test_the_simulators_entry_points_are_installed() -> None:
     assert set(plugins.entries("uamflight.commands")) == {"sim", "campaign", "plot", "sitl"}
-    assert set(plugins.entries("uamflight.bench")) == {"sim"}
+    assert set(plugins.entries("uamflight.bench")) == {"sim", "app"}
     (sim,) = plugins.entries("uamflight.backends").values()
     assert sim.value == "uamflight_sim.inprocess.sitl:open_sim"
     assert plugins.load("uamflight.models", "scenario", "x").__name__ == "Scenario"
@@ -41,6 +41,7 @@ def test_the_simulators_entry_points_are_installed() -> None:
         ["plot", "runs/x"],
         ["sitl", "serve"],
         ["bench", "sim"],
+        ["bench", "app"],
         ["run", "--config", str(CONFIG_DIR / "sitl.yaml")],
         ["config", "check", str(ROOT / "sim/scenarios/paper-20.6.yaml")],
     ],

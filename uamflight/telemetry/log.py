@@ -22,6 +22,7 @@ from typing import IO, Any
 from mcap.reader import NonSeekingReader
 from mcap.writer import CompressionType, Writer
 
+from uamflight.osthread import name_this_thread
 from uamflight.telemetry.messages import RAW_TOPICS, TOPICS, GyroMsg, MotorsMsg, Msg, PoseMsg
 
 logger = logging.getLogger(__name__)
@@ -144,6 +145,7 @@ class FlightLog:
             return self._queue.popleft() if self._queue else None
 
     def _run(self) -> None:
+        name_this_thread("uam-flightlog")
         writer, f = self._writer, self._file
         assert writer is not None and f is not None
         pending = 0  # written but not yet in a finished chunk

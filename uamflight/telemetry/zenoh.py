@@ -31,6 +31,7 @@ from typing import Any
 import zenoh
 
 from uamflight.config.app import TelemetryConfig
+from uamflight.osthread import name_this_thread
 from uamflight.telemetry.ground import GroundStation, GroundStationConfig
 from uamflight.telemetry.messages import (
     EVENT_TOPICS,
@@ -313,6 +314,7 @@ class TelemetryPublisher:
         self._pubs[topic].put(data)
 
     def _run(self) -> None:
+        name_this_thread("uam-telemetry")
         while True:
             self._wake.wait(_IDLE_WAIT_S)
             self._wake.clear()

@@ -15,6 +15,8 @@ import threading
 from collections.abc import Callable
 from typing import Any
 
+from uamflight.osthread import name_this_thread
+
 
 class DaemonExecutor(concurrent.futures.ThreadPoolExecutor):
     """A ThreadPoolExecutor by type (asyncio insists), daemon threads per call by behaviour."""
@@ -29,6 +31,7 @@ class DaemonExecutor(concurrent.futures.ThreadPoolExecutor):
         fut: concurrent.futures.Future[Any] = concurrent.futures.Future()
 
         def run() -> None:
+            name_this_thread("uam-executor")  # the loop's default executor: MAVSDK calls, to_thread
             if not fut.set_running_or_notify_cancel():
                 return
             try:

@@ -1,0 +1,170 @@
+"""`uamflight bench app`: what `uamflight run` costs on this computer, flying the wire-level world.
+
+The drone's own composition root (MAVSDK to the PX4-like world on UDP, the Feetech driver on the
+servo pty, RealClock) flies the whole mission against `uamflight sitl serve`, twice: bare (no flight log,
+no telemetry) and full (the flight log and Zenoh telemetry on, as on the drone). Per run:
+- `cpu_fraction`: the app's user + system CPU seconds (os.wait4 of its process) per wall second from
+  its start to its exit (share of one core);
+- `threads_cpu_s`: that CPU split by OS thread, sampled from /proc every 0.5 s (the last sample before
+  the exit): the main thread runs the asyncio loop (mission, pipeline, servo bus, MAVSDK's Python side);
+  uam-flightlog, uam-telemetry and uam-executor are ours, app-/net-/acc-N Zenoh's, and what keeps the
+  interpreter's name MAVSDK's C++ core;
+- `rss_peak_mb` (ru_maxrss) and `rss_end_mb` (VmRSS at the last sample);
+- the world's verdict (`landed`: the vehicle rests on the roof, disarmed).
+`reference_loop_s` is this host's pure-Python speed (a 10-million-iteration `for` loop with an addition;
+about 2.5 s where the issue's "before" figure was measured), so that hosts can be compared.
+`--quick` stops each flight with SIGTERM 40 s after its start (it flies home): the same split, less precise.
+The world itself runs in another process and is not counted. Nothing here is an assertion: exit 0
+when both flights ended with exit code 0.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import resource
+import signal
+import subprocess
+import tempfile
+import time
+from collections import defaultdict
+from pathlib import Path
+from typing import Any
+
+from uamflight_sim.wire.served import UAMFLIGHT, start_served_world, wire_app_config
+
+REFERENCE_LOOP_N = 10_000_000
+SAMPLE_S = 0.5
+QUICK_STOP_S = 40.0
+FLIGHT_LIMIT_S = 600.0
+_TICK_S = 1.0 / os.sysconf("SC_CLK_TCK")
+MAIN = "main (asyncio loop)"
+# Our own threads name themselves (uam-*, uamflight.osthread); Zenoh's runtime threads have theirs
+# (app-N, net-N, acc-N, ...). What is left with the interpreter's name is MAVSDK's C++ core.
+UNNAMED = {"python": "python (MAVSDK C++ core)", "python3": "python (MAVSDK C++ core)"}
+
+
+def reference_loop_s() -> float:
+    t0 = time.perf_counter()
+    x = 0
+    for i in range(REFERENCE_LOOP_N):
+        x += i
+    return time.perf_counter() - t0
+
+
+def thread_cpu_s(pid: int) -> dict[int, tuple[str, float]]:
+    """tid -> (thread name, user + system CPU seconds) of every thread of `pid` now."""
+    out: dict[int, tuple[str, float]] = {}
+    try:
+        tids = os.listdir(f"/proc/{pid}/task")
+    except OSError:
+        return out
+    for tid in tids:
+        try:
+            stat = Path(f"/proc/{pid}/task/{tid}/stat").read_text()
+        except OSError:
+            continue
+        name = stat[stat.index("(") + 1 : stat.rindex(")")]
+        fields = stat[stat.rindex(")") + 2 :].split()
+        out[int(tid)] = (name, (int(fields[11]) + int(fields[12])) * _TICK_S)  # utime, stime
+    return out
+
+
+def _rss_mb(pid: int) -> float | None:
+    try:
+        for line in Path(f"/proc/{pid}/status").read_text().splitlines():
+            if line.startswith("VmRSS:"):
+                return int(line.split()[1]) / 1024.0
+    except OSError:
+        return None
+    return None
+
+
+def fly_once(directory: Path, *, full: bool, quick: bool) -> dict[str, Any]:
+    """One mission of `uamflight run` against a fresh world; its cost and the world's verdict."""
+    directory.mkdir(parents=True, exist_ok=True)
+    world = start_served_world(directory)
+    try:
+        logs = directory / "logs" if full else None
+        config = wire_app_config(directory, world, log_dir=logs, telemetry=full)
+        t0 = time.monotonic()
+        proc = subprocess.Popen(
+            [*UAMFLIGHT, "run", "--config", str(config)],
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
+        threads: dict[int, tuple[str, float]] = {}
+        rss_end = None
+        stopped = False
+        while True:
+            pid, status, usage = os.wait4(proc.pid, os.WNOHANG)
+            if pid:
+                break
+            threads.update(thread_cpu_s(proc.pid))
+            rss_end = _rss_mb(proc.pid) or rss_end
+            elapsed = time.monotonic() - t0
+            if quick and not stopped and elapsed > QUICK_STOP_S:
+                proc.send_signal(signal.SIGTERM)
+                stopped = True
+            if elapsed > FLIGHT_LIMIT_S:
+                proc.kill()
+            time.sleep(SAMPLE_S)
+        wall = time.monotonic() - t0
+        proc.returncode = os.waitstatus_to_exitcode(status)
+        err = proc.stderr.read() if proc.stderr else ""
+        truth = world.stop()
+    finally:
+        world.kill()
+    cpu = usage.ru_utime + usage.ru_stime
+    by_name: dict[str, float] = defaultdict(float)
+    for tid, (name, cpu_s) in threads.items():
+        by_name[MAIN if tid == proc.pid else UNNAMED.get(name, name)] += cpu_s
+    return {
+        "log_and_telemetry": full,
+        "exit_code": proc.returncode,
+        "landed": bool(truth["final"]["resting_on_roof"]),
+        "stopped_by_bench": stopped,
+        "wall_s": wall,
+        "cpu_s": cpu,
+        "cpu_fraction": cpu / wall,
+        "threads_cpu_s": dict(sorted(by_name.items(), key=lambda kv: -kv[1])),
+        "rss_peak_mb": usage.ru_maxrss / 1024.0,
+        "rss_end_mb": rss_end,
+        "world_slip_s": truth["pacing"]["slip_s"],
+        "log_lines": err.count("\n"),
+    }
+
+
+def run_bench(args: argparse.Namespace) -> int:
+    quick = bool(getattr(args, "quick", False))
+    ref = reference_loop_s()
+    with tempfile.TemporaryDirectory(prefix="uamflight-bench-app-") as tmp:
+        bare = fly_once(Path(tmp) / "bare", full=False, quick=quick)
+        full = fly_once(Path(tmp) / "full", full=True, quick=quick)
+    out = {
+        "reference_loop_s": ref,
+        "quick": quick,
+        "cpu_fraction": full["cpu_fraction"],
+        "cpu_fraction_bare": bare["cpu_fraction"],
+        "log_telemetry_cpu_ratio": full["cpu_fraction"] / bare["cpu_fraction"],
+        "rss_peak_mb": full["rss_peak_mb"],
+        "runs": {"bare": bare, "full": full},
+        "load_avg_1min": os.getloadavg()[0],
+        "bench_process_cpu_s": resource.getrusage(resource.RUSAGE_SELF).ru_utime,
+    }
+    if getattr(args, "json", False):
+        print(json.dumps(out, indent=2))
+    else:
+        print(f"reference loop: {ref:.2f} s (10 M iterations)")
+        for label, r in (("bare (no log, no telemetry)", bare), ("full (log + telemetry)", full)):
+            verdict = "landed" if r["landed"] else f"exit {r['exit_code']}"
+            print(
+                f"{label}: {100 * r['cpu_fraction']:.1f} % of a core over {r['wall_s']:.0f} s ({verdict}), "
+                f"RSS peak {r['rss_peak_mb']:.0f} MB"
+            )
+            for name, cpu_s in r["threads_cpu_s"].items():
+                if cpu_s >= 0.005 * r["cpu_s"]:
+                    print(f"    {name:<24} {100 * cpu_s / r['wall_s']:5.1f} %")
+    return 0 if bare["exit_code"] == 0 and full["exit_code"] == 0 else 1

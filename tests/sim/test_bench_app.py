@@ -1,0 +1,67 @@
+"""`uamflight bench app`'s measurement (uamflight_sim.wire.bench_app): the app's CPU by thread from /proc
+and os.wait4, on one short flight of `uamflight run` against `sitl serve`. Its numbers are a benchmark's,
+not asserted here; what is asserted is that they are measured and add up."""
+
+from __future__ import annotations
+
+import os
+import threading
+import time
+from pathlib import Path
+
+import pytest
+
+from uamflight_sim.wire.bench_app import fly_once, thread_cpu_s
+
+
+def test_thread_cpu_names_every_thread_and_counts_a_busy_one() -> None:
+    stop = threading.Event()
+
+    def spin() -> None:
+        while not stop.is_set():
+            pass
+
+    t = threading.Thread(target=spin, name="spinner")
+    t.start()
+    try:
+        before = thread_cpu_s(os.getpid())
+        time.sleep(0.5)
+        after = thread_cpu_s(os.getpid())
+    finally:
+        stop.set()
+        t.join()
+    assert os.getpid() in after and len(after) >= 2
+    gained = {tid: after[tid][1] - before.get(tid, ("", 0.0))[1] for tid in after}
+    assert max(gained.values()) > 0.05  # the spinner burned CPU in half a second
+    assert thread_cpu_s(2**22 + 7) == {}  # no such process: nothing, no error
+
+
+@pytest.mark.sitl
+@pytest.mark.slow
+@pytest.mark.alone  # real time: the world and the app
+def test_one_short_flight_is_measured_whole(tmp_path: Path) -> None:
+    r = fly_once(tmp_path, full=True, quick=True)
+    assert r["exit_code"] == 0 and r["stopped_by_bench"]  # SIGTERM in the air: flies home, exit 0
+    assert 0.0 < r["cpu_fraction"] < 2.0 and r["wall_s"] > 30.0
+    threads = r["threads_cpu_s"]
+    assert "main (asyncio loop)" in threads and len(threads) >= 3
+    # The /proc samples stop up to 0.5 s before the exit: a little under what wait4 counts, never over.
+    assert 0.8 * r["cpu_s"] <= sum(threads.values()) <= r["cpu_s"] + 0.05
+    # ru_maxrss and /proc's VmRSS count pages a little differently (seen: 81.18 against 81.40 MB).
+    assert r["rss_peak_mb"] + 1.0 >= (r["rss_end_mb"] or 0.0) > 20.0
+    assert (tmp_path / "logs").is_dir()  # the full run writes its flight log
+
+
+def test_our_threads_carry_their_names_to_the_os() -> None:
+    from uamflight.osthread import name_this_thread
+
+    seen: list[str] = []
+
+    def named() -> None:
+        name_this_thread("uam-test-thread-with-a-long-name")
+        seen.append(Path(f"/proc/self/task/{threading.get_native_id()}/comm").read_text().strip())
+
+    t = threading.Thread(target=named)
+    t.start()
+    t.join()
+    assert seen == ["uam-test-thread"]  # the kernel keeps 15 bytes
