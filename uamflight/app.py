@@ -27,6 +27,15 @@ logger = logging.getLogger(__name__)
 
 EXIT_OK, EXIT_FAILED, EXIT_ABORTED, EXIT_REFUSED = 0, 1, 3, 4
 MARKER_NAME = "mission-active"
+# The gyro sample's path at the end of a flight (`uamflight bench app` reads this line).
+GYRO_PATH_KEYS = (
+    "gyro_samples",
+    "gyro_latency_p50_us",
+    "gyro_latency_p99_us",
+    "gyro_latency_max_us",
+    "gyro_gap_max_us",
+)
+GYRO_PATH_LOG = "gyro path: %d samples, latency p50 %d us, p99 %d us, max %d us; longest gap %d us"
 RECOVERY_LAND_TIMEOUT_S = 120.0
 
 
@@ -111,6 +120,7 @@ async def _main(
         )
     res = mission.result
     logger.warning("mission %s: %s %s", res.outcome, res.reason, res.message)
+    logger.warning(GYRO_PATH_LOG, *(res.pipeline.get(k, 0) for k in GYRO_PATH_KEYS))
     clean = res.outcome == "landed" or res.disarmed
     if res.outcome == "landed" or res.reason == Reason.SHUTDOWN_SIGNAL:
         return (EXIT_OK if clean else EXIT_FAILED), clean

@@ -50,6 +50,10 @@ def test_one_short_flight_is_measured_whole(tmp_path: Path) -> None:
     # ru_maxrss and /proc's VmRSS count pages a little differently (seen: 81.18 against 81.40 MB).
     assert r["rss_peak_mb"] + 1.0 >= (r["rss_end_mb"] or 0.0) > 20.0
     assert (tmp_path / "logs").is_dir()  # the full run writes its flight log
+    g = r["gyro"]  # the app's own figures, from its log
+    assert g is not None and g["gyro_samples"] > 5000
+    assert 0 <= g["gyro_latency_p50_us"] <= g["gyro_latency_p99_us"] <= g["gyro_latency_max_us"]
+    assert g["gyro_gap_max_us"] > 0
 
 
 def test_our_threads_carry_their_names_to_the_os() -> None:

@@ -16,6 +16,7 @@ from typing import Literal
 from uamflight.config import MissionConfig, VehicleConfig
 from uamflight.model.contact import ContactConfirmer, ContactDetector, ContactEvent
 from uamflight.model.gyro_filter import RateStepFilter
+from uamflight.model.latency import DelayHistogram
 from uamflight.model.observer import MomentumObserver
 from uamflight.model.pipeline import ContactPipeline
 from uamflight.ports import Arms, ArmsSample, Clock, Flight, VehicleState
@@ -92,6 +93,10 @@ class Pipeline:
         self.dropped_events = 0
         self.trace = Trace()
         self._next_trace_s = 0.0
+        # The gyro sample's path: its time (the autopilot's, mapped onto our clock by the backend) to its
+        # observer update here, and the longest wait between two updates (issue #23's latency figures).
+        self.gyro_latency = DelayHistogram()
+        self.gyro_gap_max_s = 0.0
         # Observers of the raw inputs (flight log): called with each sample, must not block.
         self.taps: list[Callable[[object], None]] = []
 
@@ -138,8 +143,17 @@ class Pipeline:
         return self.model.verdict(event)
 
     def counters(self) -> dict[str, int]:
-        """For the run summary: samples seen, withheld by the spike filter, real steps, lost events."""
-        return {**self.model.counters(), "events_dropped": self.dropped_events}
+        """For the run summary: samples seen, withheld by the spike filter, real steps, lost events, the
+        gyro path latency (p50, p99, max) and the longest gap between two observer updates [us]."""
+        lat = self.gyro_latency
+        return {
+            **self.model.counters(),
+            "events_dropped": self.dropped_events,
+            "gyro_latency_p50_us": round(1e6 * lat.quantile_s(0.5)),
+            "gyro_latency_p99_us": round(1e6 * lat.quantile_s(0.99)),
+            "gyro_latency_max_us": round(1e6 * lat.max_s),
+            "gyro_gap_max_us": round(1e6 * self.gyro_gap_max_s),
+        }
 
     def mark(self, marker: object) -> None:
         """Hand a mission record to the taps (the flight log), e.g. what the blocked channel saw."""
@@ -163,8 +177,15 @@ class Pipeline:
     async def run_gyro(self) -> None:
         on_gyro, taps, trace, events = self.model.on_gyro, self.taps, self.trace, self.events
         det = self.model.detector
+        now, latency = self._clock.now, self.gyro_latency
+        last = None
         async for s in self._flight.gyro():
             t = s.t_s
+            t_now = now()
+            latency.add(t_now - t)
+            if last is not None and t_now - last > self.gyro_gap_max_s:
+                self.gyro_gap_max_s = t_now - last
+            last = t_now
             kept, tau, ev, _ = on_gyro(t, s.wx_rad_s, s.wy_rad_s, s.wz_rad_s)
             for tap in taps:
                 tap(s)

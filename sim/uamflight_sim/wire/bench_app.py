@@ -10,7 +10,11 @@ no telemetry) and full (the flight log and Zenoh telemetry on, as on the drone).
   uam-flightlog, uam-telemetry and uam-executor are ours, app-/net-/acc-N Zenoh's, and what keeps the
   interpreter's name MAVSDK's C++ core;
 - `rss_peak_mb` (ru_maxrss) and `rss_end_mb` (VmRSS at the last sample);
-- the world's verdict (`landed`: the vehicle rests on the roof, disarmed).
+- the world's verdict (`landed`: the vehicle rests on the roof, disarmed);
+- `gyro`: the app's own figures of the gyro sample's path (its last log line): from the sample's time
+  (the autopilot's, mapped onto the app's clock by the backend at its fastest-seen delay, so the floor of
+  the transport delay is not in it) to its observer update, p50 / p99 / max, and the longest gap
+  between two updates [us].
 `reference_loop_s` is this host's pure-Python speed (a 10-million-iteration `for` loop with an addition;
 about 2.5 s where the issue's "before" figure was measured), so that hosts can be compared.
 `--quick` stops each flight with SIGTERM 40 s after its start (it flies home): the same split, less precise.
@@ -23,6 +27,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import re
 import resource
 import signal
 import subprocess
@@ -32,6 +37,7 @@ from collections import defaultdict
 from pathlib import Path
 from typing import Any
 
+from uamflight.app import GYRO_PATH_KEYS, GYRO_PATH_LOG
 from uamflight_sim.wire.served import UAMFLIGHT, start_served_world, wire_app_config
 
 REFERENCE_LOOP_N = 10_000_000
@@ -81,6 +87,15 @@ def _rss_mb(pid: int) -> float | None:
     return None
 
 
+def _gyro_path(app_log: str) -> dict[str, int] | None:
+    """The app's own gyro path figures (its last log line of them; None if it flew none)."""
+    pattern = GYRO_PATH_LOG.replace("%d", r"(\d+)")
+    found = re.findall(pattern, app_log)
+    if not found:
+        return None
+    return {k: int(v) for k, v in zip(GYRO_PATH_KEYS, found[-1], strict=True)}
+
+
 def fly_once(directory: Path, *, full: bool, quick: bool) -> dict[str, Any]:
     """One mission of `uamflight run` against a fresh world; its cost and the world's verdict."""
     directory.mkdir(parents=True, exist_ok=True)
@@ -88,13 +103,12 @@ def fly_once(directory: Path, *, full: bool, quick: bool) -> dict[str, Any]:
     try:
         logs = directory / "logs" if full else None
         config = wire_app_config(directory, world, log_dir=logs, telemetry=full)
+        log_path = directory / "app.log"  # a file, not a pipe: nobody reads a pipe while it flies
         t0 = time.monotonic()
-        proc = subprocess.Popen(
-            [*UAMFLIGHT, "run", "--config", str(config)],
-            stdout=subprocess.DEVNULL,
-            stderr=subprocess.PIPE,
-            text=True,
-        )
+        with log_path.open("w") as app_log:
+            proc = subprocess.Popen(
+                [*UAMFLIGHT, "run", "--config", str(config)], stdout=subprocess.DEVNULL, stderr=app_log
+            )
         threads: dict[int, tuple[str, float]] = {}
         rss_end = None
         stopped = False
@@ -113,7 +127,7 @@ def fly_once(directory: Path, *, full: bool, quick: bool) -> dict[str, Any]:
             time.sleep(SAMPLE_S)
         wall = time.monotonic() - t0
         proc.returncode = os.waitstatus_to_exitcode(status)
-        err = proc.stderr.read() if proc.stderr else ""
+        err = log_path.read_text()
         truth = world.stop()
     finally:
         world.kill()
@@ -133,7 +147,7 @@ def fly_once(directory: Path, *, full: bool, quick: bool) -> dict[str, Any]:
         "rss_peak_mb": usage.ru_maxrss / 1024.0,
         "rss_end_mb": rss_end,
         "world_slip_s": truth["pacing"]["slip_s"],
-        "log_lines": err.count("\n"),
+        "gyro": _gyro_path(err),
     }
 
 
@@ -164,6 +178,13 @@ def run_bench(args: argparse.Namespace) -> int:
                 f"{label}: {100 * r['cpu_fraction']:.1f} % of a core over {r['wall_s']:.0f} s ({verdict}), "
                 f"RSS peak {r['rss_peak_mb']:.0f} MB"
             )
+            g = r["gyro"]
+            if g is not None:
+                print(
+                    f"    gyro path: p50 {g['gyro_latency_p50_us'] / 1e3:.2f} ms, p99 "
+                    f"{g['gyro_latency_p99_us'] / 1e3:.2f} ms, max {g['gyro_latency_max_us'] / 1e3:.1f} ms; "
+                    f"longest gap {g['gyro_gap_max_us'] / 1e3:.1f} ms"
+                )
             for name, cpu_s in r["threads_cpu_s"].items():
                 if cpu_s >= 0.005 * r["cpu_s"]:
                     print(f"    {name:<24} {100 * cpu_s / r['wall_s']:5.1f} %")
