@@ -100,6 +100,7 @@ def fly_once(directory: Path, *, full: bool, quick: bool) -> dict[str, Any]:
     """One mission of `uamflight run` against a fresh world; its cost and the world's verdict."""
     directory.mkdir(parents=True, exist_ok=True)
     world = start_served_world(directory)
+    proc: subprocess.Popen[bytes] | None = None
     try:
         logs = directory / "logs" if full else None
         config = wire_app_config(directory, world, log_dir=logs, telemetry=full)
@@ -126,10 +127,13 @@ def fly_once(directory: Path, *, full: bool, quick: bool) -> dict[str, Any]:
                 proc.kill()
             time.sleep(SAMPLE_S)
         wall = time.monotonic() - t0
-        proc.returncode = os.waitstatus_to_exitcode(status)
+        proc.returncode = os.waitstatus_to_exitcode(status)  # reaped by wait4: Popen must not wait again
         err = log_path.read_text()
         truth = world.stop()
     finally:
+        if proc is not None and proc.returncode is None:  # interrupted while it flew: not left behind
+            proc.kill()
+            proc.wait()
         world.kill()
     cpu = usage.ru_utime + usage.ru_stime
     by_name: dict[str, float] = defaultdict(float)
