@@ -21,7 +21,7 @@ RATE_SHARE = 0.9  # a stream at 90 % of the asked rate passes (PX4 schedules on 
 STOWED_TOLERANCE_DEG = 10.0  # a joint this far from its stowed angle is not "near the stowed pose"
 TEMPERATURE_MARGIN_C = 10.0  # this far below the servo's own Max_Temperature_Limit
 ATTITUDE_RATE_HZ = 50.0  # what the backend asks for (uamflight.backends.mavsdk Rates.attitude_hz)
-MIN_FREE_DISK_MB = 200.0  # a 3-min flight log is ~30-60 MB; room for a few and the system
+MIN_FREE_DISK_MB = 200.0  # a whole mission's flight log is ~9 MB (SITL, measured): room for ~20
 EARLIEST_CLOCK_UNIX_S = 1735689600.0  # 2025-01-01: an RTC-less board that booted without NTP is in 1970
 
 
