@@ -87,9 +87,9 @@ def test_the_shipped_wire_config_is_the_wire_runs_and_names_the_servo_link_sitl_
     from uamflight.app import load_configs
     from uamflight.config import CONFIG_DIR, load_mission
     from uamflight_sim.commands.sitl import DEFAULT_SCENARIO, DEFAULT_SERVO_LINK
+    from uamflight_sim.inprocess.sitl import probe_start_ned_m
     from uamflight_sim.scenario import load_scenario
     from uamflight_sim.wire.run import WIRE_BUS_MARGIN_S
-    from uamflight_sim.wire.serve import probe_start_ned_m
 
     app, _, cfg = load_configs(CONFIG_DIR / "sitl-wire.yaml")
     assert app.flight.type == "mavsdk" and app.flight.url == "udpin://127.0.0.1:14540"

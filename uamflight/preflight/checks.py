@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
 from datetime import UTC, datetime
 from typing import Literal
 
@@ -35,14 +35,7 @@ class Item:
     fix: str = ""
 
     def as_dict(self) -> dict[str, object]:
-        return {
-            "group": self.group,
-            "name": self.name,
-            "ok": self.ok,
-            "value": self.value,
-            "expect": self.expect,
-            "fix": "" if self.ok else self.fix,
-        }
+        return {**asdict(self), "fix": "" if self.ok else self.fix}
 
 
 def _bits(v: float, mask: int) -> bool:

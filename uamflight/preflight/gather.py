@@ -22,6 +22,7 @@ from uamflight.config import AppConfig, VehicleConfig
 from uamflight.config.app import FeetechArmsConfig, MavsdkFlightConfig
 from uamflight.config.vehicle import ARM_SIDES, ServoConfig
 from uamflight.errors import FlightError, UamError
+from uamflight.ports import Clock
 from uamflight.preflight.checks import (
     PARAM_RULES,
     AutopilotReadings,
@@ -43,7 +44,8 @@ RATE_WINDOW_S = 2.0  # streams counted this long after the rates were set
 async def measure_autopilot(cfg: MavsdkFlightConfig, vehicle: VehicleConfig) -> AutopilotReadings:
     from uamflight.backends.mavsdk import MavsdkFlight
 
-    flight = MavsdkFlight(cfg, vehicle, RealClock())
+    clock = RealClock()
+    flight = MavsdkFlight(cfg, vehicle, clock)
     try:
         await flight.open()
     except FlightError as exc:
@@ -52,14 +54,14 @@ async def measure_autopilot(cfg: MavsdkFlightConfig, vehicle: VehicleConfig) -> 
         async with asyncio.TaskGroup() as tg:
             link = tg.create_task(flight.run(), name="preflight.mavsdk")
             try:
-                return await _read_autopilot(flight, cfg)
+                return await _read_autopilot(flight, cfg, clock)
             finally:
                 link.cancel()
     finally:
         flight.close()
 
 
-async def _read_autopilot(flight: MavsdkFlight, cfg: MavsdkFlightConfig) -> AutopilotReadings:
+async def _read_autopilot(flight: MavsdkFlight, cfg: MavsdkFlightConfig, clock: Clock) -> AutopilotReadings:
     from uamflight.backends.mavsdk.autopilot_info import firmware_version, read_params
 
     try:
@@ -68,9 +70,9 @@ async def _read_autopilot(flight: MavsdkFlight, cfg: MavsdkFlightConfig) -> Auto
         return AutopilotReadings(cfg.url, False, str(exc))
     s = flight.stats
     counts0 = (s.gyro_samples, s.motor_samples, s.attitude_samples)
-    t0 = time.monotonic()  # wall time: the streams arrive in it, whatever the autopilot's clock says
-    await asyncio.sleep(RATE_WINDOW_S)
-    dt = time.monotonic() - t0
+    t0 = clock.now()  # the backend's clock: the streams arrive in it, whatever the autopilot's says
+    await clock.sleep(RATE_WINDOW_S)
+    dt = clock.now() - t0
     counts = (s.gyro_samples, s.motor_samples, s.attitude_samples)
     rates = {k: (b - a) / dt for k, a, b in zip(("imu", "motors", "attitude"), counts0, counts, strict=True)}
     ints = [n for n, (is_int, _, _) in PARAM_RULES.items() if is_int]
@@ -162,6 +164,7 @@ def measure_system(app: AppConfig) -> SystemReadings:
             free_mb = shutil.disk_usage(there).free / 1e6
         except OSError as exc:
             why = f"{there}: {exc.strerror or exc}"
+    # The wall clock itself is the item checked (flight logs are named and stamped by it), not a timer.
     return SystemReadings(zenoh, app.log_dir, free_mb, why, time.time())
 
 

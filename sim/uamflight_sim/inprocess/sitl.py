@@ -17,17 +17,22 @@ from uamflight_sim.inprocess.backend import SimBackend
 from uamflight_sim.scenario import Scenario
 
 
+def probe_start_ned_m(scenario: Scenario, above_roof_m: float) -> tuple[float, float, float]:
+    """Where probing starts for this scenario's roof: its own start, or `above_roof_m` over the roof's
+    top-surface centre (the operator who knows where the roof is)."""
+    if scenario.probe_start_ned_m is not None:
+        return scenario.probe_start_ned_m
+    cx, cy, cz = scenario.roof.center_ned_m
+    return (cx, cy, cz - above_roof_m)
+
+
 def mission_for(scenario: Scenario, cfg: MissionConfig, mode_3d: str | None) -> MissionConfig:
     """The mission config with the scenario's probing start and an optional 3-D mode.
 
     The start is the scenario's own if it has one, else the mission's `approach.above_roof_m` above the
     roof's top-surface centre (the operator who knows where the roof is).
     """
-    if scenario.probe_start_ned_m is not None:
-        start = scenario.probe_start_ned_m
-    else:
-        cx, cy, cz = scenario.roof.center_ned_m
-        start = (cx, cy, cz - cfg.approach.above_roof_m)
+    start = probe_start_ned_m(scenario, cfg.approach.above_roof_m)
     approach = cfg.approach.model_copy(update={"probe_start_ned_m": start, "yaw_deg": scenario.start.yaw_deg})
     update: dict[str, Any] = {"approach": approach}
     if mode_3d is not None:

@@ -23,6 +23,7 @@ from pymavlink.dialects.v20 import common as mav
 from uamflight.config import VehicleConfig
 from uamflight.errors import ConfigError
 from uamflight.model.frames import matrix_to_euler, quat_to_matrix
+from uamflight_sim.inprocess.sitl import probe_start_ned_m
 from uamflight_sim.scenario import Scenario
 from uamflight_sim.wire.server import MavlinkBridge
 
@@ -54,14 +55,6 @@ def make_link(target: str, link: Path) -> None:
     tmp.unlink(missing_ok=True)
     os.symlink(target, tmp)
     os.replace(tmp, link)
-
-
-def probe_start_ned_m(scenario: Scenario, above_roof_m: float) -> tuple[float, float, float]:
-    """Where the mission must start probing for this scenario's roof (approach.probe_start_ned_m)."""
-    if scenario.probe_start_ned_m is not None:
-        return scenario.probe_start_ned_m
-    cx, cy, cz = scenario.roof.center_ned_m
-    return (cx, cy, cz - above_roof_m)
 
 
 def world_summary(bridge: MavlinkBridge, stopped_by: str | None) -> dict[str, Any]:

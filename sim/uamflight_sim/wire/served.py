@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import json
 import signal
-import socket
 import subprocess
 import sys
 import time
@@ -20,7 +19,7 @@ from typing import Any
 import yaml
 
 from uamflight.config import CONFIG_DIR
-from uamflight_sim.wire.process import BridgeError, free_udp_port
+from uamflight_sim.wire.process import BridgeError, free_tcp_port, free_udp_port
 
 UAMFLIGHT = [sys.executable, "-m", "uamflight.cli"]
 READY_LINE = "roof probing start"  # the last line `sitl serve` prints before it serves
@@ -69,12 +68,6 @@ def start_served_world(directory: Path, *extra: str, ready_timeout_s: float = 60
             raise BridgeError(f"sitl serve not ready in {ready_timeout_s:g} s: {banner}")
         banner.append(line.strip())
     return ServedWorld(proc, port, link, summary, banner)
-
-
-def free_tcp_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
 
 
 def wire_app_config(
