@@ -18,6 +18,7 @@ from pathlib import Path
 
 from uamflight.backends import Backends, open_backends
 from uamflight.config import AppConfig, MissionConfig, VehicleConfig, load_app, load_mission, load_vehicle
+from uamflight.heap import settle_heap
 from uamflight.mission.runner import Mission, PhaseHook
 from uamflight.reasons import Reason
 from uamflight.runtime import PortsHook, fly, guarded, open_outputs
@@ -34,8 +35,11 @@ GYRO_PATH_KEYS = (
     "gyro_latency_p99_us",
     "gyro_latency_max_us",
     "gyro_gap_max_us",
+    "gyro_gap_end_ms",
 )
-GYRO_PATH_LOG = "gyro path: %d samples, latency p50 %d us, p99 %d us, max %d us; longest gap %d us"
+GYRO_PATH_LOG = (
+    "gyro path: %d samples, latency p50 %d us, p99 %d us, max %d us; longest gap %d us ending at %d ms"
+)
 RECOVERY_LAND_TIMEOUT_S = 120.0
 
 
@@ -115,6 +119,7 @@ async def _main(
         stack.callback(life.remove_signals)
         be = await open_backends(app, vehicle, stack)
         _touch(marker)  # removed after an orderly end; found at start, it means we crashed in a mission
+        logger.info("heap settled: %d objects frozen", settle_heap())
         mission = await fly_config(
             app, be, vehicle, be.mission_config(cfg), life, stack, on_phase=_log_phase, ports_hook=ports_hook
         )

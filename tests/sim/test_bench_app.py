@@ -54,6 +54,32 @@ def test_one_short_flight_is_measured_whole(tmp_path: Path) -> None:
     assert g is not None and g["gyro_samples"] > 5000
     assert 0 <= g["gyro_latency_p50_us"] <= g["gyro_latency_p99_us"] <= g["gyro_latency_max_us"]
     assert g["gyro_gap_max_us"] > 0
+    assert g["gyro_gap_end_ms"] / 1e3 <= time.monotonic()  # a time on the shared monotonic clock
+    h = r["host"]  # the host-stall meter ran beside it and reported
+    assert h is not None and h["stall_max_ms"] >= 0.0 and len(h["worst"]) <= 10
+    assert r["gyro_gap_on_host_stall"] in (True, False)
+
+
+def test_the_host_stall_meter_sees_a_stopped_process() -> None:
+    """SIGSTOP for 60 ms is what a host pause looks like to the meter: one stall of about that length."""
+    import signal
+    import subprocess
+    import sys
+
+    from uamflight_sim.wire.bench_app import _stop_meter
+
+    meter = subprocess.Popen(
+        [sys.executable, "-m", "uamflight_sim.wire.hiccup"], stdout=subprocess.PIPE, text=True
+    )
+    time.sleep(1.0)  # started and ticking
+    meter.send_signal(signal.SIGSTOP)
+    time.sleep(0.06)
+    meter.send_signal(signal.SIGCONT)
+    time.sleep(0.2)
+    h = _stop_meter(meter)
+    assert h is not None
+    assert 50.0 <= h["stall_max_ms"] <= 1000.0 and h["stalls_over_20ms"] >= 1
+    assert h["worst"][0][1] == h["stall_max_ms"]
 
 
 def test_our_threads_carry_their_names_to_the_os() -> None:

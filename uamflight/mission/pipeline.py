@@ -97,6 +97,7 @@ class Pipeline:
         # observer update here, and the longest wait between two updates (issue #23's latency figures).
         self.gyro_latency = DelayHistogram()
         self.gyro_gap_max_s = 0.0
+        self.gyro_gap_end_s = 0.0  # when the longest gap ended (this clock): to find what stalled
         # Observers of the raw inputs (flight log): called with each sample, must not block.
         self.taps: list[Callable[[object], None]] = []
 
@@ -153,6 +154,7 @@ class Pipeline:
             "gyro_latency_p99_us": round(1e6 * lat.quantile_s(0.99)),
             "gyro_latency_max_us": round(1e6 * lat.max_s),
             "gyro_gap_max_us": round(1e6 * self.gyro_gap_max_s),
+            "gyro_gap_end_ms": round(1e3 * self.gyro_gap_end_s),
         }
 
     def mark(self, marker: object) -> None:
@@ -185,6 +187,7 @@ class Pipeline:
             latency.add(t_now - t)
             if last is not None and t_now - last > self.gyro_gap_max_s:
                 self.gyro_gap_max_s = t_now - last
+                self.gyro_gap_end_s = t_now
             last = t_now
             kept, tau, ev, _ = on_gyro(t, s.wx_rad_s, s.wy_rad_s, s.wz_rad_s)
             for tap in taps:

@@ -15,6 +15,9 @@ no telemetry) and full (the flight log and Zenoh telemetry on, as on the drone).
   (the autopilot's, mapped onto the app's clock by the backend at its fastest-seen delay, so the floor of
   the transport delay is not in it) to its observer update, p50 / p99 / max, and the longest gap
   between two updates [us].
+- `host`: a host-stall meter beside the flight (uamflight_sim.wire.hiccup): its longest oversleep of a
+  1 ms sleep and the worst ten; `gyro_gap_on_host_stall` says whether the longest gyro gap ended with
+  one of them (the whole host paused, the app with it: not the app's own stall).
 `reference_loop_s` is this host's pure-Python speed (a 10-million-iteration `for` loop with an addition;
 about 2.5 s where the issue's "before" figure was measured), so that hosts can be compared.
 `--quick` stops each flight with SIGTERM 40 s after its start (it flies home): the same split, less precise.
@@ -31,6 +34,7 @@ import re
 import resource
 import signal
 import subprocess
+import sys
 import tempfile
 import time
 from collections import defaultdict
@@ -44,6 +48,7 @@ REFERENCE_LOOP_N = 10_000_000
 SAMPLE_S = 0.5
 QUICK_STOP_S = 40.0
 FLIGHT_LIMIT_S = 600.0
+HOST_STALL_MATCH_S = 0.010
 _TICK_S = 1.0 / os.sysconf("SC_CLK_TCK")
 MAIN = "main (asyncio loop)"
 # Our own threads name themselves (uam-*, uamflight.osthread); Zenoh's runtime threads have theirs
@@ -96,11 +101,34 @@ def _gyro_path(app_log: str) -> dict[str, int] | None:
     return {k: int(v) for k, v in zip(GYRO_PATH_KEYS, found[-1], strict=True)}
 
 
+def _stop_meter(meter: subprocess.Popen[str]) -> dict[str, Any] | None:
+    meter.send_signal(signal.SIGTERM)
+    try:
+        out, _ = meter.communicate(timeout=10.0)
+        return dict(json.loads(out))
+    except (subprocess.TimeoutExpired, json.JSONDecodeError):
+        meter.kill()
+        meter.communicate()
+        return None
+
+
+def _gap_on_host_stall(gyro: dict[str, int] | None, host: dict[str, Any] | None) -> bool | None:
+    """Whether the longest gyro gap ended with (within 10 ms after) one of the host's worst stalls."""
+    if gyro is None or host is None:
+        return None
+    end_s = gyro["gyro_gap_end_ms"] / 1e3
+    return any(0.0 <= end_s - t_s <= HOST_STALL_MATCH_S for t_s, _ms in host["worst"])
+
+
 def fly_once(directory: Path, *, full: bool, quick: bool) -> dict[str, Any]:
     """One mission of `uamflight run` against a fresh world; its cost and the world's verdict."""
     directory.mkdir(parents=True, exist_ok=True)
     world = start_served_world(directory)
     proc: subprocess.Popen[bytes] | None = None
+    meter = subprocess.Popen(
+        [sys.executable, "-m", "uamflight_sim.wire.hiccup"], stdout=subprocess.PIPE, text=True
+    )
+    host = None
     try:
         logs = directory / "logs" if full else None
         config = wire_app_config(directory, world, log_dir=logs, telemetry=full)
@@ -130,12 +158,17 @@ def fly_once(directory: Path, *, full: bool, quick: bool) -> dict[str, Any]:
         proc.returncode = os.waitstatus_to_exitcode(status)  # reaped by wait4: Popen must not wait again
         err = log_path.read_text()
         truth = world.stop()
+        host = _stop_meter(meter)
     finally:
+        if meter.poll() is None:
+            meter.kill()
+            meter.communicate()
         if proc is not None and proc.returncode is None:  # interrupted while it flew: not left behind
             proc.kill()
             proc.wait()
         world.kill()
     cpu = usage.ru_utime + usage.ru_stime
+    gyro = _gyro_path(err)
     by_name: dict[str, float] = defaultdict(float)
     for tid, (name, cpu_s) in threads.items():
         by_name[MAIN if tid == proc.pid else UNNAMED.get(name, name)] += cpu_s
@@ -151,7 +184,10 @@ def fly_once(directory: Path, *, full: bool, quick: bool) -> dict[str, Any]:
         "rss_peak_mb": usage.ru_maxrss / 1024.0,
         "rss_end_mb": rss_end,
         "world_slip_s": truth["pacing"]["slip_s"],
-        "gyro": _gyro_path(err),
+        "world_max_lag_s": truth["pacing"]["max_lag_s"],
+        "gyro": gyro,
+        "host": host,
+        "gyro_gap_on_host_stall": _gap_on_host_stall(gyro, host),
     }
 
 
@@ -188,6 +224,15 @@ def run_bench(args: argparse.Namespace) -> int:
                     f"    gyro path: p50 {g['gyro_latency_p50_us'] / 1e3:.2f} ms, p99 "
                     f"{g['gyro_latency_p99_us'] / 1e3:.2f} ms, max {g['gyro_latency_max_us'] / 1e3:.1f} ms; "
                     f"longest gap {g['gyro_gap_max_us'] / 1e3:.1f} ms"
+                    + (" (a host stall)" if r["gyro_gap_on_host_stall"] else "")
+                )
+            h = r["host"]
+            if h is not None:
+                lag_ms = 1e3 * r["world_max_lag_s"]
+                print(
+                    f"    host stalls: longest {h['stall_max_ms']:.1f} ms,"
+                    f" {h['stalls_over_10ms']} over 10 ms, {h['stalls_over_20ms']} over 20 ms;"
+                    f" the world's longest lag {lag_ms:.0f} ms"
                 )
             for name, cpu_s in r["threads_cpu_s"].items():
                 if cpu_s >= 0.005 * r["cpu_s"]:

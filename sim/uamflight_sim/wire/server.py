@@ -44,6 +44,7 @@ from uamflight.backends.feetech import registers as regs
 from uamflight.backends.feetech.emulator import FeetechEmulator
 from uamflight.config import CONFIG_DIR, load_vehicle
 from uamflight.config.vehicle import ARM_SIDES, VehicleConfig
+from uamflight.heap import settle_heap
 from uamflight_sim.physics.servos import ARM_OFFSET, DEFAULT_SPEC, SERVO_SPECS
 from uamflight_sim.scenario import Scenario, load_scenario
 from uamflight_sim.system import SimulatedSystem
@@ -133,6 +134,7 @@ class MavlinkBridge:
         """Run in real time until stop() or (unless `until_stopped`) the scenario's max sim time."""
         core, dt = self.core, self.core.dt_s
         k_max = math.inf if until_stopped else round(self.scenario.max_sim_time_s / dt)
+        settle_heap()  # a full collection of PyBullet's world stalled it 29 ms (uamflight.heap)
         t0 = time.perf_counter() - core.k * dt
         while not self._stop.is_set() and core.k < k_max:
             now = time.perf_counter()
