@@ -3,47 +3,80 @@
 mavsdk.asyncio runs every plugin call as a blocking C++ call in the loop's default executor. A call
 whose system went away (link lost, MAVSDK destroyed mid-call) can block its thread forever; with the
 stdlib ThreadPoolExecutor the loop's shutdown (and the interpreter's exit) then joins that thread
-forever. Here each call gets its own daemon thread and shutdown does not join: a stuck call costs one
-parked thread, never the process. Callers bound every call with `asyncio.timeout` anyway.
+forever. Here the workers are daemon threads, shutdown does not join, and a call never waits for a busy
+worker: with none idle, a new one starts. A stuck call costs one parked thread, never the process.
+Callers bound every call with `asyncio.timeout` anyway.
+
+Idle workers are reused. A thread per call (as this executor first did) cost the loop a thread start
+for each of the 20 Hz setpoints: `Thread.start` blocks its caller until the thread runs, 3 % of the app's
+samples in a profile of `uamflight run`, and once a 12 ms stall of the loop.
 """
 
 from __future__ import annotations
 
 import asyncio
 import concurrent.futures
+import queue
 import threading
 from collections.abc import Callable
 from typing import Any
 
 from uamflight.osthread import name_this_thread
 
+_Job = tuple[concurrent.futures.Future[Any], Callable[..., Any], tuple[Any, ...], dict[str, Any]]
+#: More idle workers than this end themselves: a burst of calls does not leave a crowd parked.
+MAX_IDLE_WORKERS = 4
+
 
 class DaemonExecutor(concurrent.futures.ThreadPoolExecutor):
-    """A ThreadPoolExecutor by type (asyncio insists), daemon threads per call by behaviour."""
+    """A ThreadPoolExecutor by type (asyncio insists), daemon workers that never block a submit."""
 
     def __init__(self) -> None:
         super().__init__(max_workers=1)
         self._closed = False
+        self._jobs: queue.SimpleQueue[_Job | None] = queue.SimpleQueue()
+        self._lock = threading.Lock()
+        self._idle = 0
+        self.started_workers = 0
 
     def submit(self, fn: Callable[..., Any], /, *args: Any, **kwargs: Any) -> concurrent.futures.Future[Any]:
         if self._closed:
             raise RuntimeError("executor is shut down")
         fut: concurrent.futures.Future[Any] = concurrent.futures.Future()
-
-        def run() -> None:
-            name_this_thread("uam-executor")  # the loop's default executor: MAVSDK calls, to_thread
-            if not fut.set_running_or_notify_cancel():
-                return
-            try:
-                fut.set_result(fn(*args, **kwargs))
-            except BaseException as exc:  # handed to the awaiting coroutine, as ThreadPoolExecutor does
-                fut.set_exception(exc)
-
-        threading.Thread(target=run, name="mavsdk-call", daemon=True).start()
+        with self._lock:
+            spawn = self._idle == 0
+            if not spawn:
+                self._idle -= 1  # this job is that worker's: a second submit must not count on it too
+        self._jobs.put((fut, fn, args, kwargs))
+        if spawn:
+            self.started_workers += 1
+            threading.Thread(target=self._work, name="mavsdk-call", daemon=True).start()
         return fut
 
+    def _work(self) -> None:
+        name_this_thread("uam-executor")  # the loop's default executor: MAVSDK calls, to_thread
+        while True:
+            job = self._jobs.get()
+            if job is None:
+                return
+            fut, fn, args, kwargs = job
+            if fut.set_running_or_notify_cancel():
+                try:
+                    fut.set_result(fn(*args, **kwargs))
+                except BaseException as exc:  # handed to the awaiting coroutine, as ThreadPoolExecutor does
+                    fut.set_exception(exc)
+            del job, fut, fn, args, kwargs  # a parked worker must not keep the last call's objects alive
+            with self._lock:
+                if self._closed or self._idle >= MAX_IDLE_WORKERS:
+                    return
+                self._idle += 1
+
     def shutdown(self, wait: bool = True, *, cancel_futures: bool = False) -> None:
-        self._closed = True  # never joins: a call stuck in MAVSDK must not hang the shutdown
+        with self._lock:
+            self._closed = True  # never joins: a call stuck in MAVSDK must not hang the shutdown
+            idle, self._idle = self._idle, 0
+        for _ in range(idle):
+            self._jobs.put(None)
 
 
 def install_on_running_loop() -> None:
