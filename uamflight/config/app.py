@@ -4,10 +4,11 @@ from __future__ import annotations
 
 from typing import Annotated, Literal
 
-from pydantic import Field
+from pydantic import Field, field_validator
 
 from uamflight.config.base import Strict
 from uamflight.config.mission import ApproachConfig
+from uamflight.config.px4_streams import UNUSED_ONBOARD_STREAMS
 
 
 class SimFlightConfig(Strict):
@@ -26,6 +27,23 @@ class MavsdkFlightConfig(Strict):
     setpoint_rate_hz: float = Field(default=20.0, ge=2.5, le=200.0, description="offboard stream rate [Hz]")
     imu_rate_hz: float = Field(default=250.0, gt=0.0, le=2000.0, description="HIGHRES_IMU rate [Hz]")
     motor_rate_hz: float = Field(default=100.0, gt=0.0, le=1000.0, description="motor output rate [Hz]")
+    stop_streams: tuple[str, ...] = Field(
+        default=tuple(UNUSED_ONBOARD_STREAMS),
+        max_length=len(UNUSED_ONBOARD_STREAMS),
+        description="PX4 streams nobody reads, stopped on our link at start (uamflight.config.px4_streams);"
+        " () keeps PX4's onboard defaults",
+    )
+
+    @field_validator("stop_streams")
+    @classmethod
+    def _known_streams(cls, names: tuple[str, ...]) -> tuple[str, ...]:
+        unknown = [n for n in names if n not in UNUSED_ONBOARD_STREAMS]
+        if unknown:
+            raise ValueError(
+                f"not a stream uamflight may stop: {', '.join(unknown)}"
+                f" (known: {', '.join(UNUSED_ONBOARD_STREAMS)})"
+            )
+        return names
 
 
 class SimArmsConfig(Strict):

@@ -106,6 +106,11 @@ async def test_connect_health_and_sample_rates(flight: MavsdkFlight, bridge: Bri
     assert bst["intervals_us"]["375"] == pytest.approx(
         1e6 / flight.cfg.motor_rate_hz
     )  # ACTUATOR_OUTPUT_STATUS
+    # The unread streams are stopped (after ready); of PX4's onboard list the world streams ATTITUDE only,
+    # the others it answers UNSUPPORTED, as PX4 does for a stream it lacks.
+    await until(lambda: flight.stats.streams_stopped == ("ATTITUDE",), 5.0, "ATTITUDE stopped")
+    bst = await bridge.status()
+    assert bst["intervals_us"]["30"] == -1
 
 
 async def test_arm_takeoff_offboard_position_velocity_land_disarm(

@@ -30,7 +30,7 @@ import asyncio
 import json
 import logging
 import math
-from collections.abc import AsyncIterator, Awaitable, Callable
+from collections.abc import AsyncIterator, Awaitable
 from types import TracebackType
 from typing import TYPE_CHECKING, Any, Self, TypeVar
 
@@ -46,9 +46,11 @@ from uamflight.backends.mavsdk.conversions import (
     MotorMapping,
 )
 from uamflight.backends.mavsdk.executor import install_on_running_loop
+from uamflight.backends.mavsdk.inbox import Inbox
 from uamflight.backends.mavsdk.telemetry import READY_NEEDS, Rates, Stats, TelemetryStore, route_mavsdk_log
 from uamflight.backends.px4_modes import PX4_MAIN_OFFBOARD
 from uamflight.config.app import MavsdkFlightConfig
+from uamflight.config.px4_streams import UNUSED_ONBOARD_STREAMS
 from uamflight.config.vehicle import VehicleConfig
 from uamflight.errors import FlightError
 from uamflight.ports import Clock, GyroSample, MotorSample, Vec3, VehicleState
@@ -71,6 +73,8 @@ MAV_RESULTS = {
     6: "CANCELLED",
 }
 MASK_POSITION_YAW, MASK_VELOCITY_YAW = 2552, 2503
+#: A non-gyro message waits at most this long for the next gyro wake-up before it wakes the loop itself.
+INBOX_LAZY_WAKE_S = 0.01
 MAV_FRAME_LOCAL_NED = 1
 
 
@@ -154,22 +158,16 @@ class MavsdkFlight(TelemetryStore):
             tel, direct = TelemetryAsync(system), MavlinkDirectAsync(system)
             # Action asks for EXTENDED_SYS_STATE at 1 Hz when built: build it before we set our rates.
             self._tel, self._action, self._direct = tel, ActionAsync(system), direct
-            async with asyncio.TaskGroup() as tg:
-                subs: list[tuple[str, AsyncIterator[Any], Callable[[Any], None]]] = [
-                    ("heartbeat", direct.subscribe_message("HEARTBEAT"), self._on_heartbeat),
-                    ("position", tel.subscribe_position_velocity_ned(), self._on_position),
-                    ("attitude", tel.subscribe_attitude_quaternion(), self._on_attitude),
-                    ("landed", tel.subscribe_landed_state(), self._on_landed),
-                    ("health", tel.subscribe_health(), self._on_health),
-                    ("battery", tel.subscribe_battery(), self._on_battery),
-                    ("imu", tel.subscribe_imu(), self._on_imu),
-                    ("motors", direct.subscribe_message("ACTUATOR_OUTPUT_STATUS"), self._on_motors),
-                ]
-                for name, gen, fn in subs:
-                    tg.create_task(self._subscribe(name, gen, fn), name=f"mavsdk.{name}")
-                tg.create_task(self._forward_setpoints(), name="mavsdk.setpoints")
-                tg.create_task(self._watch_link(), name="mavsdk.link")
-                await self._set_rates()
+            inbox = Inbox(asyncio.get_running_loop(), lazy_wake_s=INBOX_LAZY_WAKE_S)
+            handles = self._subscribe_all(inbox, tel, direct)
+            try:
+                async with asyncio.TaskGroup() as tg:
+                    tg.create_task(self._forward_setpoints(), name="mavsdk.setpoints")
+                    tg.create_task(self._watch_link(inbox), name="mavsdk.link")
+                    await self._set_rates()
+            finally:
+                for unsubscribe, handle in handles:
+                    unsubscribe(handle)
         finally:
             self._gyro.close()
             self._motors.close()
@@ -195,6 +193,28 @@ class MavsdkFlight(TelemetryStore):
                     self.stats.rate_errors.append(str(exc))
         self._seen.add("rates")
         self._maybe_ready()
+        await self._stop_streams()
+
+    async def _stop_streams(self) -> None:
+        """Stop the streams nobody reads (`stop_streams`), after ready: a slow answer delays nothing."""
+        stopped, not_streamed = [], []
+        for name in self.cfg.stop_streams:
+            try:
+                await self._command(
+                    f"stop {name}",
+                    self._send_command(
+                        f"stop {name}", MAV_CMD_SET_MESSAGE_INTERVAL, UNUSED_ONBOARD_STREAMS[name], -1
+                    ),
+                )
+                stopped.append(name)
+            except FlightError:
+                not_streamed.append(name)  # UNSUPPORTED: this autopilot has no such stream
+        self.stats.streams_stopped = tuple(stopped)
+        log.info(
+            "streams stopped: %s; not streamed here: %s",
+            ", ".join(stopped) or "-",
+            ", ".join(not_streamed) or "-",
+        )
 
     async def _set_interval(self, msg_id: int, rate_hz: float) -> None:
         await self._send_command(

@@ -11,13 +11,14 @@ import asyncio
 import json
 import logging
 import math
-from collections.abc import AsyncIterator, Callable
+from collections.abc import Callable
 from dataclasses import dataclass, field, replace
+from functools import partial
 from typing import Any
 
 from mavsdk import logging as mavsdk_logging
-from mavsdk.asyncio.plugins.mavlink_direct import MavlinkMessage
-from mavsdk.asyncio.plugins.telemetry import LandedState
+from mavsdk.asyncio.plugins.mavlink_direct import MavlinkDirectAsync, MavlinkMessage
+from mavsdk.asyncio.plugins.telemetry import LandedState, TelemetryAsync
 
 from uamflight.backends.mavsdk.conversions import (
     MAV_MODE_FLAG_SAFETY_ARMED,
@@ -25,11 +26,16 @@ from uamflight.backends.mavsdk.conversions import (
     MotorMapping,
     px4_mode,
 )
+from uamflight.backends.mavsdk.inbox import Inbox
+from uamflight.errors import FlightError
 from uamflight.ports import Clock, FlightMode, GyroSample, MotorSample, VehicleState
 from uamflight.streams import FanOut
 
 log = logging.getLogger("uamflight.backends.mavsdk")
 READY_NEEDS = frozenset({"heartbeat", "position", "attitude", "landed", "health", "rates"})
+
+#: The link watchdog's tick [s]; also the longest a non-gyro message waits in the inbox.
+LINK_TICK_S = 0.05
 
 #: A heartbeat older than a commanded mode change may still be on its way: believe the ACK this long.
 MODE_ACK_GRACE_S = 0.3
@@ -56,6 +62,7 @@ class Stats:
     bad_messages: int = 0
     link_losses: int = 0
     rate_errors: list[str] = field(default_factory=list)
+    streams_stopped: tuple[str, ...] = ()
 
 
 _LOG_LEVELS = {0: logging.DEBUG, 1: logging.INFO, 2: logging.WARNING, 3: logging.ERROR}
@@ -70,6 +77,16 @@ def route_mavsdk_log() -> None:
         return True  # True: no default print
 
     mavsdk_logging.log_subscribe(_cb)
+
+
+def sync_plugin(plugin: Any) -> Any:
+    """The MAVSDK sync-API plugin under a mavsdk.asyncio wrapper (the wrapper keeps it as `_plugin`)."""
+    inner = getattr(plugin, "_plugin", None)
+    if inner is None:
+        raise FlightError(
+            f"this MAVSDK's {type(plugin).__name__} has no sync plugin inside (MAVSDK 4.x needed)"
+        )
+    return inner
 
 
 class TelemetryStore:
@@ -92,18 +109,70 @@ class TelemetryStore:
     _last_gyro_t: float
     _last_motor_t: float
 
-    async def _subscribe(self, name: str, gen: AsyncIterator[Any], fn: Callable[[Any], None]) -> None:
-        async for item in gen:
+    def _subscribe_all(
+        self, inbox: Inbox, tel: TelemetryAsync, direct: MavlinkDirectAsync
+    ) -> list[tuple[Callable[[Any], None], Any]]:
+        """Every stream through MAVSDK's sync API into one inbox (inbox.py says why not through
+        mavsdk.asyncio's generators); the (unsubscribe, handle) pairs. Only the gyro wakes the loop."""
+        t, d = sync_plugin(tel), sync_plugin(direct)
+        streams: list[tuple[str, Callable[[Any], Any], Callable[[Any], None], Callable[[Any], None]]] = [
+            (
+                "heartbeat",
+                partial(d.subscribe_message, "HEARTBEAT"),
+                d.unsubscribe_message,
+                self._on_heartbeat,
+            ),
+            (
+                "position",
+                t.subscribe_position_velocity_ned,
+                t.unsubscribe_position_velocity_ned,
+                self._on_position,
+            ),
+            (
+                "attitude",
+                t.subscribe_attitude_quaternion,
+                t.unsubscribe_attitude_quaternion,
+                self._on_attitude,
+            ),
+            ("landed", t.subscribe_landed_state, t.unsubscribe_landed_state, self._on_landed),
+            ("health", t.subscribe_health, t.unsubscribe_health, self._on_health),
+            ("battery", t.subscribe_battery, t.unsubscribe_battery, self._on_battery),
+            ("imu", t.subscribe_imu, t.unsubscribe_imu, self._on_imu),
+            (
+                "motors",
+                partial(d.subscribe_message, "ACTUATOR_OUTPUT_STATUS"),
+                d.unsubscribe_message,
+                self._on_motors,
+            ),
+        ]
+        handles: list[tuple[Callable[[Any], None], Any]] = []
+        try:
+            for name, subscribe, unsubscribe, fn in streams:
+                cb = inbox.callback(self._receiver(name, fn), urgent=name == "imu")
+                handles.append((unsubscribe, subscribe(cb)))
+        except Exception:
+            for unsubscribe, handle in handles:
+                unsubscribe(handle)
+            raise
+        return handles
+
+    def _receiver(self, name: str, fn: Callable[[Any], None]) -> Callable[[Any], None]:
+        """The loop-side handler of stream `name` (called by the inbox's drain): `fn`, then the link's
+        bookkeeping."""
+
+        def receive(item: Any) -> None:
             try:
                 fn(item)
             except (ValueError, KeyError, TypeError, IndexError) as exc:
                 self.stats.bad_messages += 1  # MAVLink garbage: counted, never a crash of the loop
                 log.debug("bad %s message: %s", name, exc)
-                continue
+                return
             self._last_rx_s = self._clock.now()
             if name not in self._seen:
                 self._seen.add(name)
                 self._maybe_ready()
+
+        return receive
 
     def _maybe_ready(self) -> None:
         if self._seen >= READY_NEEDS:
@@ -176,14 +245,18 @@ class TelemetryStore:
         self.stats.motor_samples += 1
         self._motors.publish(MotorSample(t, u))
 
-    async def _watch_link(self) -> None:
+    async def _watch_link(self, inbox: Inbox) -> None:
         while True:
-            await self._clock.sleep(0.05)
+            await self._clock.sleep(LINK_TICK_S)
+            inbox.drain()  # whatever rides along with gyro wake-ups, if the gyro stopped
+            if inbox.error is not None:
+                raise inbox.error  # a handler's bug: the backend's task fails, as a subscriber's would
             lost = self._clock.now() - self._last_rx_s > self.link_timeout_s
             if lost and self._link_ok:
                 # After a stall of this loop the samples may be queued, not missing: let them in first.
                 for _ in range(3):
                     await asyncio.sleep(0)
+                inbox.drain()
                 lost = self._clock.now() - self._last_rx_s > self.link_timeout_s
             if lost and self._link_ok:
                 self.stats.link_losses += 1

@@ -62,7 +62,7 @@ DEFAULT_INTERVAL_S: dict[int, float] = {
     mav.MAVLINK_MSG_ID_HEARTBEAT: 1.0,
     mav.MAVLINK_MSG_ID_SYS_STATUS: 0.2,
     mav.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: 0.2,
-    mav.MAVLINK_MSG_ID_ATTITUDE: 0.05,
+    mav.MAVLINK_MSG_ID_ATTITUDE: 0.01,  # 100 Hz: PX4's onboard mode (mavlink_main.cpp), unread by the app
     mav.MAVLINK_MSG_ID_ATTITUDE_QUATERNION: 0.02,
     mav.MAVLINK_MSG_ID_LOCAL_POSITION_NED: 1.0 / 30.0,
     mav.MAVLINK_MSG_ID_HOME_POSITION: 2.0,
