@@ -1,10 +1,12 @@
 """The flight log: an MCAP file with one JSON-schema channel per topic (telemetry and raw inputs).
 
 Writing is off the control path: `write()` is a bounded hand-off (drop-oldest, drops counted) to a daemon
-writer thread that encodes and appends. The file is made to survive SIGKILL up to its last chunk: chunks
-are small, every finished chunk is flushed to the kernel at once (it then survives the process) and the
-writer also closes the open chunk every `flush_interval_s` when the stream is slow. A killed log has no
-summary or footer; `read_log` reads it sequentially and stops at the first incomplete record.
+writer thread that encodes and appends in batches: it wakes every `batch_wait_s` or when `wake_batch`
+messages are queued, not per message (a thread wake-up per message, about 700 a second in flight).
+The file is made to survive SIGKILL up to its last chunk: chunks are small, every finished chunk is
+flushed to the kernel at once (it then survives the process) and the writer also closes the open chunk
+once it is `flush_interval_s` old when the stream is slow. A killed log has no summary or footer;
+`read_log` reads it sequentially and stops at the first incomplete record.
 """
 
 from __future__ import annotations
@@ -13,6 +15,7 @@ import contextlib
 import json
 import logging
 import threading
+import time
 from collections import deque
 from collections.abc import Iterator
 from dataclasses import dataclass, field
@@ -27,7 +30,6 @@ from uamflight.telemetry.messages import RAW_TOPICS, TOPICS, GyroMsg, MotorsMsg,
 
 logger = logging.getLogger(__name__)
 PROFILE = "uamflight"
-_IDLE_WAIT_S = 0.05
 
 
 @dataclass
@@ -49,11 +51,15 @@ class FlightLog:
         chunk_size_bytes: int = 16_384,
         queue_depth: int = 16_384,
         flush_interval_s: float = 0.5,
+        batch_wait_s: float = 0.1,
+        wake_batch: int = 512,
         metadata: dict[str, str] | None = None,
     ) -> None:
         self.path = Path(path)
         self._chunk_size = chunk_size_bytes
         self._flush_interval_s = flush_interval_s
+        self._batch_wait_s = min(batch_wait_s, flush_interval_s)
+        self._wake_batch = max(1, min(wake_batch, queue_depth // 4))
         self._metadata = dict(metadata or {})
         self._queue: deque[tuple[str, Msg]] = deque(maxlen=queue_depth)
         self._lock = threading.Lock()
@@ -115,7 +121,8 @@ class FlightLog:
                 self.stats.dropped += 1
             self._queue.append((topic, msg))
             self.stats.queued += 1
-        if not self._wake.is_set():
+            wake = len(self._queue) >= self._wake_batch
+        if wake and not self._wake.is_set():
             self._wake.set()
         return not full
 
@@ -140,20 +147,21 @@ class FlightLog:
             self._channels[topic] = ch
         return ch
 
-    def _pop(self) -> tuple[str, Msg] | None:
+    def _take_all(self) -> deque[tuple[str, Msg]]:
         with self._lock:
-            return self._queue.popleft() if self._queue else None
+            batch, self._queue = self._queue, deque(maxlen=self._queue.maxlen)
+        return batch
 
     def _run(self) -> None:
         name_this_thread("uam-flightlog")
         writer, f = self._writer, self._file
         assert writer is not None and f is not None
         pending = 0  # written but not yet in a finished chunk
+        last_flush_s = time.monotonic()
         while True:
-            flushed_by_timeout = not self._wake.wait(self._flush_interval_s if pending else _IDLE_WAIT_S)
+            self._wake.wait(self._batch_wait_s)
             self._wake.clear()
-            while (item := self._pop()) is not None:
-                topic, msg = item
+            for topic, msg in self._take_all():
                 try:
                     t_ns = max(0, int(msg.t_s * 1e9))
                     before = f.tell()
@@ -166,13 +174,17 @@ class FlightLog:
                         f.flush()
                         self.stats.flushed = self.stats.written
                         pending = 0
+                        last_flush_s = time.monotonic()
                 except Exception:  # one bad message must not end the log
                     self.stats.errors += 1
                     logger.exception("flight log: writing %s failed", topic)
-            if pending and (flushed_by_timeout or self._stopping.is_set()):
-                writer.flush()  # type: ignore[no-untyped-call]
+            now = time.monotonic()
+            if pending and (now - last_flush_s >= self._flush_interval_s or self._stopping.is_set()):
+                writer.flush()  # type: ignore[no-untyped-call]  # a slow stream: close the open chunk
                 self.stats.flushed = self.stats.written
                 pending = 0
+            if not pending:
+                last_flush_s = now
             if self._stopping.is_set():
                 return
 
