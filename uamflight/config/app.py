@@ -2,9 +2,10 @@
 
 from __future__ import annotations
 
+import re
 from typing import Annotated, Literal
 
-from pydantic import Field, field_validator
+from pydantic import Field, field_validator, model_validator
 
 from uamflight.config.base import Strict
 from uamflight.config.mission import ApproachConfig
@@ -17,6 +18,14 @@ class SimFlightConfig(Strict):
     type: Literal["sim"] = "sim"
 
 
+def udpin_address(url: str) -> tuple[str, int] | None:
+    """(host, port) of a MAVSDK `udpin://HOST:PORT` url; None for any other kind."""
+    m = re.fullmatch(r"udpin://([^:/]+):(\d{1,5})", url)
+    if m is None or not 0 < int(m.group(2)) < 65536:
+        return None
+    return m.group(1), int(m.group(2))
+
+
 class MavsdkFlightConfig(Strict):
     """PX4 over MAVSDK 4.x."""
 
@@ -27,12 +36,35 @@ class MavsdkFlightConfig(Strict):
     setpoint_rate_hz: float = Field(default=20.0, ge=2.5, le=200.0, description="offboard stream rate [Hz]")
     imu_rate_hz: float = Field(default=250.0, gt=0.0, le=2000.0, description="HIGHRES_IMU rate [Hz]")
     motor_rate_hz: float = Field(default=100.0, gt=0.0, le=1000.0, description="motor output rate [Hz]")
+    sample_path: Literal["auto", "direct", "mavsdk"] = Field(
+        default="auto",
+        description="how HIGHRES_IMU and ACTUATOR_OUTPUT_STATUS reach the observer: `direct`, decoded by the"
+        " app, which owns the UDP link and forwards the rest to MAVSDK (backends/mavsdk/splitter.py; a"
+        " udpin:// url only; 0.77x the app's CPU); `mavsdk`, through MAVSDK's callbacks (any url, serial"
+        " included); `auto`, direct on a udpin:// url, else mavsdk",
+    )
     stop_streams: tuple[str, ...] = Field(
         default=tuple(UNUSED_ONBOARD_STREAMS),
         max_length=len(UNUSED_ONBOARD_STREAMS),
         description="PX4 streams nobody reads, stopped on our link at start (uamflight.config.px4_streams);"
         " () keeps PX4's onboard defaults",
     )
+
+    @property
+    def direct_samples(self) -> bool:
+        """Whether the app decodes the samples itself (sample_path direct, or auto on a udpin url)."""
+        return self.sample_path == "direct" or (
+            self.sample_path == "auto" and udpin_address(self.url) is not None
+        )
+
+    @model_validator(mode="after")
+    def _direct_needs_udpin(self) -> MavsdkFlightConfig:
+        if self.sample_path == "direct" and udpin_address(self.url) is None:
+            raise ValueError(
+                f"sample_path direct needs a udpin://HOST:PORT url (got {self.url!r}); for a serial or"
+                " TCP link set sample_path: mavsdk"
+            )
+        return self
 
     @field_validator("stop_streams")
     @classmethod

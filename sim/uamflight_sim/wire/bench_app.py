@@ -1,8 +1,10 @@
 """`uamflight bench app`: what `uamflight run` costs on this computer, flying the wire-level world.
 
 The drone's own composition root (MAVSDK to the PX4-like world on UDP, the Feetech driver on the
-servo pty, RealClock) flies the whole mission against `uamflight sitl serve`, twice: bare (no flight log,
-no telemetry) and full (the flight log and Zenoh telemetry on, as on the drone). Per run:
+servo pty, RealClock) flies the whole mission against `uamflight sitl serve`, three times: bare (no flight
+log, no telemetry), full (the flight log and Zenoh telemetry on, as on the drone), and bare again with
+the samples through MAVSDK's callbacks (`flight.sample_path: mavsdk`) instead of the app's own decoding
+(`direct`, the default), so `direct_sample_path_cpu_ratio` compares the two in one run. Per run:
 - `cpu_fraction`: the app's user + system CPU seconds (os.wait4 of its process) per wall second from
   its start to its exit (share of one core);
 - `threads_cpu_s`: that CPU split by OS thread, sampled from /proc every 0.5 s (the last sample before
@@ -120,7 +122,7 @@ def _gap_on_host_stall(gyro: dict[str, int] | None, host: dict[str, Any] | None)
     return any(0.0 <= end_s - t_s <= HOST_STALL_MATCH_S for t_s, _ms in host["worst"])
 
 
-def fly_once(directory: Path, *, full: bool, quick: bool) -> dict[str, Any]:
+def fly_once(directory: Path, *, full: bool, quick: bool, sample_path: str = "direct") -> dict[str, Any]:
     """One mission of `uamflight run` against a fresh world; its cost and the world's verdict."""
     directory.mkdir(parents=True, exist_ok=True)
     world = start_served_world(directory)
@@ -131,7 +133,9 @@ def fly_once(directory: Path, *, full: bool, quick: bool) -> dict[str, Any]:
     host = None
     try:
         logs = directory / "logs" if full else None
-        config = wire_app_config(directory, world, log_dir=logs, telemetry=full)
+        config = wire_app_config(
+            directory, world, log_dir=logs, telemetry=full, flight={"sample_path": sample_path}
+        )
         log_path = directory / "app.log"  # a file, not a pipe: nobody reads a pipe while it flies
         t0 = time.monotonic()
         with log_path.open("w") as app_log:
@@ -174,6 +178,7 @@ def fly_once(directory: Path, *, full: bool, quick: bool) -> dict[str, Any]:
         by_name[MAIN if tid == proc.pid else UNNAMED.get(name, name)] += cpu_s
     return {
         "log_and_telemetry": full,
+        "sample_path": sample_path,
         "exit_code": proc.returncode,
         "landed": bool(truth["final"]["resting_on_roof"]),
         "stopped_by_bench": stopped,
@@ -197,14 +202,17 @@ def run_bench(args: argparse.Namespace) -> int:
     with tempfile.TemporaryDirectory(prefix="uamflight-bench-app-") as tmp:
         bare = fly_once(Path(tmp) / "bare", full=False, quick=quick)
         full = fly_once(Path(tmp) / "full", full=True, quick=quick)
+        via_mavsdk = fly_once(Path(tmp) / "bare-mavsdk", full=False, quick=quick, sample_path="mavsdk")
     out = {
         "reference_loop_s": ref,
         "quick": quick,
         "cpu_fraction": full["cpu_fraction"],
         "cpu_fraction_bare": bare["cpu_fraction"],
         "log_telemetry_cpu_ratio": full["cpu_fraction"] / bare["cpu_fraction"],
+        "cpu_fraction_bare_via_mavsdk": via_mavsdk["cpu_fraction"],
+        "direct_sample_path_cpu_ratio": bare["cpu_fraction"] / via_mavsdk["cpu_fraction"],
         "rss_peak_mb": full["rss_peak_mb"],
-        "runs": {"bare": bare, "full": full},
+        "runs": {"bare": bare, "full": full, "bare_via_mavsdk": via_mavsdk},
         "load_avg_1min": os.getloadavg()[0],
         "bench_process_cpu_s": resource.getrusage(resource.RUSAGE_SELF).ru_utime,
     }
@@ -212,7 +220,12 @@ def run_bench(args: argparse.Namespace) -> int:
         print(json.dumps(out, indent=2))
     else:
         print(f"reference loop: {ref:.2f} s (10 M iterations)")
-        for label, r in (("bare (no log, no telemetry)", bare), ("full (log + telemetry)", full)):
+        runs = (
+            ("bare (no log, no telemetry)", bare),
+            ("full (log + telemetry)", full),
+            ("bare, samples through MAVSDK (sample_path: mavsdk)", via_mavsdk),
+        )
+        for label, r in runs:
             verdict = "landed" if r["landed"] else f"exit {r['exit_code']}"
             print(
                 f"{label}: {100 * r['cpu_fraction']:.1f} % of a core over {r['wall_s']:.0f} s ({verdict}), "
@@ -237,4 +250,8 @@ def run_bench(args: argparse.Namespace) -> int:
             for name, cpu_s in r["threads_cpu_s"].items():
                 if cpu_s >= 0.005 * r["cpu_s"]:
                     print(f"    {name:<24} {100 * cpu_s / r['wall_s']:5.1f} %")
-    return 0 if bare["exit_code"] == 0 and full["exit_code"] == 0 else 1
+        print(
+            f"direct sample path: {out['direct_sample_path_cpu_ratio']:.2f}x the CPU of the MAVSDK path;"
+            f" log + telemetry: {out['log_telemetry_cpu_ratio']:.2f}x the bare CPU"
+        )
+    return 0 if all(r["exit_code"] == 0 for r in (bare, full, via_mavsdk)) else 1

@@ -71,11 +71,17 @@ def start_served_world(directory: Path, *extra: str, ready_timeout_s: float = 60
 
 
 def wire_app_config(
-    directory: Path, world: ServedWorld, *, log_dir: Path | None, telemetry: bool = True
+    directory: Path,
+    world: ServedWorld,
+    *,
+    log_dir: Path | None,
+    telemetry: bool = True,
+    flight: dict[str, object] | None = None,
 ) -> Path:
     """config/sitl-wire.yaml as shipped, on `world`'s port and link, a free Zenoh port, `log_dir` (None:
-    no flight log), written into `directory`."""
+    no flight log), `flight` over its flight section, written into `directory`."""
     data = yaml.safe_load((CONFIG_DIR / "sitl-wire.yaml").read_text())
+    data["flight"].update(flight or {})
     data["flight"]["url"] = f"udpin://127.0.0.1:{world.port}"
     data["arms"]["port"] = str(world.link)
     data["telemetry"]["enabled"] = telemetry

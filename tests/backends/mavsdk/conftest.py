@@ -47,9 +47,14 @@ async def bridge() -> AsyncIterator[BridgeProcess]:
 
 
 @pytest.fixture
-async def flight(bridge: BridgeProcess, vehicle: VehicleConfig) -> AsyncIterator[MavsdkFlight]:
+async def flight(
+    bridge: BridgeProcess, vehicle: VehicleConfig, request: pytest.FixtureRequest
+) -> AsyncIterator[MavsdkFlight]:
     cfg = MavsdkFlightConfig(
-        url=f"udpin://127.0.0.1:{bridge.port}", command_timeout_s=COMMAND_TIMEOUT_S, connect_timeout_s=20.0
+        url=f"udpin://127.0.0.1:{bridge.port}",
+        command_timeout_s=COMMAND_TIMEOUT_S,
+        connect_timeout_s=20.0,
+        sample_path=getattr(request, "param", "auto"),  # indirect parametrization picks the path
     )
     async with MavsdkFlight(cfg, vehicle, RealClock()) as f:
         task = asyncio.create_task(f.run(), name="mavsdk.run")

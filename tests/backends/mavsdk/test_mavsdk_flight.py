@@ -74,6 +74,7 @@ async def airborne(flight: MavsdkFlight) -> tuple[float, float, float]:
     return home
 
 
+@pytest.mark.parametrize("flight", ["auto", "mavsdk"], indirect=True)
 async def test_connect_health_and_sample_rates(flight: MavsdkFlight, bridge: BridgeProcess) -> None:
     st = flight.state()
     assert st.healthy and st.landed and not st.armed and st.mode == "disarmed"
@@ -111,6 +112,14 @@ async def test_connect_health_and_sample_rates(flight: MavsdkFlight, bridge: Bri
     await until(lambda: flight.stats.streams_stopped == ("ATTITUDE",), 5.0, "ATTITUDE stopped")
     bst = await bridge.status()
     assert bst["intervals_us"]["30"] == -1
+    splitter = flight._splitter  # direct: the samples came through the app's own socket, not MAVSDK's
+    if flight.cfg.direct_samples:
+        assert (
+            splitter is not None and splitter.stats.imu >= len(gyro) and splitter.stats.motors >= len(motors)
+        )
+        assert splitter.stats.forwarded_to_mavsdk > 0 and splitter.stats.forwarded_to_autopilot > 0
+    else:
+        assert splitter is None
 
 
 async def test_arm_takeoff_offboard_position_velocity_land_disarm(

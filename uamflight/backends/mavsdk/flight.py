@@ -47,9 +47,10 @@ from uamflight.backends.mavsdk.conversions import (
 )
 from uamflight.backends.mavsdk.executor import install_on_running_loop
 from uamflight.backends.mavsdk.inbox import Inbox
+from uamflight.backends.mavsdk.splitter import SampleSplitter
 from uamflight.backends.mavsdk.telemetry import READY_NEEDS, Rates, Stats, TelemetryStore, route_mavsdk_log
 from uamflight.backends.px4_modes import PX4_MAIN_OFFBOARD
-from uamflight.config.app import MavsdkFlightConfig
+from uamflight.config.app import MavsdkFlightConfig, udpin_address
 from uamflight.config.px4_streams import UNUSED_ONBOARD_STREAMS
 from uamflight.config.vehicle import VehicleConfig
 from uamflight.errors import FlightError
@@ -102,6 +103,7 @@ class MavsdkFlight(TelemetryStore):
         self._gyro: FanOut[GyroSample] = FanOut()
         self._motors: FanOut[MotorSample] = FanOut()
         self._mavsdk: Mavsdk | None = None
+        self._splitter: SampleSplitter | None = None
         self._system: Any = None  # the autopilot's mavsdk System once run() found it (preflight reads it)
         self._tel: TelemetryAsync | None = None
         self._action: ActionAsync | None = None
@@ -124,10 +126,19 @@ class MavsdkFlight(TelemetryStore):
         route_mavsdk_log()
         cfg = Configuration.create_with_component_type(ComponentType.COMPANION_COMPUTER)
         install_on_running_loop()  # MAVSDK calls that never return must not hang the loop's shutdown
+        url = self.cfg.url
+        address = udpin_address(url) if self.cfg.direct_samples else None
+        if address is not None:
+            self._splitter = SampleSplitter(*address, self._on_gyro_fields, self._on_motor_fields)
+            try:
+                url = self._splitter.open(asyncio.get_running_loop())
+            except OSError as exc:
+                self._splitter = None
+                raise FlightError(f"cannot open the autopilot link {self.cfg.url}: {exc}") from exc
         self._mavsdk = Mavsdk(cfg)
         try:
             async with asyncio.timeout(self.cfg.connect_timeout_s):
-                await self._mavsdk.add_any_connection(self.cfg.url)
+                await self._mavsdk.add_any_connection(url)
         except (MavsdkConnectionError, TimeoutError) as exc:
             self.close()
             raise FlightError(f"cannot open the autopilot link {self.cfg.url}: {exc}") from exc
@@ -136,6 +147,9 @@ class MavsdkFlight(TelemetryStore):
         if self._mavsdk is not None:
             self._mavsdk.destroy()
             self._mavsdk = None
+        if self._splitter is not None:
+            self._splitter.close()
+            self._splitter = None
 
     async def __aenter__(self) -> Self:
         await self.open()
@@ -159,7 +173,7 @@ class MavsdkFlight(TelemetryStore):
             # Action asks for EXTENDED_SYS_STATE at 1 Hz when built: build it before we set our rates.
             self._tel, self._action, self._direct = tel, ActionAsync(system), direct
             inbox = Inbox(asyncio.get_running_loop(), lazy_wake_s=INBOX_LAZY_WAKE_S)
-            handles = self._subscribe_all(inbox, tel, direct)
+            handles = self._subscribe_all(inbox, tel, direct, samples=self._splitter is None)
             try:
                 async with asyncio.TaskGroup() as tg:
                     tg.create_task(self._forward_setpoints(), name="mavsdk.setpoints")

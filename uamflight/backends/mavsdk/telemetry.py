@@ -11,7 +11,7 @@ import asyncio
 import json
 import logging
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
 from functools import partial
 from typing import Any
@@ -27,6 +27,7 @@ from uamflight.backends.mavsdk.conversions import (
     px4_mode,
 )
 from uamflight.backends.mavsdk.inbox import Inbox
+from uamflight.backends.mavsdk.splitter import SampleSplitter
 from uamflight.errors import FlightError
 from uamflight.ports import Clock, FlightMode, GyroSample, MotorSample, VehicleState
 from uamflight.streams import FanOut
@@ -108,9 +109,10 @@ class TelemetryStore:
     _mode_ack_s: float
     _last_gyro_t: float
     _last_motor_t: float
+    _splitter: SampleSplitter | None
 
     def _subscribe_all(
-        self, inbox: Inbox, tel: TelemetryAsync, direct: MavlinkDirectAsync
+        self, inbox: Inbox, tel: TelemetryAsync, direct: MavlinkDirectAsync, samples: bool
     ) -> list[tuple[Callable[[Any], None], Any]]:
         """Every stream through MAVSDK's sync API into one inbox (inbox.py says why not through
         mavsdk.asyncio's generators); the (unsubscribe, handle) pairs. Only the gyro wakes the loop."""
@@ -145,6 +147,8 @@ class TelemetryStore:
                 self._on_motors,
             ),
         ]
+        if not samples:  # the splitter decodes them (sample_path: direct)
+            streams = [s for s in streams if s[0] not in ("imu", "motors")]
         handles: list[tuple[Callable[[Any], None], Any]] = []
         try:
             for name, subscribe, unsubscribe, fn in streams:
@@ -230,18 +234,30 @@ class TelemetryStore:
 
     def _on_imu(self, imu: Any) -> None:
         w = imu.angular_velocity_frd
-        t = self.time_map.to_app(imu.timestamp_us * 1e-6, self._clock.now())
+        self._on_gyro_fields(imu.timestamp_us, w.forward_rad_s, w.right_rad_s, w.down_rad_s)
+
+    def _on_gyro_fields(self, time_usec: int, x: float, y: float, z: float) -> None:
+        """One HIGHRES_IMU's body rates (FRD) at its time_usec, from MAVSDK or the splitter."""
+        now = self._clock.now()
+        t = self.time_map.to_app(time_usec * 1e-6, now)
         t = max(t, self._last_gyro_t + 1e-6)  # in order, strictly increasing
         self._last_gyro_t = t
+        self._last_rx_s = now
         self.stats.gyro_samples += 1
-        self._gyro.publish(GyroSample(t, w.forward_rad_s, w.right_rad_s, w.down_rad_s))
+        self._gyro.publish(GyroSample(t, x, y, z))
 
     def _on_motors(self, msg: MavlinkMessage) -> None:
         f = json.loads(msg.fields_json)
-        u = self.motor_map.normalize(f["actuator"][: int(f["active"])], self._n_rotors)
-        t = self.time_map.to_app(int(f["time_usec"]) * 1e-6, self._clock.now())
+        self._on_motor_fields(int(f["time_usec"]), int(f["active"]), f["actuator"])
+
+    def _on_motor_fields(self, time_usec: int, active: int, actuator: Sequence[float]) -> None:
+        """One ACTUATOR_OUTPUT_STATUS, from MAVSDK or the splitter."""
+        u = self.motor_map.normalize(actuator[:active], self._n_rotors)
+        now = self._clock.now()
+        t = self.time_map.to_app(time_usec * 1e-6, now)
         t = max(t, self._last_motor_t + 1e-6)
         self._last_motor_t = t
+        self._last_rx_s = now
         self.stats.motor_samples += 1
         self._motors.publish(MotorSample(t, u))
 
@@ -251,6 +267,8 @@ class TelemetryStore:
             inbox.drain()  # whatever rides along with gyro wake-ups, if the gyro stopped
             if inbox.error is not None:
                 raise inbox.error  # a handler's bug: the backend's task fails, as a subscriber's would
+            if self._splitter is not None and self._splitter.error is not None:
+                raise self._splitter.error
             lost = self._clock.now() - self._last_rx_s > self.link_timeout_s
             if lost and self._link_ok:
                 # After a stall of this loop the samples may be queued, not missing: let them in first.

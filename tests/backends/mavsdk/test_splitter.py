@@ -1,0 +1,114 @@
+"""The app-owned UDP link's frame splitter (sample_path: direct) against pymavlink's own encoder: the
+two sample messages decoded to pymavlink's values, every other frame forwarded byte for byte."""
+
+from __future__ import annotations
+
+import struct
+
+import pytest
+from pymavlink.dialects.v10 import common as mav1
+from pymavlink.dialects.v20 import common as mav2
+
+from uamflight.backends.mavsdk.splitter import (
+    _AOS,
+    _IMU,
+    ACTUATOR_OUTPUT_STATUS_LEN,
+    HIGHRES_IMU_LEN,
+    MSG_ACTUATOR_OUTPUT_STATUS,
+    MSG_HIGHRES_IMU,
+    _padded,
+    split_datagram,
+)
+
+
+def _link(sysid: int = 1, compid: int = 1, v1: bool = False) -> mav2.MAVLink:
+    m = (mav1 if v1 else mav2).MAVLink(None, srcSystem=sysid, srcComponent=compid)
+    return m
+
+
+def _imu(link: mav2.MAVLink, t_us: int, gyro: tuple[float, float, float]) -> bytes:
+    msg = mav2.MAVLink_highres_imu_message(
+        t_us, 0.1, -0.2, -9.81, *gyro, 0, 0, 0, 1013.0, 0, 0, 25.0, 0xFFFF, 0
+    )
+    return bytes(msg.pack(link))
+
+
+def _aos(link: mav2.MAVLink, t_us: int, outputs: list[float]) -> bytes:
+    msg = mav2.MAVLink_actuator_output_status_message(
+        t_us, len(outputs), outputs + [0.0] * (32 - len(outputs))
+    )
+    return bytes(msg.pack(link))
+
+
+def _heartbeat(link: mav2.MAVLink) -> bytes:
+    return bytes(mav2.MAVLink_heartbeat_message(2, 12, 129, 393216, 4, 3).pack(link))
+
+
+def test_highres_imu_decodes_to_pymavlinks_values() -> None:
+    frame = _imu(_link(), 123_456_789, (0.01, -0.25, 1.5))
+    samples, rest = split_datagram(frame)
+    assert rest == b"" and len(samples) == 1 and samples[0][0] == MSG_HIGHRES_IMU
+    t_us, x, y, z = _IMU.unpack_from(_padded(samples[0][1], HIGHRES_IMU_LEN))
+    ref = mav2.MAVLink(None).decode(bytearray(frame))
+    assert t_us == ref.time_usec == 123_456_789
+    assert (x, y, z) == (ref.xgyro, ref.ygyro, ref.zgyro)
+
+
+def test_a_truncated_payload_is_padded_with_its_zeros() -> None:
+    # MAVLink 2 drops trailing zero bytes: four motors of 32 leave the rest of the array off the wire
+    frame = _aos(_link(), 42, [1100.0, 1200.0, 1300.0, 1400.0])
+    assert len(frame) < 12 + ACTUATOR_OUTPUT_STATUS_LEN
+    samples, _ = split_datagram(frame)
+    t_us, active, *actuator = _AOS.unpack(_padded(samples[0][1], ACTUATOR_OUTPUT_STATUS_LEN))
+    assert (t_us, active) == (42, 4)
+    assert actuator[:4] == [1100.0, 1200.0, 1300.0, 1400.0] and not any(actuator[4:])
+
+
+def test_other_frames_in_one_datagram_are_forwarded_byte_for_byte() -> None:
+    link = _link()
+    hb, imu, aos, hb2 = (
+        _heartbeat(link),
+        _imu(link, 1, (0.0, 0.0, 0.1)),
+        _aos(link, 2, [1500.0] * 4),
+        _heartbeat(link),
+    )
+    samples, rest = split_datagram(hb + imu + aos + hb2)
+    assert [m for m, _ in samples] == [MSG_HIGHRES_IMU, MSG_ACTUATOR_OUTPUT_STATUS]
+    assert rest == hb + hb2
+    only_hb, rest = split_datagram(hb)
+    assert only_hb == [] and rest == hb  # nothing to take: the datagram as it came
+
+
+def test_someone_elses_samples_and_mavlink_1_frames() -> None:
+    other = _imu(_link(sysid=42), 5, (0.0, 0.0, 0.0))  # a second vehicle's IMU is not ours
+    assert split_datagram(other) == ([], other)
+    v1 = bytes(mav1.MAVLink_heartbeat_message(2, 12, 129, 0, 4, 3).pack(_link(v1=True)))
+    imu = _imu(_link(), 7, (0.3, 0.2, 0.1))
+    samples, rest = split_datagram(v1 + imu)
+    assert len(samples) == 1 and rest == v1
+
+
+def test_a_signed_frame_is_skipped_whole() -> None:
+    link = _link()
+    imu = bytearray(_imu(link, 9, (0.5, 0.0, 0.0)))
+    imu[2] |= 0x01  # incompat: signed, 13 signature bytes follow the checksum
+    signed = bytes(imu) + bytes(range(13))
+    hb = _heartbeat(link)
+    samples, rest = split_datagram(signed + hb)
+    assert len(samples) == 1 and rest == hb
+
+
+@pytest.mark.parametrize("cut", [1, 5, 11, 30])
+def test_a_frame_cut_short_goes_to_mavsdk_as_it_came(cut: int) -> None:
+    link = _link()
+    hb, imu = _heartbeat(link), _imu(link, 3, (0.0, 0.1, 0.0))
+    data = hb + imu[:cut]
+    samples, rest = split_datagram(data)
+    assert samples == [] and rest == data
+
+
+def test_garbage_before_a_frame_is_forwarded_not_parsed() -> None:
+    data = b"\x00\x01junk" + _imu(_link(), 3, (0.0, 0.1, 0.0))
+    assert split_datagram(data) == ([], data)
+    with pytest.raises(struct.error):
+        _AOS.unpack(b"\x00" * 10)  # what the splitter counts as a bad sample
