@@ -40,8 +40,8 @@ class MavsdkFlightConfig(Strict):
         default="auto",
         description="how HIGHRES_IMU and ACTUATOR_OUTPUT_STATUS reach the observer: `direct`, decoded by the"
         " app, which owns the UDP link and forwards the rest to MAVSDK (backends/mavsdk/splitter.py; a"
-        " udpin:// url only; 0.77x the app's CPU); `mavsdk`, through MAVSDK's callbacks (any url, serial"
-        " included); `auto`, direct on a udpin:// url, else mavsdk",
+        " udpin:// url only; 0.66-0.82x the app's CPU, docs/cost.md); `mavsdk`, through MAVSDK's"
+        " callbacks (any url, serial included); `auto`, direct on a udpin:// url, else mavsdk",
     )
     stop_streams: tuple[str, ...] = Field(
         default=tuple(UNUSED_ONBOARD_STREAMS),
