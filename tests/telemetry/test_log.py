@@ -14,6 +14,20 @@ from uamflight.telemetry.messages import RAW_TOPICS, TOPICS, ArmsMsg, GyroMsg, M
 from .test_zenoh import J, _event, _stream
 
 
+def test_stop_writes_a_backlog_the_writer_had_not_reached(tmp_path: Path) -> None:
+    """A producer faster than the writer (the in-process sim at 15x real time): everything queued before
+    stop() is in the file, in order. (Found: a batch writer that returned at stop after its last batch
+    lost the rest; an exact replay then dropped 47 fewer gyro spikes than the flight had.)"""
+    path = tmp_path / "burst.mcap"
+    n = 30_000
+    with FlightLog(path, queue_depth=2 * n) as log:
+        for k in range(n):
+            log.write_gyro(k * 0.004, (0.1, 0.2, 0.3))
+    assert log.stats.written == n and log.stats.dropped == 0
+    got = read_log(path).topic("raw/gyro")
+    assert len(got) == n and got[-1].t_s == (n - 1) * 0.004
+
+
 def test_every_written_message_is_in_the_log(tmp_path: Path) -> None:
     path = tmp_path / "flight.mcap"
     written = []

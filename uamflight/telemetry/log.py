@@ -161,6 +161,7 @@ class FlightLog:
         while True:
             self._wake.wait(self._batch_wait_s)
             self._wake.clear()
+            stopping = self._stopping.is_set()  # read before the take: what was queued before stop() is in it
             for topic, msg in self._take_all():
                 try:
                     t_ns = max(0, int(msg.t_s * 1e9))
@@ -179,13 +180,13 @@ class FlightLog:
                     self.stats.errors += 1
                     logger.exception("flight log: writing %s failed", topic)
             now = time.monotonic()
-            if pending and (now - last_flush_s >= self._flush_interval_s or self._stopping.is_set()):
+            if pending and (now - last_flush_s >= self._flush_interval_s or stopping):
                 writer.flush()  # type: ignore[no-untyped-call]  # a slow stream: close the open chunk
                 self.stats.flushed = self.stats.written
                 pending = 0
             if not pending:
                 last_flush_s = now
-            if self._stopping.is_set():
+            if stopping:
                 return
 
 

@@ -16,12 +16,16 @@ on the wire and PX4's offboard-loss failsafe (COM_OF_LOSS_T, COM_OBL_RC_ACT) tak
 entered with our own DO_SET_MODE (1|128, 6) over MavlinkDirect, since Offboard.start() insists on its
 own stream. Never `Action.arm_force()`: in MAVSDK 4.1 it sends the kill command (it disarms).
 
-Samples. Body rates: HIGHRES_IMU through `Telemetry.subscribe_imu` at `imu_rate_hz`. Motor commands:
-ACTUATOR_OUTPUT_STATUS through MavlinkDirect (it keeps time_usec) at `motor_rate_hz` (one
-SET_MESSAGE_INTERVAL), normalized by `MotorMapping`. Both time_usec map onto the app Clock through one
-`AutopilotTime`. Commands wait for the ACK under `asyncio.timeout(command_timeout_s)` and raise
-`FlightError` on refusal or timeout. The link is healthy while any stream arrived within
-`link_timeout_s`; then `state().healthy` is False and the mode "unknown" (the mission fails over).
+Samples. Body rates: HIGHRES_IMU at `imu_rate_hz`; motor commands: ACTUATOR_OUTPUT_STATUS at
+`motor_rate_hz` (one SET_MESSAGE_INTERVAL), normalized by `MotorMapping`. With `sample_path` direct
+(auto on a udpin:// url) the app owns the UDP link and decodes both itself (splitter.py), MAVSDK gets
+every other frame; with `mavsdk` they come through `Telemetry.subscribe_imu` and MavlinkDirect (which
+keeps time_usec). Every other stream comes through MAVSDK's sync callbacks into one inbox (inbox.py).
+Both time_usec map onto the app Clock through one `AutopilotTime`. PX4's onboard streams that nothing
+reads are stopped after connecting (`stop_streams`). Commands wait for the ACK under
+`asyncio.timeout(command_timeout_s)` and raise `FlightError` on refusal or timeout. The link is healthy
+while any stream arrived within `link_timeout_s`; then `state().healthy` is False and the mode "unknown"
+(the mission fails over).
 """
 
 from __future__ import annotations
@@ -211,7 +215,9 @@ class MavsdkFlight(TelemetryStore):
 
     async def _stop_streams(self) -> None:
         """Stop the streams nobody reads (`stop_streams`), after ready: a slow answer delays nothing."""
-        stopped, not_streamed = [], []
+        stopped: list[str] = []
+        not_streamed: list[str] = []
+        unanswered: list[str] = []
         for name in self.cfg.stop_streams:
             try:
                 await self._command(
@@ -221,13 +227,15 @@ class MavsdkFlight(TelemetryStore):
                     ),
                 )
                 stopped.append(name)
-            except FlightError:
-                not_streamed.append(name)  # UNSUPPORTED: this autopilot has no such stream
+            except FlightError as exc:
+                # refused (UNSUPPORTED: this autopilot has no such stream) or no answer: it may still stream
+                (unanswered if "no answer" in str(exc) else not_streamed).append(name)
         self.stats.streams_stopped = tuple(stopped)
         log.info(
-            "streams stopped: %s; not streamed here: %s",
+            "streams stopped: %s; not streamed here: %s; no answer: %s",
             ", ".join(stopped) or "-",
             ", ".join(not_streamed) or "-",
+            ", ".join(unanswered) or "-",
         )
 
     async def _set_interval(self, msg_id: int, rate_hz: float) -> None:
