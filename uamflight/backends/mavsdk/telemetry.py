@@ -1,8 +1,9 @@
 """The latest-value store of `MavsdkFlight`: one handler per telemetry stream, the link watchdog, and the
 gyro/motor fan-out (a mixin: the stream handlers and the commands share one state, split for size).
 
-Each handler runs in its own subscriber task (see `MavsdkFlight.run`) and only replaces fields of an
-immutable `VehicleState`, so a reader never sees half an update.
+Every handler runs on the loop, called by the inbox's drain (MAVSDK's callbacks, inbox.py) or by the
+splitter (the samples, splitter.py), and only replaces fields of an immutable `VehicleState`, so a
+reader never sees half an update.
 """
 
 from __future__ import annotations
