@@ -5,7 +5,7 @@ writer thread that encodes and appends in batches: it wakes every `batch_wait_s`
 messages are queued, not per message (a thread wake-up per message, about 700 a second in flight).
 The file is made to survive SIGKILL up to its last chunk: chunks are small, every finished chunk is
 flushed to the kernel at once (it then survives the process) and the writer also closes the open chunk
-once it is `flush_interval_s` old when the stream is slow. A killed log has no summary or footer;
+within `flush_interval_s` when the stream is slow. A killed log has no summary or footer;
 `read_log` reads it sequentially and stops at the first incomplete record.
 """
 
@@ -14,8 +14,8 @@ from __future__ import annotations
 import contextlib
 import json
 import logging
+import math
 import threading
-import time
 from collections import deque
 from collections.abc import Iterator
 from dataclasses import dataclass, field
@@ -157,7 +157,10 @@ class FlightLog:
         writer, f = self._writer, self._file
         assert writer is not None and f is not None
         pending = 0  # written but not yet in a finished chunk
-        last_flush_s = time.monotonic()
+        # The open chunk is closed after this many of the writer's cycles (each at most batch_wait_s): no
+        # clock read, the Event's timeout paces it.
+        close_after = max(1, math.ceil(self._flush_interval_s / self._batch_wait_s))
+        cycles_open = 0
         while True:
             self._wake.wait(self._batch_wait_s)
             self._wake.clear()
@@ -175,17 +178,14 @@ class FlightLog:
                         f.flush()
                         self.stats.flushed = self.stats.written
                         pending = 0
-                        last_flush_s = time.monotonic()
                 except Exception:  # one bad message must not end the log
                     self.stats.errors += 1
                     logger.exception("flight log: writing %s failed", topic)
-            now = time.monotonic()
-            if pending and (now - last_flush_s >= self._flush_interval_s or stopping):
+            cycles_open = cycles_open + 1 if pending else 0
+            if pending and (cycles_open >= close_after or stopping):
                 writer.flush()  # type: ignore[no-untyped-call]  # a slow stream: close the open chunk
                 self.stats.flushed = self.stats.written
-                pending = 0
-            if not pending:
-                last_flush_s = now
+                pending = cycles_open = 0
             if stopping:
                 return
 
