@@ -20,7 +20,7 @@ from __future__ import annotations
 import asyncio
 import socket
 import struct
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 
 STX_V2, STX_V1 = 0xFD, 0xFE
@@ -130,11 +130,7 @@ class SampleSplitter:
     def _from_autopilot(self) -> None:
         px4, mav, st = self._px4, self._mavsdk, self.stats
         assert px4 is not None and mav is not None
-        while True:
-            try:
-                data, addr = px4.recvfrom(MAX_DATAGRAM)
-            except (BlockingIOError, InterruptedError):
-                return
+        for data, addr in _datagrams(px4):
             st.datagrams_in += 1
             self._px4_addr = addr
             samples, rest = split_datagram(data)
@@ -153,25 +149,33 @@ class SampleSplitter:
                 except Exception as exc:
                     self.error = exc
                     return
-            if rest and self._mavsdk_addr is not None:
-                try:
-                    mav.sendto(rest, self._mavsdk_addr)
-                    st.forwarded_to_mavsdk += 1
-                except (BlockingIOError, InterruptedError):
-                    pass  # loopback buffer full: MAVSDK is stuck; a datagram lost as on a real link
+            if rest and _send(mav, rest, self._mavsdk_addr):
+                st.forwarded_to_mavsdk += 1
 
     def _from_mavsdk(self) -> None:
         px4, mav, st = self._px4, self._mavsdk, self.stats
         assert px4 is not None and mav is not None
-        while True:
-            try:
-                data, addr = mav.recvfrom(MAX_DATAGRAM)
-            except (BlockingIOError, InterruptedError):
-                return
+        for data, addr in _datagrams(mav):
             self._mavsdk_addr = addr
-            if self._px4_addr is not None:
-                try:
-                    px4.sendto(data, self._px4_addr)
-                    st.forwarded_to_autopilot += 1
-                except (BlockingIOError, InterruptedError):
-                    pass
+            if _send(px4, data, self._px4_addr):
+                st.forwarded_to_autopilot += 1
+
+
+def _datagrams(sock: socket.socket) -> Iterator[tuple[bytes, tuple[str, int]]]:
+    """Every datagram waiting on a non-blocking socket (one wake-up reads them all)."""
+    while True:
+        try:
+            yield sock.recvfrom(MAX_DATAGRAM)
+        except (BlockingIOError, InterruptedError):
+            return
+
+
+def _send(sock: socket.socket, data: bytes, addr: tuple[str, int] | None) -> bool:
+    """Send if the peer is known; a full socket buffer (the peer stuck) loses it, as a real link would."""
+    if addr is None:
+        return False
+    try:
+        sock.sendto(data, addr)
+    except (BlockingIOError, InterruptedError):
+        return False
+    return True
