@@ -112,3 +112,25 @@ def test_garbage_before_a_frame_is_forwarded_not_parsed() -> None:
     assert split_datagram(data) == ([], data)
     with pytest.raises(struct.error):
         _AOS.unpack(b"\x00" * 10)  # what the splitter counts as a bad sample
+
+
+def test_the_hand_typed_message_ids_and_lengths_are_pymavlinks() -> None:
+    """The drone does not import pymavlink (its decode is ~20x slower than two struct calls): the ids,
+    lengths and stopped-stream table it types by hand are checked against pymavlink's dialect here."""
+    from uamflight.config.px4_streams import UNUSED_ONBOARD_STREAMS
+
+    assert MSG_HIGHRES_IMU == mav2.MAVLINK_MSG_ID_HIGHRES_IMU
+    assert MSG_ACTUATOR_OUTPUT_STATUS == mav2.MAVLINK_MSG_ID_ACTUATOR_OUTPUT_STATUS
+    assert mav2.MAVLink_highres_imu_message.unpacker.size == HIGHRES_IMU_LEN
+    assert (
+        ACTUATOR_OUTPUT_STATUS_LEN == mav2.MAVLink_actuator_output_status_message.unpacker.size == _AOS.size
+    )
+    unknown = set()
+    for name, msg_id in UNUSED_ONBOARD_STREAMS.items():
+        ref = getattr(mav2, f"MAVLINK_MSG_ID_{name}", None)
+        if ref is None:
+            unknown.add(name)
+        else:
+            assert ref == msg_id, name
+    # pymavlink 2.4.50's common.xml predates these two (MAVLink's common.xml: ESC_INFO 290, ESC_STATUS 291)
+    assert unknown == {"ESC_INFO", "ESC_STATUS"}
