@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import asyncio
+import json
 import threading
 
 import pytest
@@ -261,6 +262,45 @@ def test_publish_never_blocks_with_the_worker_stalled(loopback: Loopback) -> Non
         release.set()
         tp.stop()
     assert sent.count("log") == 64  # the newest 64 were kept and sent once the worker ran again
+
+
+def test_a_backlog_drains_events_first_then_every_stream_in_time_order(loopback: Loopback) -> None:
+    """Behind a stalled worker (a faster-than-real-time sim, a busy companion computer) no stream may
+    starve another: a fixed topic order sent the whole state backlog before the first observer sample."""
+    tp = TelemetryPublisher("v8", loopback.vehicle.model_copy(update={"queue_depth": 4096}))
+    tp.start()
+    release = threading.Event()
+    entered = threading.Event()
+    sent: list[tuple[str, float]] = []
+
+    def stalled_send(topic: str, data: bytes) -> None:
+        entered.set()
+        release.wait(10.0)
+        sent.append((topic, json.loads(data)["t_s"]))
+
+    tp._send = stalled_send  # type: ignore[method-assign]
+    try:
+        tp.publish("log", _event("log", 0.0))
+        assert entered.wait(2.0)
+        for k in range(1, 201):  # 2 s of vehicle time at 100 Hz: every stream at its configured rate
+            t = k * 0.01
+            for topic in ("state", "observer", "arms", "health"):
+                tp.publish(topic, _stream(topic, t))
+            if k == 150:
+                tp.publish("contact", _event("contact", t))
+        queued = sum(tp.stats.queued[t] for t in ("state", "observer", "arms", "health"))
+        assert tp.stats.queued["observer"] > tp.stats.queued["state"] > 0
+    finally:
+        release.set()
+        tp.stop(drain_timeout_s=10.0)
+    assert sent[0] == ("log", 0.0)
+    assert sent[1] == ("contact", 1.5), sent[:3]  # the event jumps the whole stream backlog
+    streams = sent[2:]
+    assert len(streams) == queued
+    times = [t for _, t in streams]
+    assert times == sorted(times), "streams left out of vehicle-time order"
+    first_half = {topic for topic, t in streams[: len(streams) // 2]}
+    assert first_half == {"state", "observer", "arms", "health"}
 
 
 def test_rate_limit_uses_message_time_and_restarts_with_the_clock(loopback: Loopback) -> None:

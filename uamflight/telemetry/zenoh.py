@@ -123,9 +123,9 @@ class TelemetryPublisher:
         )
         self._next_due = {t: -float("inf") for t in TOPICS}
         self._last_t = {t: -float("inf") for t in TOPICS}
-        # Events first: the worker always drains them before the streams.
-        order = sorted(TOPICS, key=lambda t: t not in EVENT_TOPICS)
-        self._queues: dict[str, deque[Msg]] = {t: deque(maxlen=cfg.queue_depth) for t in order}
+        self._queues: dict[str, deque[Msg]] = {t: deque(maxlen=cfg.queue_depth) for t in TOPICS}
+        self._event_queues = [(t, q) for t, q in self._queues.items() if t in EVENT_TOPICS]
+        self._stream_queues = [(t, q) for t, q in self._queues.items() if t not in EVENT_TOPICS]
         self.stats = TelemetryStats(
             queued=dict.fromkeys(TOPICS, 0),
             published=dict.fromkeys(TOPICS, 0),
@@ -304,11 +304,23 @@ class TelemetryPublisher:
     # --- worker thread ---------------------------------------------------------------------------------
 
     def _pop(self) -> tuple[str, Msg] | None:
+        """Events first; then the stream whose oldest message is oldest (vehicle time).
+
+        A fixed topic order among the streams starved the later ones behind a backlog: faster than real
+        time the state queue never emptied, and the observer stream reached the ground 38 sim seconds
+        late or not at all."""
         with self._lock:
-            for topic, q in self._queues.items():
+            for topic, q in self._event_queues:
                 if q:
                     return topic, q.popleft()
-        return None
+            best: tuple[str, deque[Msg]] | None = None
+            best_t = float("inf")
+            for topic, q in self._stream_queues:
+                if q and q[0].t_s < best_t:
+                    best, best_t = (topic, q), q[0].t_s
+            if best is None:
+                return None
+            return best[0], best[1].popleft()
 
     def _send(self, topic: str, data: bytes) -> None:
         self._pubs[topic].put(data)
