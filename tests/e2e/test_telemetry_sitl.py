@@ -42,7 +42,11 @@ def test_topics_rates_and_authorized_abort(tmp_path: Path) -> None:
     stations = tmp_path / "ground_stations.txt"
     stations.write_text(f"{GS_ID}:{GS_TOKEN}\n")
     endpoint = f"tcp/127.0.0.1:{_free_port()}"
+    # Paced at twice the drone's real time: the rates below are a flight's, with the publisher carrying
+    # twice a flight's load. Unpaced (~25x) the streams leave in bursts of thousands a wall second, and
+    # Zenoh's DROP policy sheds the observer samples a real flight never sends that fast (CI: 62 Hz).
     cmd = [sys.executable, "-m", "uamflight.cli", "sim", "--slope", "20.6", "--seed", "3", "--json"]
+    cmd += ["--speed", "2"]
     cmd += ["--telemetry", "--zenoh-listen", endpoint, "--ground-stations", str(stations)]
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
@@ -68,7 +72,7 @@ def test_topics_rates_and_authorized_abort(tmp_path: Path) -> None:
             assert isinstance(snap.latest["state"], StateMsg)
             # Rates on the vehicle's clock (sim time): the configured 100 Hz observer, 20 Hz state and arms.
             # The observer stream is DROP QoS by design (the freshest torque matters, not every sample),
-            # so under a loaded CI machine some loss is expected there; never more than the rate.
+            # so under a loaded CI machine some loss is allowed there; never more than the rate.
             for topic, hz, least in (("observer", 100.0, 0.8), ("state", 20.0, 0.9), ("arms", 20.0, 0.9)):
                 ts = stamps[topic]
                 rate = (len(ts) - 1) / (ts[-1] - ts[0])

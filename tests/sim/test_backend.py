@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import asyncio
 import math
+import time
 
 import numpy as np
 import pytest
@@ -136,6 +137,30 @@ async def test_sleepers_end_with_the_run(vehicle) -> None:  # type: ignore[no-un
         assert not truth.roof.present
     finally:
         b.close()
+
+
+async def test_a_paced_run_never_runs_ahead_of_its_speed(vehicle) -> None:  # type: ignore[no-untyped-def]
+    """`speed` bounds sim seconds per wall second from above (a slow machine may run slower, never faster)."""
+    b = SimBackend(vehicle, no_roof(max_sim_time_s=0.4), speed=4.0)
+    try:
+        stamps: list[tuple[float, float]] = []
+
+        async def main() -> None:
+            try:
+                while True:
+                    await b.clock.sleep(0.05)
+                    stamps.append((b.clock.now(), time.perf_counter()))
+            except SimEnded:
+                pass
+
+        await run_until(b, main())
+    finally:
+        b.close()
+    assert len(stamps) >= 6
+    (s0, w0), (s1, w1) = stamps[0], stamps[-1]
+    assert w1 - w0 >= (s1 - s0) / 4.0 - 0.003  # PACE_SLACK_S, the one allowed lead
+    with pytest.raises(ValueError, match="positive factor"):
+        SimBackend(vehicle, no_roof(), speed=0.0)
 
 
 def _trajectory(vehicle, seed: int) -> tuple[np.ndarray, np.ndarray]:  # type: ignore[no-untyped-def]

@@ -30,6 +30,13 @@ def add_parser(sub: Any) -> None:
         "--mode-3d", choices=("auto", "on", "off"), help="gather a third contact (default: config)"
     )
     p.add_argument("--gui", action="store_true", help="show the PyBullet window")
+    p.add_argument(
+        "--speed",
+        type=float,
+        metavar="X",
+        help="at most X sim seconds per wall second (1: live, to watch in the monitor or the window); "
+        "default: as fast as the machine goes",
+    )
     p.add_argument("--log", type=Path, metavar="DIR", help="write the run (summary and traces) into DIR")
     p.add_argument("--json", action="store_true", help="print one JSON object (schema in the README)")
     p.add_argument("--telemetry", action="store_true", help="publish telemetry over Zenoh while flying")
@@ -60,7 +67,13 @@ def _usage_error(msg: str) -> int:
 
 
 def run(args: argparse.Namespace) -> int:
-    for name, lo, hi in (("slope", 0.0, 60.0), ("roof_heading", -360.0, 360.0), ("max_wall_s", 1.0, 86400.0)):
+    limits = (
+        ("slope", 0.0, 60.0),
+        ("roof_heading", -360.0, 360.0),
+        ("max_wall_s", 1.0, 86400.0),
+        ("speed", 0.05, 1000.0),
+    )
+    for name, lo, hi in limits:
         v = getattr(args, name)
         if v is not None and not (math.isfinite(v) and lo <= v <= hi):
             return _usage_error(f"--{name.replace('_', '-')} must be within {lo:g}..{hi:g}")
@@ -74,7 +87,7 @@ def run(args: argparse.Namespace) -> int:
         return _usage_error("--port needs --wire")
     from uamflight_sim.inprocess.run import run_sim
 
-    report = run_sim(**_run_kwargs(args), gui=args.gui)
+    report = run_sim(**_run_kwargs(args), gui=args.gui, speed=args.speed)
     return _finish(args, report)
 
 
@@ -124,6 +137,8 @@ def _run_kwargs(args: argparse.Namespace) -> dict[str, Any]:
 def _run_wire(args: argparse.Namespace) -> int:
     if args.gui:
         return _usage_error("--gui is not available with --wire")
+    if args.speed is not None:
+        return _usage_error("--speed is not available with --wire (it flies in real time)")
     if args.port is not None and not 1024 <= args.port <= 65535:
         return _usage_error("--port must be within 1024..65535")
     from uamflight_sim.wire.run import run_wire

@@ -30,7 +30,7 @@ from uamflight.ports import (
     VehicleState,
 )
 from uamflight_sim.inprocess.bus_faults import BusFaults, battery
-from uamflight_sim.inprocess.lockstep import Lockstep
+from uamflight_sim.inprocess.lockstep import Lockstep, check_speed
 from uamflight_sim.physics.world import Contact, RoofPlane
 from uamflight_sim.px4.modes import Mode
 from uamflight_sim.scenario import Scenario
@@ -271,13 +271,19 @@ class SimArms:
 
 class SimBackend:
     def __init__(
-        self, vehicle: VehicleConfig, scenario: Scenario, seed: int | None = None, gui: bool = False
+        self,
+        vehicle: VehicleConfig,
+        scenario: Scenario,
+        seed: int | None = None,
+        gui: bool = False,
+        speed: float | None = None,
     ) -> None:
+        check_speed(speed)  # before the world opens
         self.vehicle = vehicle
         self.scenario = scenario
         self.core = SimulatedSystem(vehicle, scenario, seed=seed, gui=gui)
         self.clock = SimClock()
-        self.lockstep = Lockstep(self.core, self.clock)
+        self.lockstep = Lockstep(self.core, self.clock, speed=speed)
         self.flight = SimFlight(self)
         self.arms = SimArms(self)
 

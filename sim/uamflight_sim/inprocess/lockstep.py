@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import asyncio
 import math
+import time
 
 from uamflight.clock import SimClock
 from uamflight.ports import ArmSide, ArmsSample, GyroSample, JointState, MotorSample
@@ -17,6 +18,10 @@ from uamflight_sim.system import SimulatedSystem
 
 #: Longest run of physics steps without a yield to the event loop (I/O polling latency, sim time [ms]).
 MAX_STEPS_WITHOUT_YIELD = 4
+#: With a speed set: sleep once the sim is this far ahead of its wall-clock schedule [s].
+PACE_SLACK_S = 0.002
+#: With a speed set: a sim this far behind its schedule re-anchors it instead of bursting to catch up [s].
+PACE_MAX_LAG_S = 0.05
 
 
 def arms_sample(t: float, q: list[float], qd: list[float], cur: list[float]) -> ArmsSample:
@@ -42,12 +47,20 @@ def first_step_at(t_s: float, dt_s: float) -> int:
     return k
 
 
+def check_speed(speed: float | None) -> None:
+    if speed is not None and not (math.isfinite(speed) and speed > 0.0):
+        raise ValueError(f"speed must be a positive factor, got {speed!r}")
+
+
 class Lockstep:
     """Runs `core` on `clock`: every sample of a step is published before the clock reaches its end."""
 
-    def __init__(self, core: SimulatedSystem, clock: SimClock) -> None:
+    def __init__(self, core: SimulatedSystem, clock: SimClock, speed: float | None = None) -> None:
+        """`speed`: at most this many sim seconds per wall second (None: as fast as the machine goes)."""
+        check_speed(speed)
         self.core = core
         self.clock = clock
+        self.speed = speed
         self.gyro: FanOut[GyroSample] = FanOut()
         self.motors: FanOut[MotorSample] = FanOut()
         self.arms: FanOut[ArmsSample] = FanOut()
@@ -76,6 +89,9 @@ class Lockstep:
         batch = 1 if every_step else MAX_STEPS_WITHOUT_YIELD + 1
         dt = core.dt_s
         out_gyro, out_motors, out_arms = core.out_gyro, core.out_motors, core.out_arms
+        speed = self.speed
+        wall = time.perf_counter
+        t0_sim, t0_wall = core.t_s, wall()
         try:
             while not self._stop and core.k < k_max:
                 k_limit = min(k_max, core.k + batch)
@@ -100,6 +116,15 @@ class Lockstep:
                             arms_t.publish(s)
                     out_arms.clear()
                 clock.advance_to(core.t_s)
+                if speed is not None:
+                    # Paced (watching it live): the streams then reach a ground station at the drone's
+                    # rates instead of in bursts many times faster.
+                    ahead_s = (core.t_s - t0_sim) / speed - (wall() - t0_wall)
+                    if ahead_s > PACE_SLACK_S:
+                        await sleep(ahead_s)
+                        continue
+                    if ahead_s < -PACE_MAX_LAG_S:
+                        t0_sim, t0_wall = core.t_s, wall()
                 await sleep(0)
         finally:
             clock.close()

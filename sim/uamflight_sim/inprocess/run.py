@@ -204,6 +204,7 @@ def run_sim(
     seed: int | None = None,
     mode_3d: str | None = None,
     gui: bool = False,
+    speed: float | None = None,
     vehicle_path: str | Path = CONFIG_DIR / "vehicle.yaml",
     mission_path: str | Path = CONFIG_DIR / "mission.yaml",
     max_wall_s: float = 600.0,
@@ -215,7 +216,7 @@ def run_sim(
     sc = build_scenario(scenario, slope_deg, roof_heading_deg, seed)
     cfg = mission_for(sc, override_mission(load_mission(mission_path), mission_overrides or {}), mode_3d)
     t0 = wall_time_s()
-    backend = SimBackend(vehicle, sc, seed=sc.seed, gui=gui)
+    backend = SimBackend(vehicle, sc, seed=sc.seed, gui=gui, speed=speed)
     try:
         mission, episodes, path, error = asyncio.run(_fly(backend, vehicle, cfg, live, max_wall_s, options))
         result = mission.result
