@@ -26,6 +26,7 @@ from uamflight.service import Lifecycle
 
 if TYPE_CHECKING:
     from uamflight.telemetry.log import FlightLog
+    from uamflight.telemetry.scene import TrueRoof
     from uamflight.telemetry.zenoh import TelemetryPublisher
     from uamflight.telemetry_feed import MissionTelemetry
 
@@ -65,10 +66,12 @@ async def open_outputs(
     log_queue_depth: int | None = None,
     log_drain_s: float = LOG_DRAIN_S,
     log_metadata: Mapping[str, str] | None = None,
+    true_roof: TrueRoof | None = None,
 ) -> Outputs:
     """Open the publisher (when `telemetry` is enabled) and the flight log (when `log_path` is set).
 
-    Each is optional; a failure to open one is logged, never raised. `stack` stops them.
+    Each is optional; a failure to open one is logged, never raised. `stack` stops them. The log carries
+    the Foxglove 3-D scene; `true_roof` (SITL) adds the world's roof to it.
     """
     out = Outputs()
     if telemetry is not None and telemetry.enabled:
@@ -84,10 +87,12 @@ async def open_outputs(
     if log_path is not None:
         try:
             from uamflight.telemetry.log import FlightLog
+            from uamflight.telemetry.scene import SceneBuilder
 
             depth = {} if log_queue_depth is None else {"queue_depth": log_queue_depth}
             meta = dict(log_metadata) if log_metadata is not None else {"vehicle": vehicle_id}
-            log = FlightLog(log_path, metadata=meta, **depth)
+            scene = SceneBuilder(mission.vehicle, true_roof=true_roof)
+            log = FlightLog(log_path, metadata=meta, scene=scene, **depth)
             log.start()
             stack.callback(log.stop, log_drain_s)
             out.log = log

@@ -113,6 +113,10 @@ class Mission:
     def result(self) -> MissionResult:
         return self.record.result
 
+    @property
+    def vehicle(self) -> VehicleConfig:
+        return self._vehicle
+
     def status(self) -> MissionStatus:
         res, p, g = self.record.result, self.pipeline, self.io.guidance
         return MissionStatus(

@@ -20,13 +20,16 @@ from collections import deque
 from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import IO, Any
+from typing import IO, TYPE_CHECKING, Any
 
 from mcap.reader import NonSeekingReader
 from mcap.writer import CompressionType, Writer
 
 from uamflight.osthread import name_this_thread
 from uamflight.telemetry.messages import RAW_TOPICS, TOPICS, GyroMsg, MotorsMsg, Msg, PoseMsg
+
+if TYPE_CHECKING:
+    from uamflight.telemetry.scene import SceneBuilder
 
 logger = logging.getLogger(__name__)
 PROFILE = "uamflight"
@@ -54,8 +57,11 @@ class FlightLog:
         batch_wait_s: float = 0.1,
         wake_batch: int = 512,
         metadata: dict[str, str] | None = None,
+        scene: SceneBuilder | None = None,
     ) -> None:
+        """`scene`: also write the Foxglove 3-D scene (`/tf`, `/scene/*`), built on the writer thread."""
         self.path = Path(path)
+        self._scene = scene
         self._chunk_size = chunk_size_bytes
         self._flush_interval_s = flush_interval_s
         self._batch_wait_s = min(batch_wait_s, flush_interval_s)
@@ -84,6 +90,8 @@ class FlightLog:
             self._writer.add_metadata("uamflight", self._metadata)
         for topic, model in {**TOPICS, **RAW_TOPICS}.items():
             self._channel(topic, model)
+        if self._scene is not None:
+            self._scene_channels()
         # Header, schemas and channels are readable even if we die right now.
         self._writer.flush()  # type: ignore[no-untyped-call]
         self._stopping.clear()
@@ -147,15 +155,44 @@ class FlightLog:
             self._channels[topic] = ch
         return ch
 
+    def _scene_channels(self) -> None:
+        from uamflight.telemetry.foxglove_schemas import SCHEMAS
+        from uamflight.telemetry.scene import SCENE_TOPICS
+
+        assert self._writer is not None
+        ids: dict[str, int] = {}
+        for topic, name in SCENE_TOPICS.items():
+            if name not in ids:
+                data = json.dumps(SCHEMAS[name]).encode()
+                ids[name] = self._writer.register_schema(name=name, encoding="jsonschema", data=data)
+            self._channels[topic] = self._writer.register_channel(
+                topic=topic, message_encoding="json", schema_id=ids[name]
+            )
+
     def _take_all(self) -> deque[tuple[str, Msg]]:
         with self._lock:
             batch, self._queue = self._queue, deque(maxlen=self._queue.maxlen)
         return batch
 
+    def _add(self, channel: int, t_s: float, data: str, pending: int) -> int:
+        """Append one record (the writer thread); the count of records not yet in a finished chunk."""
+        assert self._writer is not None and self._file is not None
+        f = self._file
+        t_ns = max(0, round(t_s * 1e9))  # as the scene stamps its headers
+        before = f.tell()
+        self._writer.add_message(channel, t_ns, data.encode(), t_ns)
+        self.stats.written += 1
+        if f.tell() != before:  # a chunk was finished, this record in it: hand it to the OS
+            f.flush()
+            self.stats.flushed = self.stats.written
+            return 0
+        return pending + 1
+
     def _run(self) -> None:
         name_this_thread("uam-flightlog")
         writer, f = self._writer, self._file
         assert writer is not None and f is not None
+        scene = self._scene
         pending = 0  # written but not yet in a finished chunk
         # The open chunk is closed after this many of the writer's cycles (each at most batch_wait_s): no
         # clock read, the Event's timeout paces it.
@@ -167,17 +204,12 @@ class FlightLog:
             stopping = self._stopping.is_set()  # read before the take: what was queued before stop() is in it
             for topic, msg in self._take_all():
                 try:
-                    t_ns = max(0, int(msg.t_s * 1e9))
-                    before = f.tell()
-                    writer.add_message(
-                        self._channel(topic, type(msg)), t_ns, msg.model_dump_json().encode(), t_ns
+                    pending = self._add(
+                        self._channel(topic, type(msg)), msg.t_s, msg.model_dump_json(), pending
                     )
-                    self.stats.written += 1
-                    pending += 1
-                    if f.tell() != before:  # a chunk was finished, this message in it: hand it to the OS
-                        f.flush()
-                        self.stats.flushed = self.stats.written
-                        pending = 0
+                    if scene is not None:
+                        for s_topic, s_t, data in scene.feed(topic, msg):
+                            pending = self._add(self._channels[s_topic], s_t, json.dumps(data), pending)
                 except Exception:  # one bad message must not end the log
                     self.stats.errors += 1
                     logger.exception("flight log: writing %s failed", topic)

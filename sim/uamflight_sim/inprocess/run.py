@@ -30,6 +30,7 @@ from uamflight.ports import Clock, Flight
 from uamflight.reasons import Reason
 from uamflight.runtime import PortsHook, fly, open_outputs
 from uamflight.service import Lifecycle
+from uamflight.telemetry.scene import TrueRoof
 from uamflight_sim.inprocess.backend import SimBackend
 from uamflight_sim.inprocess.sitl import mission_for, override_mission
 from uamflight_sim.scenario import Scenario, load_scenario
@@ -179,6 +180,7 @@ async def _fly(
                 log_queue_depth=2_000_000,
                 log_drain_s=120.0,
                 log_metadata={"vehicle": vehicle.name},
+                true_roof=_true_roof(backend),
             )
             async with asyncio.timeout(max_wall_s):
                 await fly(
@@ -194,6 +196,13 @@ async def _fly(
     except* TimeoutError:
         error = Reason.WALL_TIME_EXCEEDED
     return mission, episodes, path, error
+
+
+def _true_roof(backend: SimBackend) -> TrueRoof | None:
+    roof = backend.truth().roof
+    if not roof.present:
+        return None
+    return TrueRoof(point_ned_m=roof.point_ned_m, normal_ned=roof.normal_ned)
 
 
 def run_sim(
