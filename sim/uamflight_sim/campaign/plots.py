@@ -8,12 +8,15 @@ true incline (colour per set, symbol per run, black stars for the truth) and the
 from __future__ import annotations
 
 import json
+import logging
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from uamflight.plots import pyplot
+
+logger = logging.getLogger(__name__)
 
 MARKERS = ("o", "s", "^", "D", "v", "P", "X", "<", ">", "h")
 AXIS_STYLE = {"x": ("roll (x)", "tab:green"), "y": ("pitch (y)", "tab:blue"), "z": ("yaw (z)", "tab:orange")}
@@ -183,10 +186,19 @@ def run_figures(run_dir: Path, out_dir: Path | None = None) -> list[Path]:
     summary, trace = load_run(run_dir)
     out = out_dir or run_dir
     out.mkdir(parents=True, exist_ok=True)
-    return [
+    paths = [
         torque_figure(summary, trace, out / "torque_time.png"),
         yz_figure(summary, trace, out / "path_yz.png"),
     ]
+    mcap = run_dir / "flight.mcap"
+    if mcap.is_file():  # the flight log's 3-D scene, as Foxglove's 3-D panel would show it
+        from uamflight.scene_figure import SceneLogError, scene_figure
+
+        try:
+            paths.append(scene_figure(mcap, out / "scene_3d.png"))
+        except SceneLogError as exc:
+            logger.warning("no 3-D scene figure: %s", exc)
+    return paths
 
 
 def incline_scatter(records: list[dict[str, Any]], path: Path) -> Path:
