@@ -29,14 +29,11 @@ from uamflight.telemetry.messages import (
     CommandReply,
     ContactMsg,
     DetectorMsg,
-    GyroMsg,
     HealthMsg,
     LandingMsg,
     LogMsg,
-    MotorsMsg,
     Msg,
     ObserverMsg,
-    PoseMsg,
     StateMsg,
     StrokeMsg,
     SurfaceMsg,
@@ -114,13 +111,14 @@ class MissionTelemetry:
         if log is None:
             return
         try:
+            # The frozen samples themselves: the writer thread encodes them (telemetry.log_encode).
             if isinstance(sample, GyroSample):
-                log.write("raw/gyro", GyroMsg.from_sample(sample))
-                log.write("raw/pose", PoseMsg.from_vehicle_state(self._flight.state()))
+                log.write("raw/gyro", sample)
+                log.write("raw/pose", self._flight.state())
             elif isinstance(sample, MotorSample):
-                log.write("raw/motors", MotorsMsg.from_sample(sample))
+                log.write("raw/motors", sample)
             elif isinstance(sample, ArmsSample):
-                log.write("raw/arms", ArmsMsg.from_sample(sample))
+                log.write("raw/arms", sample)
             elif isinstance(sample, DetectorMarker):
                 msg = DetectorMsg(
                     t_s=sample.t_s,

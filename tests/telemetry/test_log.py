@@ -95,3 +95,53 @@ def test_log_of_a_sigkilled_writer_reads_up_to_its_last_chunk(tmp_path: Path) ->
     # Everything in finished chunks is there, in order, with nothing missing before it.
     assert len(xs) >= flushed
     assert xs == [float(k) for k in range(len(xs))]
+
+
+def test_raw_samples_are_logged_as_their_messages_would_be(tmp_path: Path) -> None:
+    """The tap queues the port samples; the writer must write the very JSON of their messages (exact
+    replay compares the floats bit for bit), a non-finite value as null like pydantic."""
+    import json
+    import math
+    import random
+
+    from uamflight.ports import ArmsSample, GyroSample, JointState, MotorSample, VehicleState
+    from uamflight.telemetry.log_encode import encode
+
+    rnd = random.Random(5)
+
+    def v3() -> tuple[float, float, float]:
+        return (rnd.uniform(-3, 3), rnd.gauss(0, 1e-7), rnd.uniform(-1e6, 1e6))
+
+    def js(side: str) -> JointState:
+        return JointState(side, rnd.random(), v3(), v3(), v3(), (31.5, 32, 40.25), (0, 4, 1))  # type: ignore[arg-type]
+
+    cases: list[tuple[object, object]] = []
+    for _ in range(200):
+        t = rnd.uniform(0, 600)
+        g = GyroSample(t, *v3())
+        m = MotorSample(t, tuple(rnd.random() for _ in range(4)))
+        a = ArmsSample(t, js("right"), js("left"))
+        s = VehicleState(t, v3(), v3(), (1.0, 0.0, 0.0, 0.0), True, False, "offboard")
+        cases += [
+            (g, GyroMsg.from_sample(g)),
+            (m, MotorsMsg.from_sample(m)),
+            (a, ArmsMsg.from_sample(a)),
+            (s, PoseMsg.from_vehicle_state(s)),
+        ]
+    nan = GyroSample(1.0, math.nan, math.inf, 0.5)
+    cases.append((nan, GyroMsg.from_sample(nan)))
+    for sample, msg in cases:
+        assert json.loads(encode(sample)) == json.loads(msg.model_dump_json()), sample  # type: ignore[attr-defined]
+    assert json.loads(encode(nan))["w_body_rad_s"] == [None, None, 0.5]
+    path = tmp_path / "raw.mcap"
+    topic = {
+        GyroSample: "raw/gyro",
+        MotorSample: "raw/motors",
+        ArmsSample: "raw/arms",
+        VehicleState: "raw/pose",
+    }
+    with FlightLog(path) as log:
+        for sample, _ in cases:
+            log.write(topic[type(sample)], sample)  # type: ignore[arg-type]
+    got = read_log(path).messages
+    assert [m.data for m in got] == [json.loads(msg.model_dump_json()) for _, msg in cases]  # type: ignore[attr-defined]

@@ -26,6 +26,8 @@ from mcap.reader import NonSeekingReader
 from mcap.writer import CompressionType, Writer
 
 from uamflight.osthread import name_this_thread
+from uamflight.ports import ArmsSample, GyroSample, MotorSample, VehicleState
+from uamflight.telemetry.log_encode import encode
 from uamflight.telemetry.messages import RAW_TOPICS, TOPICS, GyroMsg, MotorsMsg, Msg, PoseMsg
 
 if TYPE_CHECKING:
@@ -33,6 +35,8 @@ if TYPE_CHECKING:
 
 logger = logging.getLogger(__name__)
 PROFILE = "uamflight"
+#: What a record is queued as: a telemetry message, or a port sample for a raw topic (log_encode).
+Record = Msg | GyroSample | MotorSample | ArmsSample | VehicleState
 
 
 @dataclass
@@ -67,7 +71,7 @@ class FlightLog:
         self._batch_wait_s = min(batch_wait_s, flush_interval_s)
         self._wake_batch = max(1, min(wake_batch, queue_depth // 4))
         self._metadata = dict(metadata or {})
-        self._queue: deque[tuple[str, Msg]] = deque(maxlen=queue_depth)
+        self._queue: deque[tuple[str, Record]] = deque(maxlen=queue_depth)
         self._lock = threading.Lock()
         self._wake = threading.Event()
         self._stopping = threading.Event()
@@ -121,8 +125,9 @@ class FlightLog:
 
     # --- the control path ------------------------------------------------------------------------------
 
-    def write(self, topic: str, msg: Msg) -> bool:
-        """Queue one message; False when the queue was full and the oldest message was dropped."""
+    def write(self, topic: str, msg: Record) -> bool:
+        """Queue one message (or, on a raw topic, the port sample itself: it is encoded on the writer
+        thread); False when the queue was full and the oldest message was dropped."""
         with self._lock:
             full = len(self._queue) == self._queue.maxlen
             if full:
@@ -169,7 +174,7 @@ class FlightLog:
                 topic=topic, message_encoding="json", schema_id=ids[name]
             )
 
-    def _take_all(self) -> deque[tuple[str, Msg]]:
+    def _take_all(self) -> deque[tuple[str, Record]]:
         with self._lock:
             batch, self._queue = self._queue, deque(maxlen=self._queue.maxlen)
         return batch
@@ -204,10 +209,12 @@ class FlightLog:
             stopping = self._stopping.is_set()  # read before the take: what was queued before stop() is in it
             for topic, msg in self._take_all():
                 try:
-                    pending = self._add(
-                        self._channel(topic, type(msg)), msg.t_s, msg.model_dump_json(), pending
-                    )
-                    if scene is not None:
+                    channel = self._channels.get(topic)
+                    if channel is None:
+                        assert isinstance(msg, Msg), f"no channel for raw topic {topic!r}"
+                        channel = self._channel(topic, type(msg))
+                    pending = self._add(channel, msg.t_s, encode(msg), pending)
+                    if scene is not None and isinstance(msg, Msg):
                         for s_topic, s_t, data in scene.feed(topic, msg):
                             pending = self._add(self._channels[s_topic], s_t, json.dumps(data), pending)
                 except Exception:  # one bad message must not end the log
