@@ -9,7 +9,8 @@ from typing import Any
 from uamflight import plugins
 
 # name -> (module with `run_bench(args) -> dict`, help); the simulator adds `sim` (the real-time factor of
-# the PyBullet world) and `app` (what `uamflight run` costs, flying the wire world) by entry point, group
+# the PyBullet world), `app` (what `uamflight run` costs, flying the wire world) and `log` (what the flight
+# log costs a SITL run) by entry point, group
 # `uamflight.bench`.
 BENCHES: dict[str, tuple[str, str]] = {
     "observer": ("uamflight.bench.observer", "observer + detector per-sample cost and replay rate"),
@@ -20,7 +21,7 @@ BENCHES: dict[str, tuple[str, str]] = {
 
 def add_parser(sub: Any) -> None:
     p = sub.add_parser("bench", help="run a benchmark and print its numbers")
-    names = sorted({*BENCHES, *plugins.entries("uamflight.bench"), "sim", "app"})
+    names = sorted({*BENCHES, *plugins.entries("uamflight.bench"), "sim", "app", "log"})
     p.add_argument("name", choices=names, help="which benchmark")
     p.add_argument("--json", action="store_true", help="print one JSON object instead of a table")
     p.add_argument("--quick", action="store_true", help="shorter run (less precise)")
