@@ -25,6 +25,7 @@ from uamflight.ports import Clock, Flight
 from uamflight.service import Lifecycle
 
 if TYPE_CHECKING:
+    from uamflight.telemetry.foxglove_live import FoxgloveLive
     from uamflight.telemetry.log import FlightLog
     from uamflight.telemetry.scene import TrueRoof
     from uamflight.telemetry.zenoh import TelemetryPublisher
@@ -67,11 +68,13 @@ async def open_outputs(
     log_drain_s: float = LOG_DRAIN_S,
     log_metadata: Mapping[str, str] | None = None,
     true_roof: TrueRoof | None = None,
+    live: FoxgloveLive | None = None,
 ) -> Outputs:
     """Open the publisher (when `telemetry` is enabled) and the flight log (when `log_path` is set).
 
     Each is optional; a failure to open one is logged, never raised. `stack` stops them. The log carries
-    the Foxglove 3-D scene; `true_roof` (SITL) adds the world's roof to it.
+    the Foxglove 3-D scene; `true_roof` (SITL) adds the world's roof to it. `live` (started by the
+    caller, SITL) gets the streams and events too.
     """
     out = Outputs()
     if telemetry is not None and telemetry.enabled:
@@ -98,10 +101,10 @@ async def open_outputs(
             out.log = log
         except Exception as exc:
             logger.warning("flight log is off: %s", exc)
-    if out.publisher is not None or out.log is not None:
+    if out.publisher is not None or out.log is not None or live is not None:
         from uamflight.telemetry_feed import MissionTelemetry
 
-        out.tap = MissionTelemetry(mission, out.publisher, out.log)
+        out.tap = MissionTelemetry(mission, out.publisher, out.log, live)
     return out
 
 

@@ -41,6 +41,7 @@ from uamflight.telemetry.messages import (
 
 if TYPE_CHECKING:
     from uamflight.mission.runner import Mission
+    from uamflight.telemetry.foxglove_live import FoxgloveLive
     from uamflight.telemetry.log import FlightLog
     from uamflight.telemetry.zenoh import Command, TelemetryPublisher
 
@@ -49,10 +50,17 @@ TAP_PERIOD_S = 0.01  # 100 Hz sampling; the publisher's per-topic rate limits de
 
 
 class MissionTelemetry:
-    def __init__(self, mission: Mission, publisher: TelemetryPublisher | None, log: FlightLog | None) -> None:
+    def __init__(
+        self,
+        mission: Mission,
+        publisher: TelemetryPublisher | None,
+        log: FlightLog | None,
+        live: FoxgloveLive | None = None,
+    ) -> None:
         self._m = mission
         self._pub = publisher
         self._log = log
+        self._live = live  # a live Foxglove view (SITL): the streams and events, not the raw inputs
         self._events = mission.events()  # subscribed before the run: every event of it
         self._events_dropped = 0
         self._clock = mission.ports.clock
@@ -102,6 +110,8 @@ class MissionTelemetry:
                 self._pub.publish(topic, msg)
             if self._log is not None:
                 self._log.write(topic, msg)
+            if self._live is not None:
+                self._live.write(topic, msg)
         except Exception:  # telemetry never breaks the flight (DESIGN section 7)
             self.errors += 1
             logger.exception("telemetry tap: %s dropped", topic)

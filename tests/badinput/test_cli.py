@@ -64,6 +64,8 @@ NUMERIC = [
     ("sitl-serve", "--mavlink-port", "int"),
     ("workspace", "--samples", "int"),
     ("monitor", "--refresh-hz", "float"),
+    ("monitor", "--foxglove", "int"),
+    ("sim", "--foxglove", "int"),
     ("replay", "--from", "float"),
     ("replay", "--to", "float"),
     ("campaign", "--jobs", "int"),
@@ -88,6 +90,8 @@ OUT_OF_RANGE = [
     ("sitl-serve", "--mavlink-port", ["0", "-1", "1023", "65536", str(10**30)]),
     ("workspace", "--samples", ["0", "-1", "99", "5000001", str(10**30)]),
     ("monitor", "--refresh-hz", ["0", "-1", "nan", "inf", "1000"]),
+    ("monitor", "--foxglove", ["-1", "65536", str(10**30)]),
+    ("sim", "--foxglove", ["-1", "65536", str(10**30)]),
     ("campaign", "--jobs", ["0", "-1", "257", str(10**30)]),
     ("campaign", "--seeds", ["0", "-3", "1001"]),
     ("campaign", "--max-wall-s", ["0", "0.5", "nan", "inf", "-inf", "1e9"]),
@@ -124,6 +128,9 @@ RANGE_MESSAGE = {
 }
 
 
+OPTIONAL_VALUE = {"--foxglove"}
+
+
 def _range_message(base: str, option: str) -> str:
     return RANGE_MESSAGE.get((base, option), f"{option} must be ")
 
@@ -140,7 +147,10 @@ def _numeric_cases() -> list[Case]:
         # name the option, the base's own failure ("cannot read") does not.
         own = rf"argument {re.escape(option)}: |{re.escape(_range_message(base, option))}"
         for value in BAD_INTS if kind == "int" else BAD_FLOATS:
-            cases.append((_with(base, option, value), (2,), own))
+            # An option whose value is optional (`--foxglove [PORT]`) takes no value before '--' (the end
+            # of the options, argparse), which is then refused as an argument of its own.
+            ok = own + "|unrecognized arguments: --$" if option in OPTIONAL_VALUE and value == "--" else own
+            cases.append((_with(base, option, value), (2,), ok))
     return cases
 
 

@@ -27,7 +27,7 @@ def no_sim(monkeypatch: pytest.MonkeyPatch) -> None:
 
 def test_the_simulators_entry_points_are_installed() -> None:
     assert set(plugins.entries("uamflight.commands")) == {"sim", "campaign", "plot", "sitl"}
-    assert set(plugins.entries("uamflight.bench")) == {"sim", "app"}
+    assert set(plugins.entries("uamflight.bench")) == {"sim", "app", "log"}
     (sim,) = plugins.entries("uamflight.backends").values()
     assert sim.value == "uamflight_sim.inprocess.sitl:open_sim"
     assert plugins.load("uamflight.models", "scenario", "x").__name__ == "Scenario"

@@ -14,7 +14,7 @@ import math
 import sys
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from rich.console import Group, RenderableType
 from rich.panel import Panel
@@ -23,6 +23,9 @@ from rich.text import Text
 
 from uamflight.telemetry.ground import GroundStation, GroundStationConfig, StoreSnapshot
 from uamflight.telemetry.messages import CommandRequest
+
+if TYPE_CHECKING:
+    from uamflight.telemetry.foxglove_live import FoxgloveLive
 
 _BARS = "▁▂▃▄▅▆▇█"
 _KEY_COMMANDS = {"a": "abort", "c": "confirm"}
@@ -169,14 +172,17 @@ def render(snap: StoreSnapshot, vehicle_id: str, keys: KeyState | None = None) -
     )
 
 
-async def run_monitor(vehicle_id: str, cfg: GroundStationConfig, refresh_hz: float = 10.0) -> int:
-    """Interactive loop (needs a terminal on stdin for the keys)."""
+async def run_monitor(
+    vehicle_id: str, cfg: GroundStationConfig, refresh_hz: float = 10.0, foxglove: FoxgloveLive | None = None
+) -> int:
+    """Interactive loop (needs a terminal on stdin for the keys); `foxglove` also gets every message."""
     import termios
     import tty
 
     from rich.live import Live
 
-    gs = await asyncio.to_thread(GroundStation(vehicle_id, cfg).open)
+    on_message = None if foxglove is None else foxglove.write
+    gs = await asyncio.to_thread(GroundStation(vehicle_id, cfg, on_message=on_message).open)
     loop = asyncio.get_running_loop()
     keyq: asyncio.Queue[str] = asyncio.Queue(maxsize=16)
     fd = sys.stdin.fileno()

@@ -105,7 +105,7 @@ class GroundStation:
         vehicle_id: str,
         cfg: GroundStationConfig,
         *,
-        on_message: Callable[[str, Msg], None] | None = None,
+        on_message: Callable[[str, Msg], object] | None = None,
     ) -> None:
         self.vehicle_id = vehicle_id
         self.prefix = f"uam/{vehicle_id}"

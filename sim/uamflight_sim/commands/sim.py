@@ -14,6 +14,7 @@ from pathlib import Path
 from typing import Any
 
 from uamflight.config import CONFIG_DIR
+from uamflight.telemetry.foxglove_live import add_foxglove_options
 
 SUMMARY_SCHEMA_VERSION = 1
 
@@ -42,6 +43,9 @@ def add_parser(sub: Any) -> None:
     p.add_argument("--telemetry", action="store_true", help="publish telemetry over Zenoh while flying")
     p.add_argument(
         "--zenoh-listen", metavar="ENDPOINT", default="tcp/127.0.0.1:7447", help="Zenoh listen endpoint"
+    )
+    add_foxglove_options(
+        p, "the run live, its streams and 3-D scene (paced to real time unless --speed says otherwise)"
     )
     p.add_argument("--vehicle-id", default="sim", help="the vehicle's key chunk: topics under uam/<id>/")
     p.add_argument("--ground-stations", type=Path, metavar="FILE", help="'id:token' lines allowed to command")
@@ -81,13 +85,20 @@ def run(args: argparse.Namespace) -> int:
         return _usage_error("--seed must be within 0..4294967295")
     if args.scenario is not None and (args.slope is not None or args.roof_heading is not None):
         return _usage_error("give either --scenario or --slope/--roof-heading, not both")
+    if args.foxglove is not None and not 0 <= args.foxglove <= 65535:
+        return _usage_error("--foxglove must be within 0..65535 (a TCP port)")
     if args.wire:
         return _run_wire(args)
     if args.port is not None:
         return _usage_error("--port needs --wire")
+    from uamflight.telemetry.foxglove_live import FoxgloveUnavailable
     from uamflight_sim.inprocess.run import run_sim
 
-    report = run_sim(**_run_kwargs(args), gui=args.gui, speed=args.speed)
+    speed = args.speed if args.speed is not None or args.foxglove is None else 1.0  # a live view: live
+    try:
+        report = run_sim(**_run_kwargs(args), gui=args.gui, speed=speed)
+    except FoxgloveUnavailable as exc:  # opened before the flight: nothing has flown yet
+        return _usage_error(str(exc))
     return _finish(args, report)
 
 
@@ -113,8 +124,14 @@ def _options(args: argparse.Namespace) -> Any:
         from uamflight.debug.stall import stall_hook
 
         hook = stall_hook(args.debug_stall_at, args.debug_stall_for)
+    fox = None if args.foxglove is None else (args.foxglove_host, args.foxglove)
     return RunOptions(
-        telemetry=tel, vehicle_id=args.vehicle_id, mcap_path=mcap, service=True, ports_hook=hook
+        telemetry=tel,
+        vehicle_id=args.vehicle_id,
+        mcap_path=mcap,
+        service=True,
+        ports_hook=hook,
+        foxglove=fox,
     )
 
 
@@ -139,6 +156,8 @@ def _run_wire(args: argparse.Namespace) -> int:
         return _usage_error("--gui is not available with --wire")
     if args.speed is not None:
         return _usage_error("--speed is not available with --wire (it flies in real time)")
+    if args.foxglove is not None:
+        return _usage_error("--foxglove is not available with --wire yet: watch its telemetry instead")
     if args.port is not None and not 1024 <= args.port <= 65535:
         return _usage_error("--port must be within 1024..65535")
     from uamflight_sim.wire.run import run_wire

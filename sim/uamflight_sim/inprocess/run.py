@@ -8,6 +8,7 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import json
+import logging
 import math
 from collections.abc import Mapping
 from dataclasses import asdict, dataclass, field
@@ -30,10 +31,13 @@ from uamflight.ports import Clock, Flight
 from uamflight.reasons import Reason
 from uamflight.runtime import PortsHook, fly, open_outputs
 from uamflight.service import Lifecycle
+from uamflight.telemetry.foxglove_live import FoxgloveLive
 from uamflight.telemetry.scene import TrueRoof
 from uamflight_sim.inprocess.backend import SimBackend
 from uamflight_sim.inprocess.sitl import mission_for, override_mission
 from uamflight_sim.scenario import Scenario, load_scenario
+
+logger = logging.getLogger(__name__)
 
 __all__ = [
     "ContactEpisodes",
@@ -127,6 +131,8 @@ class RunOptions:
     # As a service (the CLI, not the campaign's workers): SIGTERM/SIGINT land or stop, sd_notify.
     service: bool = False
     ports_hook: PortsHook | None = None  # wraps the mission's ports (the CLI's hidden debug stall)
+    # A live Foxglove WebSocket view of the run on (host, port); port 0 picks a free one.
+    foxglove: tuple[str, int] | None = None
 
 
 async def _fly(
@@ -169,6 +175,13 @@ async def _fly(
             if life is not None:
                 life.install_signals()
                 stack.callback(life.remove_signals)
+            view = None
+            if options.foxglove is not None:
+                host, port = options.foxglove
+                view = FoxgloveLive(vehicle, host=host, port=port, true_roof=_true_roof(backend))
+                await asyncio.to_thread(view.start)  # raises FoxgloveUnavailable: the caller says why
+                stack.callback(view.stop)
+                logger.warning("foxglove: live view on ws://%s:%d", host, view.port)
             outputs = await open_outputs(
                 mission,
                 stack,
@@ -181,6 +194,7 @@ async def _fly(
                 log_drain_s=120.0,
                 log_metadata={"vehicle": vehicle.name},
                 true_roof=_true_roof(backend),
+                live=view,
             )
             async with asyncio.timeout(max_wall_s):
                 await fly(
