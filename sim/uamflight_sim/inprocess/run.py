@@ -176,9 +176,10 @@ async def _fly(
                 life.install_signals()
                 stack.callback(life.remove_signals)
             view = None
+            true_roof = _true_roof(backend)
             if options.foxglove is not None:
                 host, port = options.foxglove
-                view = FoxgloveLive(vehicle, host=host, port=port, true_roof=_true_roof(backend))
+                view = FoxgloveLive(vehicle, host=host, port=port, true_roof=true_roof)
                 await asyncio.to_thread(view.start)  # raises FoxgloveUnavailable: the caller says why
                 stack.callback(view.stop)
                 logger.warning("foxglove: live view on ws://%s:%d", host, view.port)
@@ -193,7 +194,7 @@ async def _fly(
                 log_queue_depth=2_000_000,
                 log_drain_s=120.0,
                 log_metadata={"vehicle": vehicle.name},
-                true_roof=_true_roof(backend),
+                true_roof=true_roof,
                 live=view,
             )
             async with asyncio.timeout(max_wall_s):
