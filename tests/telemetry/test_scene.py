@@ -178,3 +178,27 @@ def test_the_shipped_layout_names_only_topics_frames_and_fields_the_log_has(vehi
     for value in paths:
         topic, _, field_path = value.partition(".")
         assert topic in TOPICS and _field_exists(TOPICS[topic], field_path), value
+
+
+def test_a_new_flight_starts_the_scene_over(vehicle: VehicleConfig) -> None:
+    """A live view outlives one SITL run: when the flight's time restarts, so do the scene's topics."""
+    from uamflight.telemetry.messages import ContactMsg, StateMsg
+
+    def state(t: float) -> StateMsg:
+        return StateMsg(
+            t_s=t, phase="probe", pos_ned_m=(1, 0, -1.5), vel_ned_m_s=(0, 0, 0), q_wxyz=(1, 0, 0, 0),
+            armed=True, landed=False, mode="offboard", battery_v=24.8, battery_remaining=0.8,
+        )  # fmt: skip
+
+    b = SceneBuilder(vehicle)
+    b.feed("state", state(100.0))
+    touch = ContactMsg(
+        t_s=100.0, arm="left", point_world_m=(1, 0, -1), tau_body_nm=(0.4, 0, 0), angle_deg=3.0
+    )
+    assert b.feed("contact", touch)[0][0] == "/scene/contacts"
+    out = b.feed("state", state(0.01))
+    tf = [m for topic, t, m in out if topic == "/tf"]
+    assert tf and tf[0]["transforms"][0]["timestamp"] == {"sec": 0, "nsec": 10_000_000}
+    assert not [
+        topic for topic, _, _ in out if topic == "/scene/contacts"
+    ]  # the old flight's contact is gone

@@ -52,6 +52,7 @@ COLORS = {
     "path": (0.35, 0.35, 0.40, 1.0),
 }
 LINK_DIAMETER_M = 0.015
+RESTART_S = 5.0  # flight time this far backwards: a new flight, the scene starts over
 PLANE_PATCH_M = 1.2
 ROOF_PATCH_M = 3.0
 
@@ -161,14 +162,15 @@ class SceneBuilder:
         self._tf_period = tf_period_s
         self._scene_period = scene_period_s
         self._true_roof = true_roof
-        self._next_tf = -math.inf
-        self._next_scene = -math.inf
-        self._next_path = -math.inf
-        self._next_path_out = -math.inf
         self._path_every = path_every_s
         self._path_period = path_period_s
-        self._joints: dict[str, tuple[float, float, float]] = {s: (0.0, 0.0, 0.0) for s in SIDES}
         self._path: deque[Json] = deque(maxlen=path_points)  # Point3 dicts, world_ned
+        self._reset()
+
+    def _reset(self) -> None:
+        self._next_tf = self._next_scene = self._next_path = self._next_path_out = -math.inf
+        self._joints: dict[str, tuple[float, float, float]] = {s: (0.0, 0.0, 0.0) for s in SIDES}
+        self._path.clear()
         self._contacts: list[Json] = []
         self._plane: Json | None = None
         self._landing: Json | None = None
@@ -179,6 +181,8 @@ class SceneBuilder:
         if topic not in _FED:  # the raw streams, a thousand a second: nothing to build
             return []
         out: list[tuple[str, float, Json]] = []
+        if msg.t_s < self._now - RESTART_S:  # a new flight (a live view outlives one SITL run)
+            self._reset()
         # Events carry their own (earlier) time: stamp what they cause with the latest flight time seen,
         # so every scene topic stays ordered in time.
         t = self._now = max(self._now, msg.t_s)
