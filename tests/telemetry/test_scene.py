@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import importlib.util
 import json
 import math
 from collections import defaultdict
@@ -131,6 +132,11 @@ def test_a_sitl_flight_log_holds_the_whole_scene(tmp_path: Path) -> None:
     tilt = math.degrees(math.acos(abs(float(_matrix(q)[2, 2]))))
     assert abs(tilt - report.summary["true_incline_deg"]) < 1e-6
     assert log["/scene/landing"] and log["/scene/vehicle"][0][1]["entities"]
+    if importlib.util.find_spec("matplotlib") is not None:  # the still of the same scene draws
+        from uamflight.scene_figure import scene_figure
+
+        png = scene_figure(path, tmp_path / "scene.png")
+        assert png.stat().st_size > 20_000
     path_entity = log["/scene/path"][-1][1]["entities"][0]
     assert path_entity["frame_id"] == "world_ned" and len(path_entity["lines"][0]["points"]) >= 4.5 * sim_s
 
@@ -202,3 +208,18 @@ def test_a_new_flight_starts_the_scene_over(vehicle: VehicleConfig) -> None:
     assert not [
         topic for topic, _, _ in out if topic == "/scene/contacts"
     ]  # the old flight's contact is gone
+
+
+def test_the_scene_still_needs_a_log_with_a_scene(tmp_path: Path) -> None:
+    pytest.importorskip("matplotlib")
+    from uamflight.scene_figure import SceneLogError, scene_figure
+    from uamflight.telemetry.log import FlightLog
+
+    with FlightLog(tmp_path / "old.mcap") as log:  # a log without the scene (written before it existed)
+        log.write_gyro(1.0, (0.0, 0.0, 0.0))
+    with pytest.raises(SceneLogError, match="no 3-D scene"):
+        scene_figure(tmp_path / "old.mcap", tmp_path / "x.png")
+    (tmp_path / "junk.mcap").write_bytes(b"not an mcap file")
+    with pytest.raises(SceneLogError, match="not a readable flight log"):
+        scene_figure(tmp_path / "junk.mcap", tmp_path / "x.png")
+    assert not (tmp_path / "x.png").exists()
