@@ -51,18 +51,6 @@ def run(args: argparse.Namespace) -> int:
     if args.foxglove is not None and not 0 <= args.foxglove <= 65535:
         print("uamflight monitor: error: --foxglove must be within 0..65535 (a TCP port)", file=sys.stderr)
         return 2
-    live = None
-    if args.foxglove is not None:
-        from uamflight.config import CONFIG_DIR, load_vehicle
-        from uamflight.errors import ConfigError
-        from uamflight.telemetry.foxglove_live import FoxgloveLive, FoxgloveUnavailable
-
-        try:
-            vehicle = load_vehicle(args.vehicle_config or CONFIG_DIR / "vehicle.yaml")
-            live = FoxgloveLive(vehicle, host=args.foxglove_host, port=args.foxglove).start()
-        except (ConfigError, FoxgloveUnavailable) as exc:
-            print(f"uamflight monitor: error: {exc}", file=sys.stderr)
-            return 2
     from uamflight.groundstation.monitor import run_monitor
     from uamflight.telemetry.ground import GroundStationConfig
     from uamflight.telemetry.session import read_secret
@@ -74,6 +62,18 @@ def run(args: argparse.Namespace) -> int:
         ground_station_id=args.gs_id,
         token=read_secret(str(args.token_file)) if args.token_file else None,
     )
+    live = None  # opened last: a bad argument above leaves no server behind
+    if args.foxglove is not None:
+        from uamflight.config import CONFIG_DIR, load_vehicle
+        from uamflight.errors import ConfigError
+        from uamflight.telemetry.foxglove_live import FoxgloveLive, FoxgloveUnavailable
+
+        try:
+            vehicle = load_vehicle(args.vehicle_config or CONFIG_DIR / "vehicle.yaml")
+            live = FoxgloveLive(vehicle, host=args.foxglove_host, port=args.foxglove).start()
+        except (ConfigError, FoxgloveUnavailable) as exc:
+            print(f"uamflight monitor: error: {exc}", file=sys.stderr)
+            return 2
     try:
         return asyncio.run(run_monitor(args.vehicle, cfg, args.refresh_hz, live))
     finally:
