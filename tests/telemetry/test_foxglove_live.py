@@ -8,6 +8,8 @@ import asyncio
 import json
 import threading
 
+import pytest
+
 from uamflight.config import ARM_SIDES, VehicleConfig
 from uamflight.telemetry.foxglove_live import FoxgloveLive
 from uamflight.telemetry.ground import GroundStation
@@ -57,3 +59,28 @@ def test_the_ground_bridges_the_vehicles_telemetry_into_foxglove(
         while frame != WORLD:
             frame = by_child[frame]["parent_frame_id"]
     assert live.errors == 0 and live.dropped == 0
+
+
+def test_without_the_sdk_the_view_says_how_to_get_it(
+    vehicle: VehicleConfig, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import sys
+
+    from uamflight.telemetry.foxglove_live import FoxgloveUnavailable
+
+    monkeypatch.setitem(sys.modules, "foxglove", None)  # as if foxglove-sdk were not installed
+    with pytest.raises(FoxgloveUnavailable, match=r"pip install 'uamflight\[foxglove\]'"):
+        FoxgloveLive(vehicle, port=0).start()
+
+
+def test_a_taken_port_is_a_clear_error(vehicle: VehicleConfig) -> None:
+    import socket
+
+    from uamflight.telemetry.foxglove_live import FoxgloveUnavailable
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        s.listen()
+        port = s.getsockname()[1]
+        with pytest.raises(FoxgloveUnavailable, match=f"cannot serve Foxglove on 127.0.0.1:{port}"):
+            FoxgloveLive(vehicle, port=port).start()
