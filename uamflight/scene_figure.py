@@ -7,6 +7,7 @@ uamflight.telemetry.scene), in the panel's z-up `world` frame: the vehicle and i
 
 from __future__ import annotations
 
+import json
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -20,7 +21,6 @@ from uamflight.plots import pyplot
 from uamflight.telemetry.scene import SCENE_TOPICS, WORLD, WORLD_NED
 
 Json = dict[str, Any]
-_ENU_NED = np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])
 
 
 class SceneLogError(ValueError):
@@ -40,7 +40,7 @@ def read_scene(path: str | Path) -> SceneLog:
             for _schema, channel, message in NonSeekingReader(f).iter_messages(
                 topics=list(SCENE_TOPICS), log_time_order=False
             ):
-                data = _loads(message.data)
+                data = json.loads(message.data)
                 if channel.topic == "/tf":
                     out.tf.append((message.log_time * 1e-9, data["transforms"]))
                 else:
@@ -50,13 +50,6 @@ def read_scene(path: str | Path) -> SceneLog:
                 raise SceneLogError(f"{path}: not a readable flight log: {exc}") from exc
     if not out.tf:
         raise SceneLogError(f"{path}: no /tf messages: no 3-D scene in this log")
-    return out
-
-
-def _loads(data: bytes) -> Json:
-    import json
-
-    out: Json = json.loads(data)
     return out
 
 
