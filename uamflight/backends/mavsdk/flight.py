@@ -229,7 +229,7 @@ class MavsdkFlight(TelemetryStore):
                 stopped.append(name)
             except FlightError as exc:
                 # refused (UNSUPPORTED: this autopilot has no such stream) or no answer: it may still stream
-                (unanswered if "no answer" in str(exc) else not_streamed).append(name)
+                (unanswered if isinstance(exc.__cause__, TimeoutError) else not_streamed).append(name)
         self.stats.streams_stopped = tuple(stopped)
         log.info(
             "streams stopped: %s; not streamed here: %s; no answer: %s",
