@@ -25,7 +25,6 @@ from uamflight.mission.status import (
 )
 from uamflight.ports import ArmsSample, GyroSample, MotorSample
 from uamflight.telemetry.messages import (
-    ArmsMsg,
     CommandReply,
     ContactMsg,
     DetectorMsg,
@@ -33,10 +32,10 @@ from uamflight.telemetry.messages import (
     LandingMsg,
     LogMsg,
     Msg,
-    ObserverMsg,
-    StateMsg,
+    StreamsSample,
     StrokeMsg,
     SurfaceMsg,
+    stream_messages,
 )
 
 if TYPE_CHECKING:
@@ -104,11 +103,11 @@ class MissionTelemetry:
         )
 
     # --- sampling ----------------------------------------------------------------------------------
-    def _emit(self, topic: str, msg: Msg) -> None:
+    def _emit(self, topic: str, msg: Msg, *, log: bool = True) -> None:
         try:
             if self._pub is not None:
                 self._pub.publish(topic, msg)
-            if self._log is not None:
+            if log and self._log is not None:
                 self._log.write(topic, msg)
             if self._live is not None:
                 self._live.write(topic, msg)
@@ -116,15 +115,22 @@ class MissionTelemetry:
             self.errors += 1
             logger.exception("telemetry tap: %s dropped", topic)
 
+    def _write_log(self, topic: str, record: StreamsSample) -> None:
+        assert self._log is not None
+        try:
+            self._log.write(topic, record)
+        except Exception:
+            self.errors += 1
+            logger.exception("flight log tap: %s dropped", topic)
+
     def _raw(self, sample: object) -> None:
         log = self._log
         if log is None:
             return
         try:
-            # The frozen samples themselves: the writer thread encodes them (telemetry.log_encode).
+            # The frozen samples themselves: the log's writer process encodes them (telemetry.log_encode).
             if isinstance(sample, GyroSample):
-                log.write("raw/gyro", sample)
-                log.write("raw/pose", self._flight.state())
+                log.write_gyro_pose(sample, self._flight.state())
             elif isinstance(sample, MotorSample):
                 log.write("raw/motors", sample)
             elif isinstance(sample, ArmsSample):
@@ -145,7 +151,7 @@ class MissionTelemetry:
 
     def sample(self) -> None:
         """One sampling step: streams at their rates, the events since the last step."""
-        status = self._m.status()
+        status = self._m.status(counters=False)
         t = status.t_s
         events = self._events.drain()
         if self._events.dropped != self._events_dropped:
@@ -154,21 +160,20 @@ class MissionTelemetry:
         for ev in events:
             if isinstance(ev, PhaseBegan):
                 self._emit("log", LogMsg(t_s=t, level="info", text=f"phase {ev.name}"))
-        # Stamped with the sampling time (the estimate itself updates at the autopilot's 50 Hz), so the
-        # publisher's rate limit sees an even stream.
-        state = StateMsg.from_vehicle_state(status.vehicle, status.phase)
-        self._emit("state", state.model_copy(update={"t_s": t}))
-        self._emit(
-            "observer",
-            ObserverMsg.model_construct(
-                t_s=t,
-                tau_body_nm=status.tau_body_nm,
-                threshold_nm=self._threshold,
-                armed=status.detector_armed,
-            ),
+        streams = StreamsSample(
+            t_s=t,
+            phase=status.phase,
+            vehicle=status.vehicle,
+            tau_body_nm=status.tau_body_nm,
+            threshold_nm=self._threshold,
+            detector_armed=status.detector_armed,
+            arms=status.arms,
         )
-        if status.arms is not None:
-            self._emit("arms", ArmsMsg.from_sample(status.arms))
+        if self._log is not None:
+            self._write_log("streams", streams)  # the log's writer process makes the three messages
+        if self._pub is not None or self._live is not None:
+            for topic, msg in stream_messages(streams):
+                self._emit(topic, msg, log=False)
         for ev in events:
             self._event(t, ev)
 

@@ -12,7 +12,16 @@ from uamflight.errors import MissionAborted
 from uamflight.mission.runner import Mission
 from uamflight.reasons import Reason
 from uamflight.runtime import Outputs, fly
-from uamflight.telemetry.messages import ContactMsg, LandingMsg, LogMsg, Msg, StateMsg, SurfaceMsg
+from uamflight.telemetry.messages import (
+    ContactMsg,
+    LandingMsg,
+    LogMsg,
+    Msg,
+    StateMsg,
+    StreamsSample,
+    SurfaceMsg,
+    stream_messages,
+)
 from uamflight.telemetry_feed import MissionTelemetry
 
 
@@ -21,14 +30,21 @@ class Stats:
 
 
 class RecordingLog:
-    """The FlightLog's write side: every message kept."""
+    """The FlightLog's write side: every message kept (a streams sample as the messages its writer
+    process makes of it)."""
 
     def __init__(self) -> None:
         self.stats = Stats()
         self.written: list[tuple[str, Msg]] = []
 
-    def write(self, topic: str, msg: Msg) -> None:
-        self.written.append((topic, msg))
+    def write(self, topic: str, msg: Msg | StreamsSample) -> None:
+        if isinstance(msg, StreamsSample):
+            self.written.extend(stream_messages(msg))
+        else:
+            self.written.append((topic, msg))
+
+    def write_gyro_pose(self, gyro: object, pose: object) -> None:
+        self.written += [("raw/gyro", cast(Msg, gyro)), ("raw/pose", cast(Msg, pose))]
 
     def topic(self, name: str) -> list[Any]:
         return [m for t, m in self.written if t == name]

@@ -1,11 +1,13 @@
-"""The MCAP flight log: round trip of every topic, and a log cut by SIGKILL."""
+"""The MCAP flight log: round trip of every topic, a log whose app or writer was SIGKILLed."""
 
 from __future__ import annotations
 
+import os
 import signal
 import subprocess
 import sys
 import textwrap
+import time
 from pathlib import Path
 
 from uamflight.telemetry.log import FlightLog, read_log
@@ -57,7 +59,7 @@ def test_every_written_message_is_in_the_log(tmp_path: Path) -> None:
         assert abs(got.t_s - msg.t_s) < 1e-9
 
 
-_WRITER = textwrap.dedent(
+_APP = textwrap.dedent(
     """
     import sys, time
     from uamflight.telemetry.log import FlightLog
@@ -69,29 +71,56 @@ _WRITER = textwrap.dedent(
         log.write("raw/gyro", GyroMsg.model_construct(t_s=k * 0.004, w_body_rad_s=(float(k), 0.0, 0.0)))
         k += 1
         if k % 50 == 0:
-            print(log.stats.flushed, flush=True)
+            print(log.writer_pid, log.stats.flushed, flush=True)
             time.sleep(0.005)
     """
 )
 
 
+def _app_until_flushed(path: Path, n: int) -> tuple[subprocess.Popen[str], int, int]:
+    """The app above, run until its writer reports n records in finished chunks: (app, writer pid, n)."""
+    proc = subprocess.Popen([sys.executable, "-c", _APP, str(path)], stdout=subprocess.PIPE, text=True)
+    assert proc.stdout is not None
+    pid = flushed = 0
+    for line in proc.stdout:
+        pid, flushed = (int(x) for x in line.split())
+        if flushed >= n:
+            break
+    return proc, pid, flushed
+
+
+def _gyro_xs(path: Path) -> tuple[list[float], bool]:
+    contents = read_log(path)
+    return [m.data["w_body_rad_s"][0] for m in contents.messages], contents.truncated
+
+
+def test_log_of_a_sigkilled_app_is_finished_by_its_writer(tmp_path: Path) -> None:
+    """The writer is its own process: the app's death is EOF to it, and it writes the summary and the
+    footer after the last record it was handed."""
+    path = tmp_path / "app-killed.mcap"
+    proc, _pid, flushed = _app_until_flushed(path, 2000)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait(10)
+    assert flushed >= 2000, "writer never flushed"
+    deadline = time.monotonic() + 20.0
+    while (truncated := _gyro_xs(path)[1]) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert not truncated, "the writer did not finish the file after the app died"
+    xs, _ = _gyro_xs(path)
+    assert len(xs) >= flushed and xs == [float(k) for k in range(len(xs))]
+
+
 def test_log_of_a_sigkilled_writer_reads_up_to_its_last_chunk(tmp_path: Path) -> None:
-    path = tmp_path / "killed.mcap"
-    proc = subprocess.Popen([sys.executable, "-c", _WRITER, str(path)], stdout=subprocess.PIPE, text=True)
-    flushed = 0
+    path = tmp_path / "writer-killed.mcap"
+    proc, pid, flushed = _app_until_flushed(path, 2000)
     try:
-        assert proc.stdout is not None
-        for line in proc.stdout:
-            flushed = int(line)
-            if flushed >= 2000:
-                break
+        os.kill(pid, signal.SIGKILL)
     finally:
         proc.send_signal(signal.SIGKILL)
         proc.wait(10)
     assert flushed >= 2000, "writer never flushed"
-    contents = read_log(path)
-    assert contents.truncated  # no summary, no footer
-    xs = [m.data["w_body_rad_s"][0] for m in contents.messages]
+    xs, truncated = _gyro_xs(path)
+    assert truncated  # no summary, no footer
     # Everything in finished chunks is there, in order, with nothing missing before it.
     assert len(xs) >= flushed
     assert xs == [float(k) for k in range(len(xs))]
@@ -145,3 +174,42 @@ def test_raw_samples_are_logged_as_their_messages_would_be(tmp_path: Path) -> No
             log.write(topic[type(sample)], sample)  # type: ignore[arg-type]
     got = read_log(path).messages
     assert [m.data for m in got] == [json.loads(msg.model_dump_json()) for _, msg in cases]  # type: ignore[attr-defined]
+
+
+def test_a_writer_behind_drops_the_oldest_records_whole_frames_and_counts_them(tmp_path: Path) -> None:
+    """The writer stopped (SIGSTOP): the pipe fills, then the frames wait here up to queue_depth records;
+    beyond that the oldest frames go, counted, and write() never blocks the loop. What is kept arrives in
+    order, the newest records among it."""
+    path = tmp_path / "behind.mcap"
+    n = 60_000
+    log = FlightLog(path, queue_depth=2_000, batch_records=100)
+    log.start()
+    pid = log.writer_pid
+    assert pid is not None
+    os.kill(pid, signal.SIGSTOP)
+    try:
+        refused = sum(not log.write_gyro(k * 0.004, (float(k), 0.0, 0.0)) for k in range(n))
+    finally:
+        os.kill(pid, signal.SIGCONT)
+    log.stop(timeout_s=60.0)
+    assert refused > 0 and log.stats.dropped > 0 and log.stats.writer_lost == 0
+    xs, truncated = _gyro_xs(path)
+    assert not truncated and len(xs) == n - log.stats.dropped
+    assert xs == sorted(xs) and xs[-1] == float(n - 1)
+    assert log.stats.dropped % 100 == 0  # whole frames: no half-sent frame was cut
+
+
+def test_a_dead_writer_ends_the_log_quietly_and_counts_what_it_lost(tmp_path: Path) -> None:
+    path = tmp_path / "dead.mcap"
+    log = FlightLog(path, batch_records=50)
+    log.start()
+    for k in range(200):
+        log.write_gyro(k * 0.004, (0.0, 0.0, 0.0))
+    pid = log.writer_pid
+    assert pid is not None
+    os.kill(pid, signal.SIGKILL)
+    for k in range(200, 20_000):  # no exception on the control path
+        log.write_gyro(k * 0.004, (0.0, 0.0, 0.0))
+    log.stop(timeout_s=10.0)
+    assert log.stats.writer_lost > 0
+    assert log.stats.writer_lost + log.stats.dropped + len(_gyro_xs(path)[0]) <= 20_000

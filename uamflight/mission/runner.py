@@ -117,7 +117,9 @@ class Mission:
     def vehicle(self) -> VehicleConfig:
         return self._vehicle
 
-    def status(self) -> MissionStatus:
+    def status(self, *, counters: bool = True) -> MissionStatus:
+        """`counters=False`: without the pipeline's counters (their latency quantiles are the dearest part
+        of a snapshot, and the 100 Hz telemetry sampling does not show them)."""
         res, p, g = self.record.result, self.pipeline, self.io.guidance
         return MissionStatus(
             t_s=self.io.clock.now(),
@@ -133,7 +135,7 @@ class Mission:
             arms=p.last_arms,
             contacts=len(res.contacts),
             rejected=len(res.rejected),
-            counters=p.counters(),
+            counters=p.counters() if counters else {},
         )
 
     def events(self, maxlen: int = EVENT_QUEUE_SIZE) -> EventQueue:

@@ -1,51 +1,103 @@
 """The flight log: an MCAP file with one JSON-schema channel per topic (telemetry and raw inputs).
 
-Writing is off the control path: `write()` is a bounded hand-off (drop-oldest, drops counted) to a daemon
-writer thread that encodes and appends in batches: it wakes every `batch_wait_s` or when `wake_batch`
-messages are queued, not per message (a thread wake-up per message, about 700 a second in flight).
-The file is made to survive SIGKILL up to its last chunk: chunks are small, every finished chunk is
-flushed to the kernel at once (it then survives the process) and the writer also closes the open chunk
-within `flush_interval_s` when the stream is slow. A killed log has no summary or footer;
-`read_log` reads it sequentially and stops at the first incomplete record.
+Writing is off the control loop's interpreter: `write()` appends the record to a batch; every
+`batch_records` records the batch is pickled (about 1.5 us a record) and written, without blocking, down
+a pipe to the writer process (`uamflight.telemetry.log_writer`), which encodes the records, builds the 3-D
+scene and appends them to the file this process opened. No thread of ours runs here: a sender thread
+took the interpreter's lock from the loop for four times its own work (measured, issue #20), the
+thread-based writer before it made a SITL run 2.2x slower. When the pipe is full the frames wait here,
+`queue_depth` records at most, the oldest dropped first and counted.
+
+A log survives its app: when this process dies, the writer reads EOF and finishes the file (summary and
+footer) with every frame it got; what is lost is the open batch (under `batch_records`). A SIGKILL of the
+writer itself leaves the file readable up to its last chunk; `read_log` reads it sequentially and stops
+at the first incomplete record.
 """
 
 from __future__ import annotations
 
 import contextlib
+import copyreg
+import dataclasses
+import fcntl
+import io
 import json
 import logging
-import math
+import operator
+import os
+import pickle
+import select
+import subprocess
+import sys
 import threading
+import time
 from collections import deque
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import IO, TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any
 
 from mcap.reader import NonSeekingReader
-from mcap.writer import CompressionType, Writer
 
-from uamflight.osthread import name_this_thread
-from uamflight.ports import ArmsSample, GyroSample, MotorSample, VehicleState
-from uamflight.telemetry.log_encode import encode
-from uamflight.telemetry.messages import RAW_TOPICS, TOPICS, GyroMsg, MotorsMsg, Msg, PoseMsg
+from uamflight.ports import ArmsSample, GyroSample, JointState, MotorSample, VehicleState
+from uamflight.telemetry.log_writer import FRAME_HEADER, GYRO_AND_POSE, PROFILE, WriterSetup
+from uamflight.telemetry.messages import GyroMsg, MotorsMsg, Msg, PoseMsg, StreamsSample
 
 if TYPE_CHECKING:
     from uamflight.telemetry.scene import SceneBuilder
 
 logger = logging.getLogger(__name__)
-PROFILE = "uamflight"
-#: What a record is queued as: a telemetry message, or a port sample for a raw topic (log_encode).
-Record = Msg | GyroSample | MotorSample | ArmsSample | VehicleState
+__all__ = ["PROFILE", "FlightLog", "LogContents", "LogStats", "LoggedMessage", "iter_log", "read_log"]
+#: What a record is queued as: a telemetry message, a port sample for a raw topic (log_encode) or a
+#: sample of the streams (the writer makes their messages).
+Record = (
+    Msg
+    | GyroSample
+    | MotorSample
+    | ArmsSample
+    | VehicleState
+    | StreamsSample
+    | tuple[GyroSample, VehicleState]
+)
+_PIPE_BYTES = 1 << 20  # asked of the kernel for the pipe (Linux's default ceiling); 64 KiB if refused
+_F_SETPIPE_SZ = 1031
+
+
+def _by_fields(cls: type) -> Callable[[Any], tuple[type, tuple[Any, ...]]]:
+    get = operator.attrgetter(*(f.name for f in dataclasses.fields(cls)))
+    return lambda obj: (cls, get(obj))
+
+
+# A frozen slotted dataclass pickles through a Python-level __getstate__ (3.4 us a record over a
+# mission's mix); rebuilt from its fields in order, 0.9 us. This is the sender's time under the GIL.
+_REDUCERS = copyreg.dispatch_table.copy()
+_REDUCERS.update(
+    {
+        cls: _by_fields(cls)
+        for cls in (GyroSample, MotorSample, VehicleState, ArmsSample, JointState, StreamsSample)
+    }
+)
+
+
+class LogWriterError(OSError):
+    """The writer process could not be started."""
 
 
 @dataclass
 class LogStats:
     queued: int = 0
-    written: int = 0
-    dropped: int = 0
-    flushed: int = 0  # messages inside chunks that are already in the file
+    written: int = 0  # the writer's figures, as it last reported them
+    dropped: int = 0  # records dropped here: the writer fell behind by more than queue_depth
+    flushed: int = 0  # records inside chunks that are already in the file
     errors: int = 0
+    writer_lost: int = 0  # records not handed over because the writer process had died
+
+
+@dataclass
+class _Frame:
+    data: memoryview
+    records: int
+    sent: int = 0  # bytes of it already in the pipe
 
 
 class FlightLog:
@@ -59,62 +111,104 @@ class FlightLog:
         queue_depth: int = 16_384,
         flush_interval_s: float = 0.5,
         batch_wait_s: float = 0.1,
-        wake_batch: int = 512,
+        batch_records: int = 256,
         metadata: dict[str, str] | None = None,
         scene: SceneBuilder | None = None,
     ) -> None:
-        """`scene`: also write the Foxglove 3-D scene (`/tf`, `/scene/*`), built on the writer thread."""
+        """`scene`: also write the Foxglove 3-D scene (`/tf`, `/scene/*`), built in the writer process;
+        `batch_wait_s` and `flush_interval_s` pace the writer (its idle cycle, its open chunk's age)."""
         self.path = Path(path)
-        self._scene = scene
-        self._chunk_size = chunk_size_bytes
-        self._flush_interval_s = flush_interval_s
-        self._batch_wait_s = min(batch_wait_s, flush_interval_s)
-        self._wake_batch = max(1, min(wake_batch, queue_depth // 4))
-        self._metadata = dict(metadata or {})
-        self._queue: deque[tuple[str, Record]] = deque(maxlen=queue_depth)
-        self._lock = threading.Lock()
-        self._wake = threading.Event()
-        self._stopping = threading.Event()
-        self._thread: threading.Thread | None = None
-        self._file: IO[bytes] | None = None
-        self._writer: Writer | None = None
-        self._channels: dict[str, int] = {}
-        self.stats = LogStats()
+        self._setup = WriterSetup(
+            chunk_size_bytes=chunk_size_bytes,
+            flush_interval_s=flush_interval_s,
+            batch_wait_s=min(batch_wait_s, flush_interval_s),
+            metadata=dict(metadata or {}),
+            scene=scene,
+        )
+        self._depth = max(1, queue_depth)
+        self._batch_records = max(1, min(batch_records, self._depth // 4 or 1))
+        self._batch: list[tuple[str, Record]] = []
+        self._frames: deque[_Frame] = deque()
+        self._waiting = 0  # records in self._frames
+        self._lock = threading.Lock()  # write() is the loop's; the lock keeps a second caller safe
+        self._proc: subprocess.Popen[bytes] | None = None
+        self._fd = -1  # the pipe to the writer (non-blocking)
+        self._report_fd = -1
+        self._report_tail = b""
+        self._lost = False
+        self._stats = LogStats()
+
+    @property
+    def stats(self) -> LogStats:
+        self._read_reports()
+        return self._stats
+
+    @property
+    def writer_pid(self) -> int | None:
+        return self._proc.pid if self._proc is not None else None
 
     def start(self) -> None:
-        if self._thread is not None:
+        """Open the file (OSError here: not writable) and start the writer process."""
+        if self._proc is not None:
             return
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        # Buffered (mcap's Writer mis-writes to a raw unbuffered file); the writer thread flushes the
-        # buffer to the OS after every finished chunk, so a SIGKILL loses at most the open chunk.
-        self._file = open(self.path, "wb")  # noqa: SIM115 - owned until stop()
-        self._writer = Writer(self._file, chunk_size=self._chunk_size, compression=CompressionType.ZSTD)
-        self._writer.start(profile=PROFILE, library="uamflight")
-        if self._metadata:
-            self._writer.add_metadata("uamflight", self._metadata)
-        for topic, model in {**TOPICS, **RAW_TOPICS}.items():
-            self._channel(topic, model)
-        if self._scene is not None:
-            self._scene_channels()
-        # Header, schemas and channels are readable even if we die right now.
-        self._writer.flush()  # type: ignore[no-untyped-call]
-        self._stopping.clear()
-        self._thread = threading.Thread(target=self._run, name=f"flightlog[{self.path.name}]", daemon=True)
-        self._thread.start()
+        fd = os.open(self.path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o644)
+        try:
+            cmd = [sys.executable, "-m", "uamflight.telemetry.log_writer", str(fd)]
+            # A session of its own: a Ctrl-C in the terminal must not cut the log (it ends at EOF).
+            proc = subprocess.Popen(
+                cmd, stdin=subprocess.PIPE, stdout=subprocess.PIPE, pass_fds=(fd,), start_new_session=True
+            )
+        except OSError as exc:
+            raise LogWriterError(f"cannot start the flight log writer ({sys.executable}): {exc}") from exc
+        finally:
+            os.close(fd)  # the writer has its own copy
+        assert proc.stdin is not None and proc.stdout is not None
+        self._proc = proc
+        self._fd, self._report_fd = proc.stdin.fileno(), proc.stdout.fileno()
+        with contextlib.suppress(OSError):  # a bigger pipe absorbs the writer's start-up
+            fcntl.fcntl(self._fd, _F_SETPIPE_SZ, _PIPE_BYTES)
+        os.set_blocking(self._fd, False)
+        os.set_blocking(self._report_fd, False)
+        self._queue_frame(self._setup, 0)
+        self._pump()
 
     def stop(self, timeout_s: float = 5.0) -> None:
-        """Write everything queued, the summary and the footer; close the file."""
-        thread, self._thread = self._thread, None
-        if thread is None:
+        """Hand over everything queued; wait (up to timeout_s) for the writer to finish the file."""
+        proc = self._proc
+        if proc is None:
             return
-        self._stopping.set()
-        self._wake.set()
-        thread.join(timeout_s)
-        if self._writer is not None:
-            self._writer.finish()  # type: ignore[no-untyped-call]
-        if self._file is not None:
-            self._file.close()
-        self._writer, self._file = None, None
+        deadline = time.monotonic() + timeout_s  # a wall-clock bound on a real process, in any sim
+        with self._lock:
+            self._seal()
+        while self._frames and not self._lost:
+            left = deadline - time.monotonic()
+            if left <= 0.0:
+                break
+            select.select([], [self._fd], [], left)
+            with self._lock:
+                self._pump()
+        if self._frames:
+            self._count_lost("did not take the last %d records in time")
+        assert proc.stdin is not None
+        with contextlib.suppress(OSError):
+            proc.stdin.close()  # EOF: the writer finishes the file
+        try:
+            proc.wait(max(0.1, deadline - time.monotonic()))
+        except subprocess.TimeoutExpired:
+            logger.error("flight log: the writer did not finish %s in %.0f s; killed", self.path, timeout_s)  # noqa: TRY400
+            proc.kill()
+            proc.wait()
+        for _ in range(1000):  # the writer has exited: its reports end at EOF
+            if self._report_fd < 0:
+                break
+            self._read_reports()
+        if proc.stdout is not None:
+            proc.stdout.close()
+        self._report_fd = -1
+        if proc.returncode != 0:
+            logger.error("flight log: the writer of %s ended with status %s", self.path, proc.returncode)
+        self._proc = None
 
     def __enter__(self) -> FlightLog:
         self.start()
@@ -126,18 +220,22 @@ class FlightLog:
     # --- the control path ------------------------------------------------------------------------------
 
     def write(self, topic: str, msg: Record) -> bool:
-        """Queue one message (or, on a raw topic, the port sample itself: it is encoded on the writer
-        thread); False when the queue was full and the oldest message was dropped."""
+        """Queue one record (a message, a port sample on a raw topic, a streams sample: the writer
+        encodes them); False when the writer is behind and older records were dropped for it."""
         with self._lock:
-            full = len(self._queue) == self._queue.maxlen
-            if full:
-                self.stats.dropped += 1
-            self._queue.append((topic, msg))
-            self.stats.queued += 1
-            wake = len(self._queue) >= self._wake_batch
-        if wake and not self._wake.is_set():
-            self._wake.set()
-        return not full
+            batch = self._batch
+            batch.append((topic, msg))
+            self._stats.queued += 1
+            if len(batch) < self._batch_records:
+                return True
+            dropped = self._stats.dropped
+            self._seal()
+            self._pump()
+            return self._stats.dropped == dropped
+
+    def write_gyro_pose(self, gyro: GyroSample, pose: VehicleState) -> bool:
+        """A gyro sample and the pose read beside it: one record here, the two raw records in the file."""
+        return self.write(GYRO_AND_POSE, (gyro, pose))
 
     def write_gyro(self, t_s: float, w_body_rad_s: tuple[float, float, float]) -> bool:
         return self.write("raw/gyro", GyroMsg.model_construct(t_s=t_s, w_body_rad_s=w_body_rad_s))
@@ -148,84 +246,81 @@ class FlightLog:
     def write_pose(self, msg: PoseMsg) -> bool:
         return self.write("raw/pose", msg)
 
-    # --- writer thread ---------------------------------------------------------------------------------
+    # --- frames (under the lock) -----------------------------------------------------------------------
 
-    def _channel(self, topic: str, model: type[Msg]) -> int:
-        ch = self._channels.get(topic)
-        if ch is None:
-            assert self._writer is not None
-            schema = json.dumps(model.model_json_schema()).encode()
-            sid = self._writer.register_schema(name=model.__name__, encoding="jsonschema", data=schema)
-            ch = self._writer.register_channel(topic=topic, message_encoding="json", schema_id=sid)
-            self._channels[topic] = ch
-        return ch
+    def _queue_frame(self, obj: object, records: int) -> None:
+        buf = io.BytesIO()
+        buf.write(FRAME_HEADER.pack(0))
+        pickler = pickle.Pickler(buf, protocol=pickle.HIGHEST_PROTOCOL)
+        pickler.dispatch_table = _REDUCERS
+        pickler.dump(obj)
+        data = buf.getbuffer()
+        FRAME_HEADER.pack_into(data, 0, len(data) - FRAME_HEADER.size)
+        self._frames.append(_Frame(data, records))
+        self._waiting += records
 
-    def _scene_channels(self) -> None:
-        from uamflight.telemetry.foxglove_schemas import SCHEMAS
-        from uamflight.telemetry.scene import SCENE_TOPICS
+    def _seal(self) -> None:
+        if self._batch and not self._lost:
+            self._queue_frame(self._batch, len(self._batch))
+            self._batch = []
+            # Behind by more than the depth: drop whole frames, oldest first, never one half sent.
+            frames = self._frames
+            while self._waiting > self._depth and len(frames) > 1:
+                k = 1 if frames[0].sent else 0
+                old = frames[k]
+                del frames[k]
+                self._waiting -= old.records
+                self._stats.dropped += old.records
+        elif self._lost:
+            self._stats.writer_lost += len(self._batch)
+            self._batch = []
 
-        assert self._writer is not None
-        ids: dict[str, int] = {}
-        for topic, name in SCENE_TOPICS.items():
-            if name not in ids:
-                data = json.dumps(SCHEMAS[name]).encode()
-                ids[name] = self._writer.register_schema(name=name, encoding="jsonschema", data=data)
-            self._channels[topic] = self._writer.register_channel(
-                topic=topic, message_encoding="json", schema_id=ids[name]
-            )
+    def _pump(self) -> None:
+        """Write frames until the pipe is full (never blocks); read the writer's reports."""
+        frames, fd = self._frames, self._fd
+        try:
+            while frames:
+                f = frames[0]
+                f.sent += os.write(fd, f.data[f.sent :])
+                if f.sent < len(f.data):
+                    break
+                frames.popleft()
+                self._waiting -= f.records
+        except BlockingIOError:
+            pass
+        except OSError as exc:  # EPIPE: the writer is gone
+            self._lost = True
+            logger.error("flight log: the writer of %s is gone (%s); logging stops", self.path, exc)  # noqa: TRY400
+            self._count_lost("")
+        self._read_reports()
 
-    def _take_all(self) -> deque[tuple[str, Record]]:
-        with self._lock:
-            batch, self._queue = self._queue, deque(maxlen=self._queue.maxlen)
-        return batch
+    def _count_lost(self, why: str) -> None:
+        n = self._waiting
+        self._stats.writer_lost += n
+        self._frames.clear()
+        self._waiting = 0
+        if why and n:
+            logger.error("flight log: the writer of %s " + why, self.path, n)
 
-    def _add(self, channel: int, t_s: float, data: str, pending: int) -> int:
-        """Append one record (the writer thread); the count of records not yet in a finished chunk."""
-        assert self._writer is not None and self._file is not None
-        f = self._file
-        t_ns = max(0, round(t_s * 1e9))  # as the scene stamps its headers
-        before = f.tell()
-        self._writer.add_message(channel, t_ns, data.encode(), t_ns)
-        self.stats.written += 1
-        if f.tell() != before:  # a chunk was finished, this record in it: hand it to the OS
-            f.flush()
-            self.stats.flushed = self.stats.written
-            return 0
-        return pending + 1
-
-    def _run(self) -> None:
-        name_this_thread("uam-flightlog")
-        writer, f = self._writer, self._file
-        assert writer is not None and f is not None
-        scene = self._scene
-        pending = 0  # written but not yet in a finished chunk
-        # The open chunk is closed after this many of the writer's cycles (each at most batch_wait_s): no
-        # clock read, the Event's timeout paces it.
-        close_after = max(1, math.ceil(self._flush_interval_s / self._batch_wait_s))
-        cycles_open = 0
-        while True:
-            self._wake.wait(self._batch_wait_s)
-            self._wake.clear()
-            stopping = self._stopping.is_set()  # read before the take: what was queued before stop() is in it
-            for topic, msg in self._take_all():
-                try:
-                    channel = self._channels.get(topic)
-                    if channel is None:
-                        assert isinstance(msg, Msg), f"no channel for raw topic {topic!r}"
-                        channel = self._channel(topic, type(msg))
-                    pending = self._add(channel, msg.t_s, encode(msg), pending)
-                    if scene is not None and isinstance(msg, Msg):
-                        for s_topic, s_t, data in scene.feed(topic, msg):
-                            pending = self._add(self._channels[s_topic], s_t, json.dumps(data), pending)
-                except Exception:  # one bad message must not end the log
-                    self.stats.errors += 1
-                    logger.exception("flight log: writing %s failed", topic)
-            cycles_open = cycles_open + 1 if pending else 0
-            if pending and (cycles_open >= close_after or stopping):
-                writer.flush()  # type: ignore[no-untyped-call]  # a slow stream: close the open chunk
-                self.stats.flushed = self.stats.written
-                pending = cycles_open = 0
-            if stopping:
+    def _read_reports(self) -> None:
+        """The writer's last `written flushed errors` line (it writes one after each cycle)."""
+        if self._report_fd < 0:
+            return
+        try:
+            data = os.read(self._report_fd, 65536)
+        except BlockingIOError:
+            return
+        except OSError:
+            data = b""
+        if not data:
+            self._report_fd = -1  # EOF: the writer has ended
+            return
+        lines = (self._report_tail + data).split(b"\n")
+        self._report_tail = lines[-1]
+        for line in reversed(lines[:-1]):
+            with contextlib.suppress(ValueError):
+                written, flushed, errors = (int(x) for x in line.split())
+                self._stats.written, self._stats.flushed, self._stats.errors = written, flushed, errors
                 return
 
 

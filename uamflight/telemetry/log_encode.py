@@ -1,4 +1,4 @@
-"""The flight log's raw records straight from the port samples, on the writer thread.
+"""The flight log's raw records straight from the port samples, in the log's writer process.
 
 The raw pipeline inputs are most of a log (about 130 000 of 177 000 records in a SITL mission: gyro, pose,
 motors, arms). Building a pydantic message per sample on the control path cost more than the rest of the

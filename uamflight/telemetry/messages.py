@@ -10,6 +10,7 @@ for the high-rate streams where the values come from typed code, and the `from_*
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import TYPE_CHECKING, Literal
 
 from pydantic import BaseModel, ConfigDict, Field
@@ -222,6 +223,34 @@ class CommandReply(BaseModel):
     refused: bool = Field(default=False, description="the caller is not an authorized ground station")
     message: str = ""
     data: dict[str, object] = Field(default_factory=dict)
+
+
+@dataclass(frozen=True, slots=True)
+class StreamsSample:
+    """One sample of the mission's streams as the telemetry tap reads it (100 Hz): the flight log queues
+    this and its writer process makes the messages (`stream_messages`), so the control loop does not."""
+
+    t_s: float
+    phase: str
+    vehicle: VehicleState
+    tau_body_nm: Vec3
+    threshold_nm: float
+    detector_armed: bool
+    arms: ArmsSample | None
+
+
+def stream_messages(s: StreamsSample) -> list[tuple[str, Msg]]:
+    """The state, observer and (with a joint sample) arms messages of one sample, in that order."""
+    # Stamped with the sampling time (the estimate itself updates at the autopilot's 50 Hz), so the
+    # publisher's rate limit sees an even stream.
+    state = StateMsg.from_vehicle_state(s.vehicle, s.phase).model_copy(update={"t_s": s.t_s})
+    observer = ObserverMsg.model_construct(
+        t_s=s.t_s, tau_body_nm=s.tau_body_nm, threshold_nm=s.threshold_nm, armed=s.detector_armed
+    )
+    out: list[tuple[str, Msg]] = [("state", state), ("observer", observer)]
+    if s.arms is not None:
+        out.append(("arms", ArmsMsg.from_sample(s.arms)))
+    return out
 
 
 #: Topic name (the key chunk after `uam/<vehicle_id>/`) -> model. `raw/*` are logged, not published.

@@ -1,5 +1,5 @@
 """The flight as a Foxglove 3-D scene: the frame tree on `/tf` and scene entities, built from the messages
-the flight log already writes (state, arms, contact, surface, landing), on the log's writer thread.
+the flight log already writes (state, arms, contact, surface, landing), in the log's writer process.
 
 Frames (notes/foxglove.md section 2.3): `world` is z-up ENU, the 3-D panel's display frame; `world_ned`
 hangs below it (x north, z down, the app's frames); `body` is the vehicle FRD pose in `world_ned`; each arm

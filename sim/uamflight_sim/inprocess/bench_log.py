@@ -3,13 +3,15 @@
 It flies the same seeded mission (20.6 deg roof, seed 3) in pairs, without and with `--log` (the MCAP
 with the raw inputs and the Foxglove scene), alternating so a drifting machine loads both alike.
 `overhead_ratio` is the median over the pairs of wall(with log) / wall(without); `*_min`/`*_max` are the
-spread, `cpu_overhead_ratio` the same in process CPU time. Target (issue #20): <= 1.25 with `log_drops` 0.
+spread, `cpu_overhead_ratio` the same in CPU time (this process and the log's writer process, which runs
+on another core). Target (issue #20): <= 1.25 with `log_drops` 0.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import statistics
 import tempfile
 import time
@@ -22,12 +24,18 @@ TARGET_RATIO = 1.25
 PAIRS, QUICK_PAIRS = 3, 1
 
 
+def _cpu_s() -> float:
+    """This process's CPU time and its reaped children's: the log's writer process is one."""
+    t = os.times()
+    return t.user + t.system + t.children_user + t.children_system
+
+
 def _fly(log_path: Path | None) -> dict[str, Any]:
-    t0, c0 = time.perf_counter(), time.process_time()
+    t0, c0 = time.perf_counter(), _cpu_s()
     report = run_sim(slope_deg=20.6, seed=3, options=RunOptions(mcap_path=log_path))
     out: dict[str, Any] = {
         "wall_s": time.perf_counter() - t0,
-        "cpu_s": time.process_time() - c0,
+        "cpu_s": _cpu_s() - c0,
         "outcome": report.summary["outcome"],
         "sim_time_s": report.summary["sim_time_s"],
     }

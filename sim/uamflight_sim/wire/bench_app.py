@@ -9,8 +9,9 @@ the samples through MAVSDK's callbacks (`flight.sample_path: mavsdk`) instead of
   its start to its exit (share of one core);
 - `threads_cpu_s`: that CPU split by OS thread, sampled from /proc every 0.5 s (the last sample before
   the exit): the main thread runs the asyncio loop (mission, pipeline, servo bus, MAVSDK's Python side);
-  uam-flightlog, uam-telemetry and uam-executor are ours, app-/net-/acc-N Zenoh's, and what keeps the
-  interpreter's name MAVSDK's C++ core;
+  uam-telemetry and uam-executor are ours, app-/net-/acc-N Zenoh's, and what keeps the interpreter's
+  name MAVSDK's C++ core; uam-flightlog is the flight log's writer, a child process (counted in
+  `cpu_fraction` too: os.wait4 includes the children the app waited for);
 - `rss_peak_mb` (ru_maxrss) and `rss_end_mb` (VmRSS at the last sample);
 - the world's verdict (`landed`: the vehicle rests on the roof, disarmed);
 - `gyro`: the app's own figures of the gyro sample's path (its last log line): from the sample's time
@@ -66,21 +67,27 @@ def reference_loop_s() -> float:
     return time.perf_counter() - t0
 
 
-def thread_cpu_s(pid: int) -> dict[int, tuple[str, float]]:
-    """tid -> (thread name, user + system CPU seconds) of every thread of `pid` now."""
+def thread_cpu_s(pid: int, depth: int = 1) -> dict[int, tuple[str, float]]:
+    """tid -> (thread name, user + system CPU seconds) of every thread of `pid` now, and of its child
+    processes' (the flight log's writer process, named uam-flightlog)."""
     out: dict[int, tuple[str, float]] = {}
     try:
         tids = os.listdir(f"/proc/{pid}/task")
     except OSError:
         return out
+    children: list[int] = []
     for tid in tids:
         try:
             stat = Path(f"/proc/{pid}/task/{tid}/stat").read_text()
+            if depth > 0:
+                children += [int(c) for c in Path(f"/proc/{pid}/task/{tid}/children").read_text().split()]
         except OSError:
             continue
         name = stat[stat.index("(") + 1 : stat.rindex(")")]
         fields = stat[stat.rindex(")") + 2 :].split()
         out[int(tid)] = (name, (int(fields[11]) + int(fields[12])) * _TICK_S)  # utime, stime
+    for child in children:
+        out.update(thread_cpu_s(child, depth - 1))
     return out
 
 

@@ -1,0 +1,229 @@
+"""The flight log's writer process: it encodes the queued records and appends them to the MCAP file.
+
+`uamflight.telemetry.log.FlightLog` starts it (`python -m uamflight.telemetry.log_writer`) with the file
+already open (its descriptor passed on the command line: an unwritable path is the caller's error, at once)
+and sends it batches of records on stdin as length-prefixed pickles; the first frame is the set-up (chunk
+size, metadata, the scene builder). Why a process and not a thread: in a thread the encoding, the MCAP
+records and the 3-D scene took the interpreter's lock from the control loop; the in-process simulator
+then ran 2.2x slower with a log than without. Here they run on another core.
+
+It reports `written flushed errors` on stdout after each cycle in which they changed. It ends at EOF on
+stdin: the parent closed it at stop, or died; in both cases the file gets its summary and footer, so a
+log whose app was killed is complete up to the last record handed over. SIGINT and SIGTERM are ignored
+for that reason (a Ctrl-C in the terminal, systemd's stop signal to the whole unit). The file is made to
+survive a SIGKILL of this process up to its last chunk, as before: chunks are small, every finished chunk
+is flushed to the kernel at once, and the open chunk is closed after `flush_interval_s` of cycles.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import logging
+import math
+import os
+import pickle
+import select
+import signal
+import struct
+import sys
+from dataclasses import dataclass, field
+from typing import IO, TYPE_CHECKING, Any
+
+from mcap.writer import CompressionType, Writer
+
+from uamflight.osthread import name_this_thread
+from uamflight.telemetry.log_encode import encode
+from uamflight.telemetry.messages import RAW_TOPICS, TOPICS, Msg, StreamsSample, stream_messages
+
+if TYPE_CHECKING:
+    from uamflight.telemetry.scene import SceneBuilder
+
+logger = logging.getLogger("uamflight.telemetry.log_writer")
+PROFILE = "uamflight"
+#: a frame on stdin: its length (unsigned 64-bit little-endian), then the pickle of it
+FRAME_HEADER = struct.Struct("<Q")
+#: the record of a gyro sample and the pose read beside it (FlightLog.write_gyro_pose): two in the file
+GYRO_AND_POSE = "raw/gyro+pose"
+THREAD_NAME = "uam-flightlog"  # the process's name in top, ps and `uamflight bench app`
+
+
+@dataclass(frozen=True)
+class WriterSetup:
+    """The first frame: how to write (the FlightLog's arguments)."""
+
+    chunk_size_bytes: int
+    flush_interval_s: float
+    batch_wait_s: float
+    metadata: dict[str, str] = field(default_factory=dict)
+    scene: SceneBuilder | None = None
+
+
+class McapSink:
+    """The MCAP file and its channels; `write` one record, `cycle` after each batch (or an idle wait)."""
+
+    def __init__(self, f: IO[bytes], setup: WriterSetup) -> None:
+        self._f = f
+        self._scene = setup.scene
+        self._writer = Writer(f, chunk_size=setup.chunk_size_bytes, compression=CompressionType.ZSTD)
+        self._writer.start(profile=PROFILE, library="uamflight")
+        if setup.metadata:
+            self._writer.add_metadata("uamflight", setup.metadata)
+        self._channels: dict[str, int] = {}
+        for topic, model in {**TOPICS, **RAW_TOPICS}.items():
+            self._channel(topic, model)
+        if self._scene is not None:
+            self._scene_channels()
+        # Header, schemas and channels are readable even if we die right now.
+        self._writer.flush()  # type: ignore[no-untyped-call]
+        f.flush()
+        self.written = self.flushed = self.errors = 0
+        self._pending = 0  # written but not yet in a finished chunk
+        # The open chunk is closed after this many cycles (each at most batch_wait_s): no clock read.
+        self._close_after = max(1, math.ceil(setup.flush_interval_s / setup.batch_wait_s))
+        self._cycles_open = 0
+
+    def _channel(self, topic: str, model: type[Msg]) -> int:
+        ch = self._channels.get(topic)
+        if ch is None:
+            schema = json.dumps(model.model_json_schema()).encode()
+            sid = self._writer.register_schema(name=model.__name__, encoding="jsonschema", data=schema)
+            ch = self._writer.register_channel(topic=topic, message_encoding="json", schema_id=sid)
+            self._channels[topic] = ch
+        return ch
+
+    def _scene_channels(self) -> None:
+        from uamflight.telemetry.foxglove_schemas import SCHEMAS
+        from uamflight.telemetry.scene import SCENE_TOPICS
+
+        ids: dict[str, int] = {}
+        for topic, name in SCENE_TOPICS.items():
+            if name not in ids:
+                data = json.dumps(SCHEMAS[name]).encode()
+                ids[name] = self._writer.register_schema(name=name, encoding="jsonschema", data=data)
+            self._channels[topic] = self._writer.register_channel(
+                topic=topic, message_encoding="json", schema_id=ids[name]
+            )
+
+    def _add(self, channel: int, t_s: float, data: str) -> None:
+        f = self._f
+        t_ns = max(0, round(t_s * 1e9))  # as the scene stamps its headers
+        before = f.tell()
+        self._writer.add_message(channel, t_ns, data.encode(), t_ns)
+        self.written += 1
+        self._pending += 1
+        if f.tell() != before:  # a chunk was finished, this record in it: hand it to the OS
+            f.flush()
+            self.flushed = self.written
+            self._pending = 0
+
+    def _message(self, topic: str, msg: Any) -> None:
+        channel = self._channels.get(topic)
+        if channel is None:
+            assert isinstance(msg, Msg), f"no channel for raw topic {topic!r}"
+            channel = self._channel(topic, type(msg))
+        self._add(channel, msg.t_s, encode(msg))
+        if self._scene is not None and isinstance(msg, Msg):
+            for s_topic, s_t, data in self._scene.feed(topic, msg):
+                self._add(self._channels[s_topic], s_t, json.dumps(data))
+
+    def write(self, topic: str, record: Any) -> None:
+        try:
+            if isinstance(record, StreamsSample):  # one sample of the streams: their three messages
+                for s_topic, msg in stream_messages(record):
+                    self._message(s_topic, msg)
+            elif topic == GYRO_AND_POSE:
+                gyro, pose = record
+                self._message("raw/gyro", gyro)
+                self._message("raw/pose", pose)
+            else:
+                self._message(topic, record)
+        except Exception:  # one bad message must not end the log
+            self.errors += 1
+            logger.exception("flight log: writing %s failed", topic)
+
+    def cycle(self, last: bool = False) -> None:
+        self._cycles_open = self._cycles_open + 1 if self._pending else 0
+        if self._pending and (self._cycles_open >= self._close_after or last):
+            self._writer.flush()  # type: ignore[no-untyped-call]  # a slow stream: close the open chunk
+            self._f.flush()
+            self.flushed = self.written
+            self._pending = self._cycles_open = 0
+
+    def finish(self) -> None:
+        self.cycle(last=True)
+        self._writer.finish()  # type: ignore[no-untyped-call]
+        self._f.flush()
+
+
+def _read_exact(fd: int, n: int) -> bytes | None:
+    """n bytes from fd, or None at EOF (a frame cut by the parent's death counts as EOF)."""
+    parts, got = [], 0
+    while got < n:
+        b = os.read(fd, min(n - got, 1 << 20))
+        if not b:
+            return None
+        parts.append(b)
+        got += len(b)
+    return b"".join(parts)
+
+
+def _read_frame(fd: int) -> Any:
+    head = _read_exact(fd, FRAME_HEADER.size)
+    if head is None:
+        return None
+    body = _read_exact(fd, FRAME_HEADER.unpack(head)[0])
+    return None if body is None else pickle.loads(body)
+
+
+def serve(in_fd: int, f: IO[bytes], report: IO[str]) -> int:
+    """Write what arrives on in_fd into f until EOF; exit status 0, or 2 without a set-up frame."""
+    setup = _read_frame(in_fd)
+    if not isinstance(setup, WriterSetup):
+        logger.error("flight log writer: no set-up frame (got %s)", type(setup).__name__)
+        return 2
+    sink = McapSink(f, setup)
+    last: tuple[int, int, int] = (0, 0, 0)
+
+    def say(line: str) -> None:
+        with contextlib.suppress(BlockingIOError):  # the parent reads when it can; a lost report is
+            report.write(line)  # only a stale figure, the next one replaces it
+            report.flush()
+
+    while True:
+        ready, _, _ = select.select([in_fd], [], [], setup.batch_wait_s)
+        batch = _read_frame(in_fd) if ready else []
+        if batch is None:
+            break
+        for topic, record in batch:
+            sink.write(topic, record)
+        sink.cycle()
+        now = (sink.written, sink.flushed, sink.errors)
+        if now != last:
+            say(" ".join(map(str, now)) + "\n")
+            last = now
+    sink.finish()
+    os.set_blocking(report.fileno(), True)  # the last report must arrive
+    say(f"{sink.written} {sink.written} {sink.errors}\n")
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = sys.argv[1:] if argv is None else argv
+    name_this_thread(THREAD_NAME)
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # we end at EOF: see the module docstring
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    logging.basicConfig(level=logging.WARNING, format="%(name)s: %(message)s")
+    if len(args) != 1 or not args[0].isdigit():
+        logger.error("usage: python -m uamflight.telemetry.log_writer FD (started by FlightLog)")
+        return 2
+    os.set_blocking(sys.stdout.fileno(), False)
+    with os.fdopen(int(args[0]), "wb") as f:  # buffered: mcap's Writer mis-writes to a raw file
+        return serve(sys.stdin.fileno(), f, sys.stdout)
+
+
+if __name__ == "__main__":
+    # Run by its import name, not as __main__: the set-up frame pickles this module's WriterSetup.
+    from uamflight.telemetry.log_writer import main as _main  # noqa: PLW0406
+
+    sys.exit(_main())
