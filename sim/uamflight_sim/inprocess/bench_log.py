@@ -1,6 +1,6 @@
 """`uamflight bench log`: what the flight log costs a SITL run, as a ratio measured in one run.
 
-It flies the same seeded mission (20.6 deg roof, seed 3) in pairs, without and with `--log` (the MCAP
+It flies the same seeded mission (20.6 deg roof, seed 3) in five pairs, without and with `--log` (the MCAP
 with the raw inputs and the Foxglove scene), alternating so a drifting machine loads both alike.
 `overhead_ratio` is the median over the pairs of wall(with log) / wall(without); `*_min`/`*_max` are the
 spread, `cpu_overhead_ratio` the same in CPU time (this process and the log's writer process, which runs
@@ -21,7 +21,7 @@ from typing import Any
 from uamflight_sim.inprocess.run import RunOptions, run_sim
 
 TARGET_RATIO = 1.25
-PAIRS, QUICK_PAIRS = 3, 1
+PAIRS, QUICK_PAIRS = 5, 1  # five: a 2-core VM drifts by 10-20 % between two missions
 
 
 def _cpu_s() -> float:
