@@ -15,6 +15,7 @@ import logging
 import os
 from datetime import UTC, datetime
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from uamflight.backends import Backends, open_backends
 from uamflight.config import AppConfig, MissionConfig, VehicleConfig, load_app, load_mission, load_vehicle
@@ -23,6 +24,9 @@ from uamflight.mission.runner import Mission, PhaseHook
 from uamflight.reasons import Reason
 from uamflight.runtime import PortsHook, fly, guarded, open_outputs
 from uamflight.service import Lifecycle
+
+if TYPE_CHECKING:
+    from uamflight.telemetry.scene import TrueRoof
 
 logger = logging.getLogger(__name__)
 
@@ -61,9 +65,11 @@ async def fly_config(
     on_phase: PhaseHook | None = None,
     ports_hook: PortsHook | None = None,
     log_name: str | None = None,
+    true_roof: TrueRoof | None = None,
 ) -> Mission:
     """Fly `cfg` on the opened backends with the outputs `app` asks for; the flown Mission.
 
+    `true_roof`: the world's roof for the flight log's 3-D scene (a wire SITL run knows it; the drone not).
     On exit (`stack`) the servos keep their torque when the mission landed (resting on the roof).
     """
     flight, clock = be.flight, be.clock
@@ -76,6 +82,7 @@ async def fly_config(
         vehicle_id=app.vehicle_id,
         telemetry=app.telemetry,
         log_path=flight_log_path(app, log_name),
+        true_roof=true_roof,
     )
     res = await fly(mission, be.helpers, outputs=outputs, lifecycle=life)
     be.hold_torque = res.outcome == "landed"

@@ -9,6 +9,7 @@ landing, the telemetry a real Zenoh subscriber on loopback receives, and the fli
 from __future__ import annotations
 
 import json
+import math
 import socket
 import subprocess
 import sys
@@ -123,3 +124,12 @@ def test_wire_sitl_lands_on_the_20_6_deg_roof_with_telemetry_and_flight_log(tmp_
     logged = [m.data["arm"] for m in contents.topic("contact") if m.data["arm"] is not None]
     assert logged == [c["arm"] for c in s["contacts"]]
     assert (run_dir / "summary.json").is_file() and (run_dir / "trace.json").is_file()
+    # The 3-D scene has the world's true roof too (the served world tells it at start): its plane's
+    # normal is the summary's true roof normal.
+    (roof, *_) = contents.topic("/scene/roof_true")
+    (cube,) = roof.data["entities"][0]["cubes"]
+    assert roof.data["entities"][0]["frame_id"] == "world_ned" and cube["size"]["z"] < 0.05
+    true_incline = s["true_incline_deg"]
+    q = cube["pose"]["orientation"]  # the patch's z axis is the roof normal: its tilt is the incline
+    tilt = math.degrees(math.acos(min(1.0, abs(1.0 - 2.0 * (q["x"] ** 2 + q["y"] ** 2)))))
+    assert abs(tilt - true_incline) < 1e-6

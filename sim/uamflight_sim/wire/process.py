@@ -39,6 +39,7 @@ class BridgeProcess:
         self.proc = proc
         self.pty: str = ready.get("pty", "")
         self.port: int = int(ready["port"])
+        self.roof: dict[str, Any] | None = ready.get("roof")  # the world's roof plane (RoofPlane's fields)
         self._lock = asyncio.Lock()
         self.truth: dict[str, Any] | None = None
 

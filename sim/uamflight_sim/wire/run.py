@@ -45,6 +45,7 @@ from uamflight.mission.result import MissionResult
 from uamflight.mission.runner import Mission, PhaseHook
 from uamflight.reasons import Reason
 from uamflight.service import Lifecycle
+from uamflight.telemetry.scene import TrueRoof
 from uamflight_sim.inprocess.run import (
     ContactEpisodes,
     RunOptions,
@@ -103,6 +104,7 @@ async def _fly_wire(
     live: PhaseHook | None,
     max_wall_s: float,
     options: RunOptions,
+    true_roof: TrueRoof | None = None,
 ) -> _Flown:
     life = Lifecycle()
     t_start = asyncio.get_running_loop().time()  # the bridge's sim time is ~0 now: until a sample tells
@@ -134,6 +136,7 @@ async def _fly_wire(
                 on_phase=on_phase,
                 ports_hook=options.ports_hook,
                 log_name=log_name,
+                true_roof=true_roof,
             )
     except* TimeoutError:
         flown.error = Reason.WALL_TIME_EXCEEDED
@@ -211,6 +214,14 @@ def run_wire(
     return SimReport(summary, result, trace)
 
 
+def _true_roof(roof: dict[str, Any] | None) -> TrueRoof | None:
+    """The world's roof as the log's scene draws it (None: a world without a roof, or an older one)."""
+    if not roof or not roof.get("present"):
+        return None
+    p, n = roof["point_ned_m"], roof["normal_ned"]
+    return TrueRoof(point_ned_m=(p[0], p[1], p[2]), normal_ned=(n[0], n[1], n[2]))
+
+
 async def _run(
     sc_path: Path,
     vehicle_path: Path,
@@ -225,7 +236,7 @@ async def _run(
     bridge = await BridgeProcess.start(port, scenario=sc_path, vehicle=vehicle_path)
     try:
         app = wire_app_config(port, bridge.pty, options)
-        flown = await _fly_wire(app, vehicle, cfg, live, max_wall_s, options)
+        flown = await _fly_wire(app, vehicle, cfg, live, max_wall_s, options, _true_roof(bridge.roof))
         truth = await bridge.stop()
     finally:
         await bridge.kill()

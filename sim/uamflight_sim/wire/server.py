@@ -358,7 +358,16 @@ def main(argv: Sequence[str] | None = None) -> int:
         pty = bridge.start()
         with out_lock:
             print(
-                json.dumps({"event": "ready", "pty": pty, "port": args.port, "scenario": sc.name}), flush=True
+                json.dumps(
+                    {
+                        "event": "ready",
+                        "pty": pty,
+                        "port": args.port,
+                        "scenario": sc.name,
+                        "roof": asdict(bridge.core.world.roof_plane),  # the flight log's true roof (SITL)
+                    }
+                ),
+                flush=True,
             )
         print(f"mavlink_bridge: MAVLink to udp {args.host}:{args.port}, servo bus on {pty}", file=sys.stderr)
         if args.control:
