@@ -97,7 +97,8 @@ async def open_outputs(
             scene = SceneBuilder(mission.vehicle, true_roof=true_roof)
             log = FlightLog(log_path, metadata=meta, scene=scene, **depth)
             log.start()
-            stack.callback(log.stop, log_drain_s)
+            # Off the loop: the stop waits for the writer process to finish the file.
+            stack.push_async_callback(asyncio.to_thread, log.stop, log_drain_s)
             out.log = log
         except Exception as exc:
             logger.warning("flight log is off: %s", exc)

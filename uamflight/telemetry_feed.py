@@ -233,7 +233,7 @@ class MissionTelemetry:
     def health(self) -> None:
         status = self._m.status()
         drops = dict(self._pub.stats.dropped) if self._pub is not None else {}
-        log_drops = self._log.stats.dropped if self._log is not None else 0
+        log_drops = self._log.stats.lost if self._log is not None else 0
         self._emit(
             "health",
             HealthMsg(

@@ -27,6 +27,7 @@ from uamflight.telemetry_feed import MissionTelemetry
 
 class Stats:
     dropped = 0
+    lost = 0
 
 
 class RecordingLog:

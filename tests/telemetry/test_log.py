@@ -213,3 +213,39 @@ def test_a_dead_writer_ends_the_log_quietly_and_counts_what_it_lost(tmp_path: Pa
     log.stop(timeout_s=10.0)
     assert log.stats.writer_lost > 0
     assert log.stats.writer_lost + log.stats.dropped + len(_gyro_xs(path)[0]) <= 20_000
+
+
+def test_a_full_disk_before_the_flight_is_reported_and_never_raised(tmp_path: Path) -> None:
+    """/dev/full takes the open and fails every write with ENOSPC, as a full log partition does."""
+    log = FlightLog("/dev/full", batch_records=100)
+    log.start()
+    for k in range(5_000):
+        assert log.write_gyro(k * 0.004, (0.0, 0.0, 0.0))
+    log.stop(timeout_s=10.0)
+    st = log.stats
+    assert st.write_error == "ENOSPC" and st.unwritten == 5_000 and st.lost == 5_000
+    assert st.written == 0 and st.writer_lost == 0
+
+
+def test_a_disk_filling_in_flight_leaves_the_log_readable_to_its_last_chunk(tmp_path: Path) -> None:
+    """A file-size limit on the writer (RLIMIT_FSIZE: EFBIG, as a quota's EDQUOT or a full disk's ENOSPC)
+    set after the file's start: the writer stops writing, counts the rest, and ends normally."""
+    import resource
+
+    path = tmp_path / "filling.mcap"
+    n = 50_000
+    log = FlightLog(path, chunk_size_bytes=4096, batch_records=100, queue_depth=2 * n)
+    log.start()
+    pid = log.writer_pid
+    assert pid is not None
+    limit = 64 * 1024
+    resource.prlimit(pid, resource.RLIMIT_FSIZE, (limit, limit))
+    for k in range(n):
+        log.write_gyro(k * 0.004, (float(k), 0.0, 0.0))
+    log.stop(timeout_s=30.0)
+    st = log.stats
+    assert st.write_error == "EFBIG" and st.unwritten > 0 and st.lost == st.unwritten
+    xs, truncated = _gyro_xs(path)
+    assert truncated and 0 < len(xs) < n and path.stat().st_size <= limit
+    assert xs == [float(k) for k in range(len(xs))]  # in order, nothing missing before the cut
+    assert len(xs) == st.written == st.flushed and st.written + st.unwritten == n

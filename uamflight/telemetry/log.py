@@ -91,6 +91,25 @@ class LogStats:
     flushed: int = 0  # records inside chunks that are already in the file
     errors: int = 0
     writer_lost: int = 0  # records not handed over because the writer process had died
+    unwritten: int = 0  # not in the file because it failed (a full disk): its open chunk's, and after
+    write_error: str = ""  # why the file failed, as an errno name (ENOSPC, EFBIG, ...); "" while it works
+
+    @property
+    def lost(self) -> int:
+        """Every record that is not in the file for a reason of the log's own (health's `log_drops`)."""
+        return self.dropped + self.writer_lost + self.unwritten
+
+    def summary(self) -> dict[str, object]:
+        """For a run's summary: is the log whole, and if not, what it lacks and why."""
+        return {
+            "complete": self.lost == 0 and not self.write_error,
+            "records_queued": self.queued,
+            "messages_written": self.written,
+            "dropped": self.dropped,
+            "writer_lost": self.writer_lost,
+            "unwritten": self.unwritten,
+            "write_error": self.write_error or None,
+        }
 
 
 @dataclass
@@ -303,7 +322,7 @@ class FlightLog:
             logger.error("flight log: the writer of %s " + why, self.path, n)
 
     def _read_reports(self) -> None:
-        """The writer's last `written flushed errors` line (it writes one after each cycle)."""
+        """The writer's last `written flushed errors unwritten error` line (one after each cycle)."""
         if self._report_fd < 0:
             return
         try:
@@ -318,9 +337,11 @@ class FlightLog:
         lines = (self._report_tail + data).split(b"\n")
         self._report_tail = lines[-1]
         for line in reversed(lines[:-1]):
-            with contextlib.suppress(ValueError):
-                written, flushed, errors = (int(x) for x in line.split())
-                self._stats.written, self._stats.flushed, self._stats.errors = written, flushed, errors
+            fields = line.split()
+            if len(fields) == 5 and all(f.isdigit() for f in fields[:4]):
+                st = self._stats
+                st.written, st.flushed, st.errors, st.unwritten = (int(f) for f in fields[:4])
+                st.write_error = "" if fields[4] == b"-" else fields[4].decode(errors="replace")
                 return
 
 

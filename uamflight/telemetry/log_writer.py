@@ -18,6 +18,7 @@ is flushed to the kernel at once, and the open chunk is closed after `flush_inte
 from __future__ import annotations
 
 import contextlib
+import errno
 import json
 import logging
 import math
@@ -65,23 +66,40 @@ class McapSink:
     def __init__(self, f: IO[bytes], setup: WriterSetup) -> None:
         self._f = f
         self._scene = setup.scene
-        self._writer = Writer(f, chunk_size=setup.chunk_size_bytes, compression=CompressionType.ZSTD)
-        self._writer.start(profile=PROFILE, library="uamflight")
-        if setup.metadata:
-            self._writer.add_metadata("uamflight", setup.metadata)
-        self._channels: dict[str, int] = {}
-        for topic, model in {**TOPICS, **RAW_TOPICS}.items():
-            self._channel(topic, model)
-        if self._scene is not None:
-            self._scene_channels()
-        # Header, schemas and channels are readable even if we die right now.
-        self._writer.flush()  # type: ignore[no-untyped-call]
-        f.flush()
         self.written = self.flushed = self.errors = 0
+        self.unwritten = 0  # messages of the chunk that failed, then every record received after it
+        self.error = ""  # why the file failed (a full disk: ENOSPC); the records are counted, not written
         self._pending = 0  # written but not yet in a finished chunk
         # The open chunk is closed after this many cycles (each at most batch_wait_s): no clock read.
         self._close_after = max(1, math.ceil(setup.flush_interval_s / setup.batch_wait_s))
         self._cycles_open = 0
+        self._channels: dict[str, int] = {}
+        self._writer = Writer(f, chunk_size=setup.chunk_size_bytes, compression=CompressionType.ZSTD)
+        try:
+            self._writer.start(profile=PROFILE, library="uamflight")
+            if setup.metadata:
+                self._writer.add_metadata("uamflight", setup.metadata)
+            for topic, model in {**TOPICS, **RAW_TOPICS}.items():
+                self._channel(topic, model)
+            if self._scene is not None:
+                self._scene_channels()
+            # Header, schemas and channels are readable even if we die right now.
+            self._writer.flush()  # type: ignore[no-untyped-call]
+            f.flush()
+        except OSError as exc:
+            self._fail(exc)
+
+    def _fail(self, exc: OSError) -> None:
+        """The file cannot take more (a full disk, a quota, a file-size limit): stop writing, count.
+
+        The messages of the open chunk never reach the file: from now on `written` is what it holds."""
+        self.error = errno.errorcode.get(exc.errno or 0, type(exc).__name__)
+        self.unwritten += self.written - self.flushed
+        self.written, self._pending = self.flushed, 0
+        logger.error(
+            "flight log: cannot write the file (%s); it ends at its last complete chunk, the flight goes on",
+            exc.strerror or exc,
+        )
 
     def _channel(self, topic: str, model: type[Msg]) -> int:
         ch = self._channels.get(topic)
@@ -109,9 +127,9 @@ class McapSink:
         f = self._f
         t_ns = max(0, round(t_s * 1e9))  # as the scene stamps its headers
         before = f.tell()
-        self._writer.add_message(channel, t_ns, data.encode(), t_ns)
-        self.written += 1
+        self.written += 1  # counted first: a record that fails is in written - flushed (see _fail)
         self._pending += 1
+        self._writer.add_message(channel, t_ns, data.encode(), t_ns)
         if f.tell() != before:  # a chunk was finished, this record in it: hand it to the OS
             f.flush()
             self.flushed = self.written
@@ -128,6 +146,9 @@ class McapSink:
                 self._add(self._channels[s_topic], s_t, json.dumps(data))
 
     def write(self, topic: str, record: Any) -> None:
+        if self.error:
+            self.unwritten += 1
+            return
         try:
             if isinstance(record, StreamsSample):  # one sample of the streams: their three messages
                 for s_topic, msg in stream_messages(record):
@@ -138,22 +159,40 @@ class McapSink:
                 self._message("raw/pose", pose)
             else:
                 self._message(topic, record)
+        except OSError as exc:
+            self._fail(exc)
         except Exception:  # one bad message must not end the log
             self.errors += 1
             logger.exception("flight log: writing %s failed", topic)
 
     def cycle(self, last: bool = False) -> None:
         self._cycles_open = self._cycles_open + 1 if self._pending else 0
-        if self._pending and (self._cycles_open >= self._close_after or last):
+        if self.error or not (self._pending and (self._cycles_open >= self._close_after or last)):
+            return
+        try:
             self._writer.flush()  # type: ignore[no-untyped-call]  # a slow stream: close the open chunk
             self._f.flush()
-            self.flushed = self.written
-            self._pending = self._cycles_open = 0
+        except OSError as exc:
+            self._fail(exc)
+            return
+        self.flushed = self.written
+        self._pending = self._cycles_open = 0
 
     def finish(self) -> None:
         self.cycle(last=True)
-        self._writer.finish()  # type: ignore[no-untyped-call]
-        self._f.flush()
+        if self.error:
+            return  # no summary or footer: the file reads up to its last complete chunk
+        try:
+            self._writer.finish()  # type: ignore[no-untyped-call]
+            self._f.flush()
+        except OSError as exc:
+            self._fail(exc)
+            return
+        self.flushed = self.written
+
+    def report(self) -> str:
+        """The line the parent reads: `written flushed errors unwritten error` (error `-`: none)."""
+        return f"{self.written} {self.flushed} {self.errors} {self.unwritten} {self.error or '-'}\n"
 
 
 def _read_exact(fd: int, n: int) -> bytes | None:
@@ -183,7 +222,7 @@ def serve(in_fd: int, f: IO[bytes], report: IO[str]) -> int:
         logger.error("flight log writer: no set-up frame (got %s)", type(setup).__name__)
         return 2
     sink = McapSink(f, setup)
-    last: tuple[int, int, int] = (0, 0, 0)
+    last = ""
 
     def say(line: str) -> None:
         with contextlib.suppress(BlockingIOError):  # the parent reads when it can; a lost report is
@@ -198,13 +237,13 @@ def serve(in_fd: int, f: IO[bytes], report: IO[str]) -> int:
         for topic, record in batch:
             sink.write(topic, record)
         sink.cycle()
-        now = (sink.written, sink.flushed, sink.errors)
+        now = sink.report()
         if now != last:
-            say(" ".join(map(str, now)) + "\n")
+            say(now)
             last = now
     sink.finish()
     os.set_blocking(report.fileno(), True)  # the last report must arrive
-    say(f"{sink.written} {sink.written} {sink.errors}\n")
+    say(sink.report())
     return 0
 
 
@@ -213,13 +252,18 @@ def main(argv: list[str] | None = None) -> int:
     name_this_thread(THREAD_NAME)
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # we end at EOF: see the module docstring
     signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    signal.signal(signal.SIGXFSZ, signal.SIG_IGN)  # a file-size limit: EFBIG, handled as a full disk
     logging.basicConfig(level=logging.WARNING, format="%(name)s: %(message)s")
     if len(args) != 1 or not args[0].isdigit():
         logger.error("usage: python -m uamflight.telemetry.log_writer FD (started by FlightLog)")
         return 2
     os.set_blocking(sys.stdout.fileno(), False)
-    with os.fdopen(int(args[0]), "wb") as f:  # buffered: mcap's Writer mis-writes to a raw file
+    f = os.fdopen(int(args[0]), "wb")  # buffered: mcap's Writer mis-writes to a raw file
+    try:
         return serve(sys.stdin.fileno(), f, sys.stdout)
+    finally:
+        with contextlib.suppress(OSError):  # a full disk: what the buffer still holds cannot go out
+            f.close()
 
 
 if __name__ == "__main__":

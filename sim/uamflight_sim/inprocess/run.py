@@ -32,6 +32,7 @@ from uamflight.reasons import Reason
 from uamflight.runtime import PortsHook, fly, open_outputs
 from uamflight.service import Lifecycle
 from uamflight.telemetry.foxglove_live import FoxgloveLive
+from uamflight.telemetry.log import FlightLog, LogStats
 from uamflight.telemetry.scene import TrueRoof
 from uamflight_sim.inprocess.backend import SimBackend
 from uamflight_sim.inprocess.sitl import mission_for, override_mission
@@ -142,7 +143,7 @@ async def _fly(
     live: PhaseHook | None,
     max_wall_s: float,
     options: RunOptions = RunOptions(),
-) -> tuple[Mission, ContactEpisodes, TruePath, str | None]:
+) -> tuple[Mission, ContactEpisodes, TruePath, str | None, LogStats | None]:
     life = Lifecycle() if options.service else None
     m_flight: Flight = backend.flight
     m_clock: Clock = backend.clock
@@ -153,6 +154,7 @@ async def _fly(
     episodes = ContactEpisodes()
     path = TruePath()
     error: str | None = None
+    logs: list[FlightLog] = []  # the run's flight log, for its figures after the stop
 
     async def watch_truth() -> None:
         clock = backend.clock
@@ -197,6 +199,8 @@ async def _fly(
                 true_roof=true_roof,
                 live=view,
             )
+            if outputs.log is not None:
+                logs.append(outputs.log)
             async with asyncio.timeout(max_wall_s):
                 await fly(
                     mission,
@@ -210,7 +214,7 @@ async def _fly(
         error = Reason.SIM_TIME_EXCEEDED
     except* TimeoutError:
         error = Reason.WALL_TIME_EXCEEDED
-    return mission, episodes, path, error
+    return mission, episodes, path, error, (logs[0].stats if logs else None)
 
 
 def _true_roof(backend: SimBackend) -> TrueRoof | None:
@@ -242,7 +246,9 @@ def run_sim(
     t0 = wall_time_s()
     backend = SimBackend(vehicle, sc, seed=sc.seed, gui=gui, speed=speed)
     try:
-        mission, episodes, path, error = asyncio.run(_fly(backend, vehicle, cfg, live, max_wall_s, options))
+        mission, episodes, path, error, log_stats = asyncio.run(
+            _fly(backend, vehicle, cfg, live, max_wall_s, options)
+        )
         result = mission.result
         gt = backend.truth()
     finally:
@@ -253,6 +259,8 @@ def run_sim(
     if error is not None:
         result.outcome, result.reason = "failed", error
     summary = summarize(sc, result, episodes, gt, wall)
+    if log_stats is not None:
+        summary["flight_log"] = log_stats.summary()
     tr = mission.observer_trace()
     trace = {
         "observer": {"t_s": tr.t_s, "tau_nm": tr.tau_nm, "armed": tr.armed},
