@@ -4,7 +4,9 @@ from __future__ import annotations
 
 import asyncio
 import json
+import logging
 import threading
+import time
 
 import pytest
 
@@ -323,3 +325,53 @@ def test_command_auth_rejects_replayed_nonce_and_forged_mac() -> None:
     assert auth.check("abort", b'{"reason":"x"}', att2)[1], "the MAC covers the payload"
     assert auth.check("abort", payload, b"not json")[1] == "malformed credentials"
     assert auth.check("abort", payload, None)[1] == "no credentials"
+
+
+def test_report_budget_lets_a_burst_through_then_one_a_second_and_counts_the_rest() -> None:
+    from uamflight.telemetry.report_budget import ReportBudget
+
+    b = ReportBudget(burst=3, per_s=1.0)
+    got = [b.allow(0.0) for _ in range(10)]
+    assert got[:3] == [(True, 0)] * 3 and all(g == (False, 0) for g in got[3:])
+    assert b.allow(0.5) == (False, 0)  # half a token
+    assert b.allow(1.0) == (True, 8)  # one token back: reported, with the 8 withheld since
+    assert b.allow(1.0) == (False, 0)
+    assert b.allow(100.0) == (True, 1) and b.allow(100.0) == (True, 0)  # refilled to the burst only
+
+
+async def test_a_flood_of_refused_commands_is_counted_not_logged_one_by_one(
+    loopback: Loopback, caplog: pytest.LogCaptureFixture
+) -> None:
+    """Thousands of refused commands (issue #21): every one counted and answered, but the journal and
+    the telemetry's reliable event queue get a burst and then one report a second, not one each; an
+    authorized command still goes through."""
+    import concurrent.futures as cf
+
+    received: list[Command] = []
+
+    def on_abort(cmd: Command) -> CommandReply:
+        received.append(cmd)
+        return CommandReply(ok=True, command=cmd.name)
+
+    async with TelemetryPublisher("v9", loopback.vehicle) as tp:
+        tp.on_command("abort", on_abort)
+        with (
+            GroundStation("v9", loopback.ground()) as good,
+            GroundStation("v9", loopback.ground(token="y" * 24)) as forger,
+        ):
+            n = 2000
+            t0 = time.monotonic()
+            with (
+                caplog.at_level(logging.WARNING, logger="uamflight.telemetry.zenoh"),
+                cf.ThreadPoolExecutor(4) as pool,
+            ):
+                replies = list(pool.map(lambda _: forger.command("abort"), range(n)))
+            flood_s = time.monotonic() - t0
+            assert all(r.refused and not r.ok for r in replies) and tp.stats.commands_refused == n
+            reports = [r for r in caplog.records if "refused command" in r.getMessage()]
+            allowed = 5 + flood_s * 1.0 + 1  # the burst, one a second, one fence post
+            assert 1 <= len(reports) <= allowed, (len(reports), flood_s)
+            assert tp.stats.queued["log"] == len(reports)
+            assert not received
+            rep = await asyncio.to_thread(good.command, "abort")
+            assert rep.ok and len(received) == 1

@@ -23,6 +23,7 @@ import inspect
 import logging
 import re
 import threading
+import time
 from collections import deque
 from collections.abc import Awaitable, Callable
 from dataclasses import dataclass, field
@@ -43,6 +44,7 @@ from uamflight.telemetry.messages import (
     LogMsg,
     Msg,
 )
+from uamflight.telemetry.report_budget import ReportBudget
 from uamflight.telemetry.session import (
     CommandAuth,
     TelemetryError,
@@ -142,6 +144,7 @@ class TelemetryPublisher:
         self._session: zenoh.Session | None = None
         self._pubs: dict[str, zenoh.Publisher] = {}
         self._decls: list[Any] = []
+        self._refusals = ReportBudget()  # refusals are all counted, a burst and then 1/s reported
         self._auth = CommandAuth(
             read_ground_stations(cfg.ground_stations_file) if cfg.ground_stations_file else {}
         )
@@ -376,9 +379,14 @@ class TelemetryPublisher:
         gs_id, why = self._auth.check(name, payload, attachment)
         if why:
             self.stats.commands_refused += 1
-            text = f"refused command {name!r} from {gs_id or 'unidentified session'}: {why}"
-            logger.warning("telemetry: %s", text)
-            self.log(self._latest_t_s, "warning", text)
+            # Wall time: a flood is a rate on the network, whatever clock the mission runs on.
+            report, withheld = self._refusals.allow(time.monotonic())
+            if report:
+                text = f"refused command {name!r} from {gs_id or 'unidentified session'}: {why}"
+                if withheld:
+                    text += f" ({withheld} more refused since the last report)"
+                logger.warning("telemetry: %s", text)
+                self.log(self._latest_t_s, "warning", text)
             return CommandReply(ok=False, command=name, refused=True, message=f"refused: {why}")
         assert gs_id is not None
         try:
