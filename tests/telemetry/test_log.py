@@ -249,3 +249,19 @@ def test_a_disk_filling_in_flight_leaves_the_log_readable_to_its_last_chunk(tmp_
     assert truncated and 0 < len(xs) < n and path.stat().st_size <= limit
     assert xs == [float(k) for k in range(len(xs))]  # in order, nothing missing before the cut
     assert len(xs) == st.written == st.flushed and st.written + st.unwritten == n
+
+
+def test_the_writer_finishes_the_file_when_its_reports_have_no_reader(tmp_path: Path) -> None:
+    """Found: a writer whose parent had died crashed on its next report (EPIPE on stdout) before it
+    wrote the footer. Here the report pipe's reading end is closed while frames are still coming."""
+    path = tmp_path / "no-reader.mcap"
+    log = FlightLog(path, batch_records=100)
+    log.start()
+    assert log._proc is not None and log._proc.stdout is not None
+    log._proc.stdout.close()  # as if this process had died: nobody reads the writer's reports
+    log._report_fd = -1
+    for k in range(5_000):
+        log.write_gyro(k * 0.004, (float(k), 0.0, 0.0))
+    log.stop(timeout_s=20.0)
+    xs, truncated = _gyro_xs(path)
+    assert not truncated and xs == [float(k) for k in range(5_000)]

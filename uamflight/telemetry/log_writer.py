@@ -225,8 +225,10 @@ def serve(in_fd: int, f: IO[bytes], report: IO[str]) -> int:
     last = ""
 
     def say(line: str) -> None:
-        with contextlib.suppress(BlockingIOError):  # the parent reads when it can; a lost report is
-            report.write(line)  # only a stale figure, the next one replaces it
+        # The parent reads when it can: a report lost to a full pipe is only a stale figure, the next
+        # replaces it. A dead parent (EPIPE) must not end us before the file is finished.
+        with contextlib.suppress(OSError, ValueError):
+            report.write(line)
             report.flush()
 
     while True:
