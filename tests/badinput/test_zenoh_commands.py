@@ -1,6 +1,6 @@
 """Hostile Zenoh command queries: malformed JSON, wrong types, huge payloads, missing or forged credentials.
 
-`_handle_query` (what the queryable callback runs) always returns a `CommandReply` (a refusal counted in
+`CommandDesk.handle` (what the queryable callback runs) always returns a `CommandReply` (a refusal counted in
 `commands_refused`, or a "bad request"), never raises; no handler runs for an unauthorized query. A few go
 through a real loopback session too.
 """
@@ -16,9 +16,10 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from uamflight.config.app import TelemetryConfig
+from uamflight.telemetry.commands import MAX_COMMAND_PAYLOAD_BYTES, Command
 from uamflight.telemetry.messages import CommandReply
 from uamflight.telemetry.session import MAX_ATTACHMENT_BYTES, sign_command
-from uamflight.telemetry.zenoh import MAX_COMMAND_PAYLOAD_BYTES, Command, TelemetryPublisher
+from uamflight.telemetry.zenoh import TelemetryPublisher
 
 GS_ID, TOKEN = "gs1", "0123456789abcdef-good-token"
 
@@ -73,7 +74,7 @@ def test_unauthorized_queries_are_refused_and_counted(
 ) -> None:
     before = publisher.stats.commands_refused
     calls = len(publisher.calls)  # type: ignore[attr-defined]
-    reply = publisher._handle_query("abort", payload, att[1])
+    reply = publisher._desk.handle("abort", payload, att[1])
     assert isinstance(reply, CommandReply)
     assert not reply.ok and reply.refused
     assert publisher.stats.commands_refused == before + 1
@@ -82,8 +83,8 @@ def test_unauthorized_queries_are_refused_and_counted(
 
 def test_a_replayed_signature_is_refused(publisher: TelemetryPublisher) -> None:
     att = _att(b"{}", "status")
-    publisher._handle_query("status", b"{}", att)
-    reply = publisher._handle_query("status", b"{}", att)
+    publisher._desk.handle("status", b"{}", att)
+    reply = publisher._desk.handle("status", b"{}", att)
     assert reply.refused and "replayed" in reply.message
 
 
@@ -92,18 +93,18 @@ BAD_NAMES = ["", "ABORT", "abort\n", "a" * 33, "cmd/abort", "../abort", "\ud800"
 
 @pytest.mark.parametrize("name", BAD_NAMES, ids=[repr(n)[:12] for n in BAD_NAMES])
 def test_bad_command_names_are_refused(publisher: TelemetryPublisher, name: str) -> None:
-    reply = publisher._handle_query(name, b"{}", _att(b"{}", "abort"))
+    reply = publisher._desk.handle(name, b"{}", _att(b"{}", "abort"))
     assert not reply.ok and reply.refused
 
 
 def test_oversized_payload_is_refused_unread(publisher: TelemetryPublisher) -> None:
     big = b'{"reason": "' + b"x" * MAX_COMMAND_PAYLOAD_BYTES + b'"}'
-    reply = publisher._handle_query("abort", big, _att(big))
+    reply = publisher._desk.handle("abort", big, _att(big))
     assert reply.refused and "payload" in reply.message
 
 
 def test_oversized_attachment_is_refused(publisher: TelemetryPublisher) -> None:
-    reply = publisher._handle_query("abort", b"{}", b"x" * (MAX_ATTACHMENT_BYTES + 1))
+    reply = publisher._desk.handle("abort", b"{}", b"x" * (MAX_ATTACHMENT_BYTES + 1))
     assert reply.refused
 
 
@@ -129,7 +130,7 @@ def test_signed_but_malformed_requests_get_a_bad_request_reply(
     publisher: TelemetryPublisher, payload: bytes
 ) -> None:
     calls = len(publisher.calls)  # type: ignore[attr-defined]
-    reply = publisher._handle_query("abort", payload, _att(payload))
+    reply = publisher._desk.handle("abort", payload, _att(payload))
     assert isinstance(reply, CommandReply) and not reply.ok
     assert not reply.refused and reply.message.startswith("bad request"), reply.message
     assert len(publisher.calls) == calls  # type: ignore[attr-defined]
@@ -145,7 +146,7 @@ def test_any_query_gets_a_reply_and_never_raises(
     publisher: TelemetryPublisher, name: str, payload: bytes, attachment: bytes | None
 ) -> None:
     calls = len(publisher.calls)  # type: ignore[attr-defined]
-    reply = publisher._handle_query(name, payload, attachment)
+    reply = publisher._desk.handle(name, payload, attachment)
     assert isinstance(reply, CommandReply) and not reply.ok
     assert len(publisher.calls) == calls  # type: ignore[attr-defined]
 
@@ -154,7 +155,7 @@ def test_any_query_gets_a_reply_and_never_raises(
 @given(payload=st.binary(max_size=200))
 def test_signed_random_payloads_are_answered(publisher: TelemetryPublisher, payload: bytes) -> None:
     # A handler but no loop bound: a valid request gets "no event loop", the others "bad request".
-    reply = publisher._handle_query("abort", payload, _att(payload))
+    reply = publisher._desk.handle("abort", payload, _att(payload))
     assert isinstance(reply, CommandReply) and not reply.ok and not reply.refused
 
 

@@ -8,24 +8,18 @@ events can wait for the network), `to_thread` would still cost the loop a Future
 message, and a thread keeps publishing when the loop is busy or when the publisher is used from sync code
 (the bench, the log replayer).
 
-Commands arrive on Zenoh's own thread. They are authenticated there (pure CPU, see `session.py`); an
-authorized one is handed to the asyncio loop with `loop.call_soon_threadsafe`, the handler runs on the loop
-thread, and the Zenoh thread waits (bounded by `command_timeout_s`) for its reply on a
-`concurrent.futures.Future`. No asyncio object is touched from the Zenoh thread.
+Commands arrive on Zenoh's own thread and go to the `CommandDesk` (`commands.py`): checked there, an
+authorized one runs on the loop thread.
 """
 
 from __future__ import annotations
 
 import asyncio
-import concurrent.futures
 import contextlib
-import inspect
 import logging
 import re
 import threading
-import time
 from collections import deque
-from collections.abc import Awaitable, Callable
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -33,18 +27,16 @@ import zenoh
 
 from uamflight.config.app import TelemetryConfig
 from uamflight.osthread import name_this_thread
+from uamflight.telemetry.commands import Command, CommandDesk, CommandHandler
 from uamflight.telemetry.ground import GroundStation, GroundStationConfig
 from uamflight.telemetry.messages import (
     EVENT_TOPICS,
     TOPICS,
-    CommandReply,
-    CommandRequest,
     HealthMsg,
     LogLevel,
     LogMsg,
     Msg,
 )
-from uamflight.telemetry.report_budget import ReportBudget
 from uamflight.telemetry.session import (
     CommandAuth,
     TelemetryError,
@@ -70,21 +62,6 @@ _VEHICLE_ID = re.compile(r"^[A-Za-z0-9_-]{1,32}$")
 _RATE_TOLERANCE = 0.1
 # Worker wake-up when idle [s]; only bounds how fast stop() is noticed, not latency (publish wakes it).
 _IDLE_WAIT_S = 0.1
-# A command payload is {reason <= 200 chars, a few args}: far below this; bigger is refused unread.
-MAX_COMMAND_PAYLOAD_BYTES = 8192
-_COMMAND_NAME = re.compile(r"[a-z_]{1,32}")
-
-
-@dataclass(frozen=True)
-class Command:
-    """What a command handler receives: the name, who sent it (authenticated) and the request."""
-
-    name: str
-    ground_station_id: str
-    request: CommandRequest
-
-
-CommandHandler = Callable[[Command], "CommandReply | Awaitable[CommandReply | None] | None"]
 
 
 @dataclass
@@ -138,15 +115,16 @@ class TelemetryPublisher:
         self._wake = threading.Event()
         self._stopping = threading.Event()
         self._thread: threading.Thread | None = None
-        self._handlers: dict[str, CommandHandler] = {}
-        self._tasks: set[asyncio.Future[Any]] = set()
         self._latest_t_s = 0.0
         self._session: zenoh.Session | None = None
         self._pubs: dict[str, zenoh.Publisher] = {}
         self._decls: list[Any] = []
-        self._refusals = ReportBudget()  # refusals are all counted, a burst and then 1/s reported
-        self._auth = CommandAuth(
-            read_ground_stations(cfg.ground_stations_file) if cfg.ground_stations_file else {}
+        self._desk = CommandDesk(
+            CommandAuth(read_ground_stations(cfg.ground_stations_file) if cfg.ground_stations_file else {}),
+            self.stats,
+            lambda: self._loop,
+            lambda level, text: self.log(self._latest_t_s, level, text),
+            cfg.command_timeout_s,
         )
 
     # --- lifecycle -----------------------------------------------------------------------------------
@@ -208,8 +186,7 @@ class TelemetryPublisher:
             self._wake.set()
             thread.join(drain_timeout_s)
             self._thread = None
-        for task in list(self._tasks):
-            task.cancel()
+        self._desk.cancel()
         session, self._session = self._session, None
         if session is not None:
             for d in self._decls:
@@ -232,10 +209,7 @@ class TelemetryPublisher:
         return self
 
     async def __aexit__(self, *exc: object) -> None:
-        tasks = list(self._tasks)
-        for task in tasks:
-            task.cancel()
-        await asyncio.gather(*tasks, return_exceptions=True)
+        await asyncio.gather(*self._desk.cancel(), return_exceptions=True)
         await asyncio.to_thread(self.stop)
 
     # --- the control path ------------------------------------------------------------------------------
@@ -292,9 +266,7 @@ class TelemetryPublisher:
     def on_command(self, name: str, handler: CommandHandler) -> None:
         """Register the handler of `uam/<id>/cmd/<name>`; it runs on the asyncio loop thread and returns a
         CommandReply (or None for a plain ok), directly or as an awaitable. Keep it quick (set a flag)."""
-        if not re.match(r"^[a-z_]{1,32}$", name):
-            raise ValueError(f"bad command name {name!r}")
-        self._handlers[name] = handler
+        self._desk.on_command(name, handler)
 
     def has_subscribers(self, topic: str) -> bool:
         """Whether any subscriber matches `uam/<id>/<topic>` now (Zenoh matching status)."""
@@ -351,7 +323,7 @@ class TelemetryPublisher:
         payload = query.payload.to_bytes() if query.payload is not None else b""
         attachment = query.attachment.to_bytes() if query.attachment is not None else None
         try:
-            reply = self._handle_query(name, payload, attachment)
+            reply = self._desk.handle(name, payload, attachment)
         except Exception:  # a bug on this thread must not take the queryable down: drop, count, log
             self.stats.commands_dropped += 1
             logger.exception("telemetry: command query %r dropped", name[:64])
@@ -361,93 +333,3 @@ class TelemetryPublisher:
             query.reply(query.key_expr, reply.model_dump_json(), encoding=zenoh.Encoding.APPLICATION_JSON)
         finally:
             query.drop()  # type: ignore[no-untyped-call]
-
-    def _handle_query(self, name: str, payload: bytes, attachment: bytes | None) -> CommandReply:
-        if not _COMMAND_NAME.fullmatch(name):
-            self.stats.commands_refused += 1
-            return CommandReply(
-                ok=False, command=name[:64], refused=True, message="refused: bad command name"
-            )
-        if len(payload) > MAX_COMMAND_PAYLOAD_BYTES:
-            self.stats.commands_refused += 1
-            return CommandReply(
-                ok=False,
-                command=name,
-                refused=True,
-                message=f"refused: payload over {MAX_COMMAND_PAYLOAD_BYTES} bytes",
-            )
-        gs_id, why = self._auth.check(name, payload, attachment)
-        if why:
-            self.stats.commands_refused += 1
-            # Wall time: a flood is a rate on the network, whatever clock the mission runs on.
-            report, withheld = self._refusals.allow(time.monotonic())
-            if report:
-                text = f"refused command {name!r} from {gs_id or 'unidentified session'}: {why}"
-                if withheld:
-                    text += f" ({withheld} more refused since the last report)"
-                logger.warning("telemetry: %s", text)
-                self.log(self._latest_t_s, "warning", text)
-            return CommandReply(ok=False, command=name, refused=True, message=f"refused: {why}")
-        assert gs_id is not None
-        try:
-            request = CommandRequest.model_validate_json(payload or b"{}")
-        except ValueError as exc:
-            return CommandReply(ok=False, command=name, message=f"bad request: {exc}")
-        handler = self._handlers.get(name)
-        loop = self._loop
-        if handler is None:
-            return CommandReply(ok=False, command=name, message=f"unknown command {name!r}")
-        if loop is None or loop.is_closed():
-            return CommandReply(ok=False, command=name, message="no event loop to run the handler")
-        self.log(self._latest_t_s, "info", f"command {name!r} from {gs_id}: {request.reason}")
-        fut: concurrent.futures.Future[CommandReply] = concurrent.futures.Future()
-        cmd = Command(name=name, ground_station_id=gs_id, request=request)
-        try:
-            loop.call_soon_threadsafe(self._dispatch, handler, cmd, fut)
-            reply = fut.result(timeout=self._cfg.command_timeout_s)
-        except RuntimeError:  # the loop closed under us
-            return CommandReply(ok=False, command=name, message="event loop closed")
-        except concurrent.futures.TimeoutError:
-            fut.cancel()
-            return CommandReply(ok=False, command=name, message="handler did not reply in time")
-        self.stats.commands_handled += 1
-        return reply
-
-    def _dispatch(
-        self, handler: CommandHandler, cmd: Command, fut: concurrent.futures.Future[CommandReply]
-    ) -> None:
-        """Loop thread: run the handler, complete `fut` with its reply."""
-        if fut.cancelled():
-            return
-
-        def finish(result: object) -> None:
-            if fut.cancelled():
-                return
-            if result is None:
-                result = CommandReply(ok=True, command=cmd.name)
-            if not isinstance(result, CommandReply):
-                result = CommandReply(ok=False, command=cmd.name, message="handler returned no CommandReply")
-            fut.set_result(result)
-
-        try:
-            result = handler(cmd)
-        except Exception as exc:
-            logger.exception("telemetry: handler of %s failed", cmd.name)
-            finish(CommandReply(ok=False, command=cmd.name, message=f"handler failed: {exc}"))
-            return
-        if not inspect.isawaitable(result):
-            finish(result)
-            return
-        task = asyncio.ensure_future(result)
-        self._tasks.add(task)
-
-        def done(t: asyncio.Future[Any]) -> None:
-            self._tasks.discard(t)
-            if t.cancelled():
-                finish(CommandReply(ok=False, command=cmd.name, message="handler cancelled"))
-            elif t.exception() is not None:
-                finish(CommandReply(ok=False, command=cmd.name, message=f"handler failed: {t.exception()}"))
-            else:
-                finish(t.result())
-
-        task.add_done_callback(done)
