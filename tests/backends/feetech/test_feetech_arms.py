@@ -6,12 +6,14 @@ import asyncio
 import itertools
 import math
 from collections.abc import AsyncIterator
+from pathlib import Path
 
 import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
 from uamflight.backends.feetech import arms as fa
+from uamflight.backends.feetech import registers as regs
 from uamflight.backends.feetech.arms import FeetechArms
 from uamflight.backends.feetech.bus import FeetechBus
 from uamflight.backends.feetech.emulator import FeetechEmulator
@@ -181,3 +183,44 @@ async def test_lost_servo_is_reported_by_id_and_the_safe_state_applies(
         torque = {i: emulator.servo(i).mem[40] for i in arms.servo_ids if i != 32}
         assert set(torque.values()) == ({1} if action == "hold" else {0})
         assert arms.torque_enabled == (action == "hold")
+
+
+async def test_an_unplugged_adapter_loses_every_servo_and_the_port_comes_back(
+    vehicle: VehicleConfig, tmp_path: Path
+) -> None:
+    """Issue #21: the servo adapter unplugged for a while and plugged back (a new device behind the
+    udev symlink). The cycle never raises: every servo is lost (the `hold` policy), the samples go on
+    with the last known angles flagged; the port is retried and, when it is back, the servos report
+    fresh values again, still flagged lost until the operator clears them."""
+    servos = [s for side in ("right", "left") for s in vehicle.arms[side].servos]
+    ids, models = tuple(s.id for s in servos), {s.id: regs.MODEL_NUMBERS[s.model] for s in servos}
+    link = tmp_path / "uamflight-servos"
+    first = FeetechEmulator(ids, models)
+    link.symlink_to(first.start())
+    backend = FeetechArmsConfig(port=str(link), on_servo_lost="hold")
+    bus = FeetechBus(str(link), backend.baud, backend.retries, margin_s=0.02)
+    async with FeetechArms(vehicle, backend, RealClock(), bus=bus) as arms:
+        await arms.enable()
+        q_before = arms.state("right").q_rad
+        first.stop()
+        link.unlink()
+        async with asyncio.timeout(2.0):
+            while arms.port_down_since_s is None:
+                sample = await arms.cycle()
+        sample = await arms.cycle()
+        assert arms.lost_servo_ids == set(arms.servo_ids) and arms.port_failures == 1
+        assert all(f & fa.FAULT_LOST for f in sample.right.fault_flags + sample.left.fault_flags)
+        assert sample.right.q_rad == q_before  # the last known angles, flagged
+        with FeetechEmulator(ids, models) as second:
+            second.set_present(11, 1000)  # moved while unplugged
+            link.symlink_to(second.path)
+            async with asyncio.timeout(3.0):  # retried every PORT_RETRY_S
+                while arms.port_down_since_s is not None:
+                    sample = await arms.cycle()
+                    await asyncio.sleep(0.01)
+            sample = await arms.cycle()
+            assert sample.right.q_rad[0] != q_before[0]  # a fresh reading, not the held one
+            assert all(f & fa.FAULT_LOST for f in sample.right.fault_flags)  # latched
+            arms.clear_lost()
+            sample = await arms.cycle()
+            assert sample.right.fault_flags == (0, 0, 0) and sample.left.fault_flags == (0, 0, 0)

@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import time
+from pathlib import Path
 
 import pytest
 
@@ -198,3 +200,26 @@ async def test_unplugged_adapter_is_a_bus_error_not_a_hang() -> None:
             await asyncio.sleep(0.05)
             with pytest.raises(ServoBusError):
                 await bus.ping(1)
+
+
+async def test_a_replugged_adapter_is_reopened_on_its_stable_path(tmp_path: Path) -> None:
+    """The port's path is a symlink, as udev's rule makes one for the adapter: unplugged, the bus fails;
+    plugged back (a new pty behind the same link), `reopen` brings it back."""
+    link = tmp_path / "uamflight-servos"
+    first = FeetechEmulator(SEED_IDS)
+    link.symlink_to(first.start())
+    async with FeetechBus(str(link), retries=0, margin_s=0.02) as bus:
+        assert await bus.ping(1) == 0
+        first.stop()
+        link.unlink()
+        async with asyncio.timeout(1.0):
+            while not bus.failed:  # the read side sees the device go (EIO, or a run of empty reads)
+                with contextlib.suppress(ServoBusError, ServoTimeout):
+                    await bus.ping(1)
+                await asyncio.sleep(0.01)
+        with pytest.raises(ServoBusError, match="cannot open servo port"):
+            await bus.reopen()  # not back yet
+        with FeetechEmulator(SEED_IDS) as second:
+            link.symlink_to(second.path)
+            await bus.reopen()
+            assert not bus.failed and await bus.ping(1) == 0

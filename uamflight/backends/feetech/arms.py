@@ -52,6 +52,8 @@ log = logging.getLogger(__name__)
 RAD_PER_STEP = 2.0 * math.pi / regs.STEPS_PER_REV
 MAX_GOAL_STEPS = (1 << 15) - 1
 _SAMPLE_QUEUE = 256
+#: A failed servo port (an unplugged adapter) is reopened at most this often [s]
+PORT_RETRY_S = 0.5
 
 
 def steps_to_joint_rad(steps: int, servo: ServoConfig) -> float:
@@ -95,6 +97,9 @@ class FeetechArms:
         self.servo_ids = tuple(j.servo.id for j in self._joints)
         self.models: dict[int, int] = {}
         self.lost_servo_ids: set[int] = set()
+        self.port_down_since_s: float | None = None  # the port failed then, and has not come back
+        self.port_failures = 0
+        self._port_retry_s = -math.inf
         self.cycles = 0
         self.overruns = 0
         self.dropped_samples = 0
@@ -218,7 +223,8 @@ class FeetechArms:
     # --- the cycle ------------------------------------------------------------------------------------
 
     async def run(self) -> None:
-        """The cycle task at `cycle_hz` on the injected clock; returns only by cancellation or bus failure."""
+        """The cycle task at `cycle_hz` on the injected clock; returns only by cancellation (a failed port
+        is lost servos and retried in `cycle`; anything else that escapes it ends the stream)."""
         period_s = 1.0 / self._backend.cycle_hz
         t_next = self._clock.now()
         while True:
@@ -235,9 +241,15 @@ class FeetechArms:
             await self._clock.sleep_until(t_next)
 
     async def cycle(self) -> ArmsSample:
-        """One full-state read (and goal write when torque is on); returns and queues the sample."""
+        """One full-state read (and goal write when torque is on); returns and queues the sample.
+
+        A failed port (an unplugged adapter) loses every servo, as silence does (`on_servo_lost`), and
+        the cycle goes on: it tries to reopen the port every `PORT_RETRY_S`; when the adapter is back the
+        servos report again, still flagged lost until `clear_lost` (an operator's decision)."""
         t_s = self._clock.now()
         missing: tuple[int, ...] = ()
+        if self.bus.failed or self.port_down_since_s is not None:
+            await self._retry_port(t_s)
         try:
             replies = await self.bus.sync_read(regs.FEEDBACK_ADDRESS, regs.FEEDBACK_LENGTH, self.servo_ids)
         except ServoTimeout as exc:
@@ -246,16 +258,40 @@ class FeetechArms:
         except (ServoChecksumError, ServoProtocolError) as exc:
             replies = {}
             missing = (exc.servo_id,) if exc.servo_id in self.servo_ids else self.servo_ids
+        except ServoBusError as exc:
+            self._port_failed(t_s, exc)
+            replies, missing = {}, self.servo_ids
         new_lost = [i for i in missing if i not in self.lost_servo_ids]
         sample = self._decode(t_s, replies)
         if new_lost:
             await self._servo_lost(tuple(new_lost))
-        if self._torque_on and self._goal_slots:
-            slots = {i: s for i, s in self._goal_slots.items() if i not in self.lost_servo_ids}
-            await self.bus.sync_write(regs.GOAL_ADDRESS, regs.GOAL_LENGTH, slots)
+        slots = {i: s for i, s in self._goal_slots.items() if i not in self.lost_servo_ids}
+        if self._torque_on and slots:
+            try:
+                await self.bus.sync_write(regs.GOAL_ADDRESS, regs.GOAL_LENGTH, slots)
+            except ServoBusError as exc:  # the next cycle loses every servo and retries the port
+                self._port_failed(t_s, exc)
         self.cycles += 1
         self._push(sample)
         return sample
+
+    def _port_failed(self, t_s: float, exc: ServoBusError) -> None:
+        if self.port_down_since_s is None:
+            self.port_down_since_s = t_s
+            self.port_failures += 1
+            log.error("servo port failed (%s); every servo lost, the port is retried", exc)
+
+    async def _retry_port(self, t_s: float) -> None:
+        if t_s - self._port_retry_s < PORT_RETRY_S:
+            return
+        self._port_retry_s = t_s
+        try:
+            await self.bus.reopen()
+        except ServoBusError:
+            return  # not back yet
+        down = t_s - (self.port_down_since_s if self.port_down_since_s is not None else t_s)
+        log.warning("servo port %s is back after %.1f s; the lost servos stay flagged", self.bus.port, down)
+        self.port_down_since_s = None
 
     def _decode(self, t_s: float, replies: dict[int, Packet]) -> ArmsSample:
         per_side: dict[ArmSide, list[tuple[float, float, float, float, int]]] = {"right": [], "left": []}

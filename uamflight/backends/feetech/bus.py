@@ -141,6 +141,20 @@ class FeetechBus:
         self._serial = None
         self._fd = -1
 
+    async def reopen(self) -> None:
+        """Close the failed port and open its path again: an unplugged adapter that came back (its udev
+        symlink points at the new device). ServoBusError while it is not there."""
+        await self.close()
+        self._failure = None
+        self._empty_reads = 0
+        self._parser.reset()
+        await self.open()
+
+    @property
+    def failed(self) -> bool:
+        """The port itself failed (read error, device gone): every transaction raises until `reopen`."""
+        return self._failure is not None
+
     async def __aenter__(self) -> Self:
         await self.open()
         return self
@@ -205,7 +219,9 @@ class FeetechBus:
             except (BlockingIOError, InterruptedError):
                 break
             except OSError as exc:
-                raise ServoBusError(f"servo port {self.port} failed: {exc}") from exc
+                error = ServoBusError(f"servo port {self.port} failed: {exc}")
+                self._fail(error)
+                raise error from exc
             if not data:
                 break
             self.stats.stale_bytes_drained += len(data)
@@ -225,7 +241,9 @@ class FeetechBus:
             except BlockingIOError:
                 n = 0
             except OSError as exc:
-                raise ServoBusError(f"servo port {self.port} failed: {exc}") from exc
+                error = ServoBusError(f"servo port {self.port} failed: {exc}")
+                self._fail(error)
+                raise error from exc
             view = view[n:]
             if view:
                 writable: asyncio.Future[None] = self._loop.create_future()
