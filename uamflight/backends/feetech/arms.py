@@ -259,6 +259,8 @@ class FeetechArms:
             replies = {}
             missing = (exc.servo_id,) if exc.servo_id in self.servo_ids else self.servo_ids
         except ServoBusError as exc:
+            if not self.bus.failed and self.port_down_since_s is None:
+                raise  # not a failure: the port was closed on purpose (the stream ends, as it should)
             self._port_failed(t_s, exc)
             replies, missing = {}, self.servo_ids
         new_lost = [i for i in missing if i not in self.lost_servo_ids]
