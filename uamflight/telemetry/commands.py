@@ -14,17 +14,13 @@ import concurrent.futures
 import inspect
 import logging
 import re
-import time
 from collections.abc import Awaitable, Callable
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
+from typing import Any, Protocol
 
 from uamflight.telemetry.messages import CommandReply, CommandRequest, LogLevel
 from uamflight.telemetry.report_budget import ReportBudget
 from uamflight.telemetry.session import CommandAuth
-
-if TYPE_CHECKING:
-    from uamflight.telemetry.zenoh import TelemetryStats
 
 logger = logging.getLogger("uamflight.telemetry.zenoh")  # one logger name for the publisher's two halves
 # A command payload is {reason <= 200 chars, a few args}: far below this; bigger is refused unread.
@@ -44,21 +40,32 @@ class Command:
 CommandHandler = Callable[[Command], "CommandReply | Awaitable[CommandReply | None] | None"]
 
 
+class CommandCounts(Protocol):
+    """The counters the desk keeps (the publisher's TelemetryStats has them)."""
+
+    commands_refused: int
+    commands_handled: int
+
+
 class CommandDesk:
     """The publisher's command side: `handle()` on Zenoh's thread, the handlers on the loop's."""
 
     def __init__(
         self,
         auth: CommandAuth,
-        stats: TelemetryStats,
+        stats: CommandCounts,
         loop: Callable[[], asyncio.AbstractEventLoop | None],
         log: Callable[[LogLevel, str], object],
         timeout_s: float,
+        now_s: Callable[[], float],
     ) -> None:
+        """`now_s`: the vehicle's time (the publisher's latest message time, sim time in SITL), which
+        paces the refusal reports."""
         self._auth = auth
         self.stats = stats
         self._loop = loop
         self._log = log
+        self._now_s = now_s
         self._timeout_s = timeout_s
         self._handlers: dict[str, CommandHandler] = {}
         self._tasks: set[asyncio.Future[Any]] = set()
@@ -94,8 +101,8 @@ class CommandDesk:
         gs_id, why = self._auth.check(name, payload, attachment)
         if why:
             self.stats.commands_refused += 1
-            # Wall time: a flood is a rate on the network, whatever clock the mission runs on.
-            report, withheld = self._refusals.allow(time.monotonic())
+            # On the vehicle's clock: with none advancing (no flight), the burst is all that is reported.
+            report, withheld = self._refusals.allow(self._now_s())
             if report:
                 text = f"refused command {name!r} from {gs_id or 'unidentified session'}: {why}"
                 if withheld:

@@ -125,6 +125,7 @@ class TelemetryPublisher:
             lambda: self._loop,
             lambda level, text: self.log(self._latest_t_s, level, text),
             cfg.command_timeout_s,
+            lambda: self._latest_t_s,
         )
 
     # --- lifecycle -----------------------------------------------------------------------------------
