@@ -30,7 +30,6 @@ import select
 import subprocess
 import sys
 import threading
-import time
 from collections import deque
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
@@ -193,18 +192,19 @@ class FlightLog:
         self._pump()
 
     def stop(self, timeout_s: float = 5.0) -> None:
-        """Hand over everything queued; wait (up to timeout_s) for the writer to finish the file."""
+        """Hand over everything queued; wait for the writer to finish the file (it is given up on, and
+        killed, when it takes nothing or does not end for `timeout_s`)."""
         proc = self._proc
         if proc is None:
             return
-        deadline = time.monotonic() + timeout_s  # a wall-clock bound on a real process, in any sim
         with self._lock:
             self._seal()
+        # No clock: the writer is given up on when it takes nothing for timeout_s (a real process, so
+        # the waits are the OS's own timeouts, in SITL too).
         while self._frames and not self._lost:
-            left = deadline - time.monotonic()
-            if left <= 0.0:
+            _, writable, _ = select.select([], [self._fd], [], timeout_s)
+            if not writable:
                 break
-            select.select([], [self._fd], [], left)
             with self._lock:
                 self._pump()
         if self._frames:
@@ -213,7 +213,7 @@ class FlightLog:
         with contextlib.suppress(OSError):
             proc.stdin.close()  # EOF: the writer finishes the file
         try:
-            proc.wait(max(0.1, deadline - time.monotonic()))
+            proc.wait(timeout_s)
         except subprocess.TimeoutExpired:
             logger.error("flight log: the writer did not finish %s in %.0f s; killed", self.path, timeout_s)  # noqa: TRY400
             proc.kill()
