@@ -185,6 +185,41 @@ async def test_lost_servo_is_reported_by_id_and_the_safe_state_applies(
         assert arms.torque_enabled == (action == "hold")
 
 
+def _behind_a_symlink(
+    vehicle: VehicleConfig, tmp_path: Path
+) -> tuple[Path, FeetechEmulator, FeetechArmsConfig, FeetechBus, tuple[int, ...], dict[int, int]]:
+    """An adapter behind a udev-like symlink: (link, its emulator, backend config, bus, ids, models)."""
+    servos = [s for side in ("right", "left") for s in vehicle.arms[side].servos]
+    ids, models = tuple(s.id for s in servos), {s.id: regs.MODEL_NUMBERS[s.model] for s in servos}
+    link = tmp_path / "uamflight-servos"
+    emu = FeetechEmulator(ids, models)
+    link.symlink_to(emu.start())
+    backend = FeetechArmsConfig(port=str(link), on_servo_lost="hold")
+    bus = FeetechBus(str(link), backend.baud, backend.retries, margin_s=0.02)
+    return link, emu, backend, bus, ids, models
+
+
+async def test_an_adapter_unplugged_between_cycles_is_lost_servos_not_a_dead_stream(
+    vehicle: VehicleConfig, tmp_path: Path
+) -> None:
+    """Found by the companion fault campaign (wire path): the bus's reader saw the device go between two
+    cycles, the cycle's first reopen failed (not back yet), and the next read's "not open" passed for a
+    deliberate close: the arms stream ended and the mission with it, the vehicle left in the air."""
+    link, emu, backend, bus, _, _ = _behind_a_symlink(vehicle, tmp_path)
+    async with FeetechArms(vehicle, backend, RealClock(), bus=bus) as arms:
+        await arms.enable()
+        emu.stop()
+        link.unlink()
+        async with asyncio.timeout(2.0):
+            while not bus.failed:  # noqa: ASYNC110 -- no cycle: the bus's reader alone sees the device go
+                await asyncio.sleep(0.005)
+        for _ in range(3):
+            sample = await arms.cycle()  # raised ServoBusError("... is not open") before the fix
+        assert arms.port_down_since_s is not None and arms.port_failures == 1
+        assert arms.lost_servo_ids == set(arms.servo_ids)
+        assert all(f & fa.FAULT_LOST for f in sample.right.fault_flags + sample.left.fault_flags)
+
+
 async def test_an_unplugged_adapter_loses_every_servo_and_the_port_comes_back(
     vehicle: VehicleConfig, tmp_path: Path
 ) -> None:
@@ -192,13 +227,7 @@ async def test_an_unplugged_adapter_loses_every_servo_and_the_port_comes_back(
     udev symlink). The cycle never raises: every servo is lost (the `hold` policy), the samples go on
     with the last known angles flagged; the port is retried and, when it is back, the servos report
     fresh values again, still flagged lost until the operator clears them."""
-    servos = [s for side in ("right", "left") for s in vehicle.arms[side].servos]
-    ids, models = tuple(s.id for s in servos), {s.id: regs.MODEL_NUMBERS[s.model] for s in servos}
-    link = tmp_path / "uamflight-servos"
-    first = FeetechEmulator(ids, models)
-    link.symlink_to(first.start())
-    backend = FeetechArmsConfig(port=str(link), on_servo_lost="hold")
-    bus = FeetechBus(str(link), backend.baud, backend.retries, margin_s=0.02)
+    link, first, backend, bus, ids, models = _behind_a_symlink(vehicle, tmp_path)
     async with FeetechArms(vehicle, backend, RealClock(), bus=bus) as arms:
         await arms.enable()
         q_before = arms.state("right").q_rad

@@ -223,3 +223,21 @@ async def test_a_replugged_adapter_is_reopened_on_its_stable_path(tmp_path: Path
             link.symlink_to(second.path)
             await bus.reopen()
             assert not bus.failed and await bus.ping(1) == 0
+
+
+async def test_the_same_servos_come_back_on_a_new_pty_after_stop_and_start(tmp_path: Path) -> None:
+    """The wire world's unplugged adapter: `stop` closes the pty, `start` opens a new one, and the servos
+    kept power: a register written before the unplug reads back after it."""
+    link = tmp_path / "uamflight-servos"
+    emu = FeetechEmulator(SEED_IDS)
+    link.symlink_to(emu.start())
+    try:
+        async with FeetechBus(str(link), retries=0, margin_s=0.02) as bus:
+            await bus.write(1, regs.GOAL_ADDRESS, bytes([0x34, 0x08]))
+            emu.stop()
+            link.unlink()
+            link.symlink_to(emu.start())
+            await bus.reopen()
+            assert (await bus.read(1, regs.GOAL_ADDRESS, 2)).params == bytes([0x34, 0x08])
+    finally:
+        emu.stop()

@@ -248,7 +248,9 @@ class FeetechArms:
         servos report again, still flagged lost until `clear_lost` (an operator's decision)."""
         t_s = self._clock.now()
         missing: tuple[int, ...] = ()
-        if self.bus.failed or self.port_down_since_s is not None:
+        if self.bus.failure is not None:  # seen between cycles (the bus's reader): down from now
+            self._port_failed(t_s, self.bus.failure)
+        if self.port_down_since_s is not None:
             await self._retry_port(t_s)
         try:
             replies = await self.bus.sync_read(regs.FEEDBACK_ADDRESS, regs.FEEDBACK_LENGTH, self.servo_ids)

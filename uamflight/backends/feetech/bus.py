@@ -155,6 +155,11 @@ class FeetechBus:
         """The port itself failed (read error, device gone): every transaction raises until `reopen`."""
         return self._failure is not None
 
+    @property
+    def failure(self) -> ServoBusError | None:
+        """Why the port failed (None: it has not, or `reopen` cleared it)."""
+        return self._failure
+
     async def __aenter__(self) -> Self:
         await self.open()
         return self
@@ -281,6 +286,8 @@ class FeetechBus:
                 pass
         finally:
             self._pending = None
+            if future.done() and not future.cancelled():
+                future.exception()  # failed under a write that raised it already: seen, not "never retrieved"
         replies = pending.replies
         missing = tuple(i for i in expect if i not in replies)
         for servo_id, packet in replies.items():

@@ -161,6 +161,9 @@ class FeetechEmulator:
     # --- lifecycle ------------------------------------------------------------------------------------
 
     def start(self) -> str:
+        """Open a new pty (again after `stop`: an adapter plugged back; the servos keep their memory)."""
+        self._stop.clear()
+        self._parser = codec.StreamParser()
         self._master, self._slave = os.openpty()
         tty.setraw(self._slave)  # no line discipline: 0x0D, 0x11, 0x13 must pass untouched
         tty.setraw(self._master)
