@@ -10,6 +10,7 @@ expected sets below are written out (not read from runner.GO_HOME) so that a cha
 from __future__ import annotations
 
 import math
+from collections.abc import AsyncIterator
 from typing import Literal
 
 import pytest
@@ -21,6 +22,7 @@ from uamflight.errors import (
     JointLimitError,
     LinkError,
     MissionAborted,
+    ServoBusError,
     ServoLost,
     ServoTimeout,
     UnreachableError,
@@ -218,3 +220,39 @@ def test_a_failed_way_home_lands_in_place(vehicle: VehicleConfig, mission: Missi
     st = w.flight.state()
     assert not st.armed and st.landed and res.outcome == "aborted"
     assert math.dist(st.pos_ned_m[:2], OVER_ROOF[:2]) < 0.1
+
+
+@pytest.mark.parametrize("stream", ["arms", "gyro"])
+def test_a_dead_sample_stream_ends_through_the_safe_ending(
+    vehicle: VehicleConfig, mission: MissionConfig, stream: str
+) -> None:
+    """Issue #21, found on the wire path: an arms stream that died with a bus error (an unplugged
+    adapter) ended the mission's TaskGroup at once, no safe ending, the vehicle left in the air. A dead
+    stream is now the mission's abort with the error's reason, and the failsafe brings it down."""
+    w = _world(vehicle)
+    m = Mission(w.flight, w.arms, w.clock, vehicle, _cfg(mission, "land_in_place"))
+    w.arms.samples_hz, w.flight.gyro_hz = 50.0, 50.0
+    port = w.arms if stream == "arms" else w.flight
+    live = port.samples if stream == "arms" else w.flight.gyro  # type: ignore[attr-defined]
+
+    async def dies() -> AsyncIterator[object]:
+        async for s in live():
+            if w.clock.now() > 1.0:
+                raise ServoBusError("servo port /dev/ttyUSB0 failed: EIO")
+            yield s
+
+    setattr(port, "samples" if stream == "arms" else "gyro", dies)
+
+    async def sequence() -> None:
+        m.io.home_ned_m = HOME
+        await w.arms.enable()
+        w.flight.put_in_air(OVER_ROOF)
+        m.io.guidance.hold_here()
+        await m.io.wait(30.0)
+
+    m._sequence = sequence  # type: ignore[method-assign]
+    res = w.run_until_complete(m.run, max_s=300.0)
+    st = w.flight.state()
+    assert (res.outcome, res.reason) == ("aborted", "servo_bus_error"), res.message
+    assert not st.armed and st.landed and res.disarmed
+    assert math.dist(st.pos_ned_m[:2], OVER_ROOF[:2]) < 0.1  # the failsafe's landing in place

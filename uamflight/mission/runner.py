@@ -11,6 +11,7 @@ Outside the mission (telemetry, the watchdog, the SITL reports) read `status()`,
 from __future__ import annotations
 
 import asyncio
+import logging
 from collections.abc import Awaitable, Callable
 from dataclasses import dataclass
 
@@ -27,6 +28,8 @@ from uamflight.mission.status import EVENT_QUEUE_SIZE, EventFeed, EventQueue, Mi
 from uamflight.mission.vehicle_io import VehicleIO
 from uamflight.ports import Arms, Clock, Flight
 from uamflight.reasons import Reason
+
+logger = logging.getLogger(__name__)
 
 # The mission's own decisions and its timeouts: not a fault of a link, so the vehicle flies home (the only
 # ground known to be flat) and lands there. Every other reason runs the configured failsafe.
@@ -266,16 +269,27 @@ class Mission:
             res.message += f"; the safe ending failed too: {exc}"
             self.record.end_open_phase()
 
+    async def _stream(self, name: str, coro: Awaitable[None]) -> None:
+        """A stream task of the mission: a link that dies under it (an unplugged servo adapter, a gyro
+        stream that raised) is the mission's abort with the error's reason, so the safe ending brings the
+        vehicle down; raised into the TaskGroup it would cancel the mission in the air."""
+        try:
+            await coro
+        except LinkError as exc:
+            logger.exception("%s ended; the mission ends safely", name)
+            self.abort(exc.reason, f"{name} ended: {exc}")
+
     async def run(self) -> MissionResult:
         """Fly the mission; returns when the vehicle is down (or the world ended)."""
         p = self.pipeline
         async with asyncio.TaskGroup() as tg:
-            helpers = [
-                tg.create_task(p.run_gyro(), name="pipeline.gyro"),
-                tg.create_task(p.run_motors(), name="pipeline.motors"),
-                tg.create_task(p.run_arms(), name="pipeline.arms"),
-                tg.create_task(self.io.guidance.run(), name="guidance.stream"),
+            streams: list[tuple[str, Awaitable[None]]] = [
+                ("pipeline.gyro", p.run_gyro()),
+                ("pipeline.motors", p.run_motors()),
+                ("pipeline.arms", p.run_arms()),
+                ("guidance.stream", self.io.guidance.run()),
             ]
+            helpers = [tg.create_task(self._stream(name, coro), name=name) for name, coro in streams]
             try:
                 await self._main()
             finally:
