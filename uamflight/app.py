@@ -13,6 +13,7 @@ import asyncio
 import contextlib
 import logging
 import os
+from collections.abc import Callable
 from datetime import UTC, datetime
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -22,7 +23,7 @@ from uamflight.config import AppConfig, MissionConfig, VehicleConfig, load_app, 
 from uamflight.heap import settle_heap
 from uamflight.mission.runner import Mission, PhaseHook
 from uamflight.reasons import Reason
-from uamflight.runtime import PortsHook, fly, guarded, open_outputs
+from uamflight.runtime import Outputs, PortsHook, fly, guarded, open_outputs
 from uamflight.service import Lifecycle
 
 if TYPE_CHECKING:
@@ -66,10 +67,13 @@ async def fly_config(
     ports_hook: PortsHook | None = None,
     log_name: str | None = None,
     true_roof: TrueRoof | None = None,
+    on_outputs: Callable[[Outputs], None] | None = None,
 ) -> Mission:
     """Fly `cfg` on the opened backends with the outputs `app` asks for; the flown Mission.
 
     `true_roof`: the world's roof for the flight log's 3-D scene (a wire SITL run knows it; the drone not).
+    `on_outputs`: given the opened outputs, for a caller that reports on them once `stack` has closed them
+    (the wire SITL's summary of the flight log).
     On exit (`stack`) the servos keep their torque when the mission landed (resting on the roof).
     """
     flight, clock = be.flight, be.clock
@@ -84,6 +88,8 @@ async def fly_config(
         log_path=flight_log_path(app, log_name),
         true_roof=true_roof,
     )
+    if on_outputs is not None:
+        on_outputs(outputs)
     res = await fly(mission, be.helpers, outputs=outputs, lifecycle=life)
     be.hold_torque = res.outcome == "landed"
     return mission

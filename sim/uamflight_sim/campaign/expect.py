@@ -81,5 +81,11 @@ def counts(records: list[dict[str, Any]]) -> dict[str, int]:
         "crashes": sum(bool(r.get("crashed")) for r in records),
         "unsafe_endings": sum(bool(r.get("unsafe_ending")) for r in records),
         "logs_checked": sum(r.get("log_complete") is not None for r in records),
-        "logs_incomplete": sum(r.get("log_complete") is False for r in records),
+        # a log cut by the full disk its set injects is not counted: the set checks the run said so
+        "logs_incomplete": sum(
+            r.get("log_complete") is False and not r.get("log_cut_expected") for r in records
+        ),
+        "logs_cut_as_expected": sum(
+            r.get("log_complete") is False and bool(r.get("log_cut_expected")) for r in records
+        ),
     }

@@ -7,7 +7,8 @@ Checked, in this order (the first failure is reported, with what was read up to 
    (mcap's StreamReader): a header with the `uamflight` profile first, a footer last, nothing cut or
    corrupt in between;
 3. it holds `state` messages, and the last one is at or after the summary's end (`sim_time_s`, within
-   `END_TOLERANCE_S`): the log covers the run to its end, the final state included;
+   `END_TOLERANCE_S`; a wire run's: the mission's end on the app's clock, `wire.mission_end_app_s`): the
+   log covers the run to its end, the final state included;
 4. the last `health` message reports no dropped log messages (`log_drops` 0).
 
 Not checked: that every message the mission produced is in the file (drops after the last health
@@ -74,6 +75,11 @@ def check_log(path: Path, summary: dict[str, Any]) -> LogCheck:
         out.problems.append(f"{path.name}: no footer (cut short after {n} messages)")
     state = last.get("state")
     end = summary.get("sim_time_s")
+    wire = summary.get("wire") or {}
+    if wire and isinstance(end, int | float):
+        # A wire run's log is stamped on the app's clock, and its world runs on after the mission until
+        # it is stopped: the log must reach the mission's end (on the app's clock), sampled after it.
+        end = wire.get("mission_end_app_s")
     if state is None:
         out.problems.append(f"{path.name}: no state messages")
     else:

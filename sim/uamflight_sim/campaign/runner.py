@@ -55,13 +55,15 @@ def worker_run(payload: dict[str, Any]) -> dict[str, Any]:
     try:
         try:
             mission = payload.get("mission_path")  # None: the default config/mission.yaml
-            rep = run_sim(
+            fly = _wire_run if payload.get("path") == "wire" else run_sim
+            rep = fly(
                 scenario=sc,
                 mode_3d=payload["mode_3d"],
                 max_wall_s=payload["max_wall_s"],
                 options=RunOptions(mcap_path=log),
                 mission_overrides=payload.get("mission_overrides") or {},
                 **({} if mission is None else {"mission_path": mission}),
+                **({"companion": payload["companion"]} if payload.get("path") == "wire" else {}),
             )
             out: dict[str, Any] = {"summary": rep.summary, "trace": rep.trace}
         except Exception as exc:  # a bug in one run must not end the campaign: it is recorded and reported
@@ -72,6 +74,17 @@ def worker_run(payload: dict[str, Any]) -> dict[str, Any]:
     finally:
         if tmp is not None:
             shutil.rmtree(tmp, ignore_errors=True)
+
+
+def _wire_run(*, companion: list[dict[str, Any]], **kw: Any) -> Any:
+    """A wire-level run (`uamflight sim --wire`) with its companion faults, validated again here."""
+    from pydantic import TypeAdapter
+
+    from uamflight_sim.wire.companion import CompanionFault
+    from uamflight_sim.wire.run import run_wire
+
+    faults = TypeAdapter(list[CompanionFault]).validate_python(companion)
+    return run_wire(companion=faults, **kw)
 
 
 def _describe(exc: BaseException) -> str:
@@ -131,6 +144,16 @@ def _dask(payloads: list[dict[str, Any]], scheduler: str) -> Generator[Outcome, 
             raise
     finally:
         client.close()
+
+
+def _chain(*streams: Generator[Outcome, None, None]) -> Generator[Outcome, None, None]:
+    """One stream after the other; closing it closes every one (their workers stop)."""
+    try:
+        for st in streams:
+            yield from st
+    finally:
+        for st in streams:
+            st.close()
 
 
 @dataclass
@@ -216,14 +239,21 @@ def record_for(spec: RunSpec, summary: dict[str, Any], out_dir: Path | None = No
     if out_dir is not None and keeps_log(spec):
         chk = check_log(out_dir / "runs" / spec.run_id / LOG_FILE, summary)
         log = {"log_complete": chk.complete, "log_problems": chk.problems}
+    checks = assess(spec.expect, summary)
+    if spec.expect is not None and spec.expect.log == "cut":
+        # A full disk: the log is cut by design; what must hold is that the run says so.
+        log["log_cut_expected"] = True
+        if not (summary.get("flight_log") or {}).get("write_error"):
+            checks["mismatch"] = [*checks["mismatch"], "the log was to be cut, the summary names no error"]
+            checks["as_expected"] = False
     return {
         "run_id": spec.run_id,
         "set": spec.set_name,
         "digest": spec.digest,
         "params": spec.params(),
         **summary,
-        "faults": fault_keys(spec),
-        **assess(spec.expect, summary),
+        "faults": fault_keys(spec) + [f"companion.{f.kind}" for f in spec.companion],
+        **checks,
         **log,
     }
 
@@ -272,6 +302,8 @@ def execute(
             "max_wall_s": max_wall_s,
             "mission_path": None if mission_path is None else str(mission_path),
             "mission_overrides": s.mission,
+            "path": s.path,
+            "companion": [f.model_dump(mode="json") for f in s.companion],
             "flight_log": keeps_log(s),
             # A local worker writes the log in place; a cluster's has no shared disk (None: bytes back).
             "log_path": str((out_dir / "runs" / s.run_id / LOG_FILE).resolve())
@@ -285,7 +317,19 @@ def execute(
     if not payloads:
         return records
     hard = hard_timeout_s if hard_timeout_s is not None else max_wall_s + HARD_TIMEOUT_GRACE_S
-    stream = _local(payloads, jobs, hard) if scheduler is None else _dask(payloads, scheduler)
+    wire = [pl for pl in payloads if pl["path"] == "wire"]
+    if wire and scheduler is not None:
+        raise ConfigError(
+            [f"{len(wire)} runs fly the wire path (real time, a world process beside each): run them locally"]
+        )
+    # Wire runs are real time: a second one beside them starves both (tests/e2e/test_wire.py), so they fly
+    # one at a time, after the in-process runs.
+    inproc = [pl for pl in payloads if pl["path"] != "wire"]
+    stream = (
+        _dask(payloads, scheduler)
+        if scheduler is not None
+        else _chain(_local(inproc, jobs, hard), _local(wire, 1, hard))
+    )
     # closing(): an interrupt while writing must stop the workers now, not when the generator is collected.
     with closing(stream), (out_dir / RESULTS_FILE).open("a") as f:
         for run_id, out in stream:

@@ -13,7 +13,7 @@ import hashlib
 import json
 import re
 import zlib
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, Literal, Self
 
@@ -25,6 +25,7 @@ from uamflight.config.loader import format_validation, load_model, read_yaml
 from uamflight.config.mission import DEFAULT_ABOVE_ROOF_M
 from uamflight.errors import ConfigError
 from uamflight_sim.scenario import SCENARIO_DIR, Scenario, load_scenario
+from uamflight_sim.wire.companion import CompanionFault
 
 MAX_RUNS = 10_000
 SET_NAME_PATTERN = r"^[A-Za-z0-9][A-Za-z0-9._-]{0,39}$"  # becomes a directory name and part of run ids
@@ -32,6 +33,9 @@ KEY_PATTERN = r"^[a-z_0-9]+(\.[a-z_0-9]+)*$"
 # Virtual key: an offset of the probing start from its default (above the roof centre) [m], per NED axis.
 PROBE_OFFSET_KEY = "probe_offset_ned_m"
 Mode3D = Literal["auto", "on", "off"]
+# inprocess: the lockstep sim, faster than real time; wire: `uamflight sim --wire`, the drone's code path
+# (MAVSDK, the serial driver) against the world in real time, one run at a time.
+SimPath = Literal["inprocess", "wire"]
 Value = float | int | bool | str
 
 
@@ -80,6 +84,10 @@ class Expect(Strict):
         default=None, gt=0.0, le=90.0, description="landed runs: bound on |incline_error_deg| [deg]"
     )
     action: Action = Field(description="what the mission is meant to do (documentation)")
+    log: Literal["complete", "cut"] = Field(
+        default="complete",
+        description="the flight log: whole, or cut by a full disk (the summary's flight_log names the error)",
+    )
 
     @model_validator(mode="after")
     def _consistent(self) -> Self:
@@ -109,9 +117,15 @@ class RunSet(Strict):
         description="mission config overrides for this set, dotted keys (the method under test)",
     )
     expect: Expect | None = Field(default=None, description="expected ending of every run (fault sets)")
+    path: SimPath = Field(default="inprocess", description="in-process sim, or the wire path (real time)")
+    companion: list[CompanionFault] = Field(
+        default_factory=list, max_length=8, description="faults of the app's own computer (path: wire)"
+    )
 
     @model_validator(mode="after")
     def _keys(self) -> Self:
+        if self.companion and self.path != "wire":
+            raise ValueError("companion faults hit the app's own computer: they need path: wire")
         keys = [*self.set, *self.random, *(k for v in self.variations for k in v)]
         for k in keys:
             if not re.match(KEY_PATTERN, k):
@@ -152,6 +166,8 @@ class RunSpec:
     overrides: dict[str, Any] = field(default_factory=dict)
     expect: Expect | None = None  # not part of the digest: what a run flies does not depend on it
     mission: dict[str, Any] = field(default_factory=dict)  # the set's mission config overrides
+    path: SimPath = "inprocess"
+    companion: tuple[CompanionFault, ...] = ()
 
     @property
     def digest(self) -> str:
@@ -159,6 +175,8 @@ class RunSpec:
         what: list[Any] = [self.scenario.model_dump(mode="json"), self.mode_3d]
         if self.mission:  # (absent from older runs' digests: they stay valid)
             what.append(self.mission)
+        if self.path != "inprocess":
+            what.append({"path": self.path, "companion": [f.model_dump(mode="json") for f in self.companion]})
         blob = json.dumps(what, sort_keys=True)
         return hashlib.sha256(blob.encode()).hexdigest()[:16]
 
@@ -176,6 +194,8 @@ class RunSpec:
             "probe_start_ned_m": None if sc.probe_start_ned_m is None else list(sc.probe_start_ned_m),
             "overrides": self.overrides,
             "mission": self.mission,
+            "path": self.path,
+            "companion": [f.model_dump(mode="json") for f in self.companion],
         }
 
 
@@ -330,9 +350,10 @@ def expand(campaign: Campaign, campaign_dir: Path = Path(), seeds: int | None = 
                     problems.append(f"set '{rs.name}' run {k}: {exc}")
                     break
                 var = None if variation is None else v
-                specs.append(
-                    RunSpec(run_id, rs.name, k, var, sc, rs.mode_3d, overrides, rs.expect, dict(rs.mission))
+                spec = RunSpec(
+                    run_id, rs.name, k, var, sc, rs.mode_3d, overrides, rs.expect, dict(rs.mission)
                 )
+                specs.append(replace(spec, path=rs.path, companion=tuple(rs.companion)))
             else:
                 continue
             break  # one message per bad set is enough: the others would repeat it

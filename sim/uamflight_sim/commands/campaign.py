@@ -52,6 +52,12 @@ def add_parser(sub: Any) -> None:
         help="mission config every run flies (default: config/mission.yaml; e.g. config/seed-baseline.yaml); "
         "the default DIR is then campaigns/NAME-STEM",
     )
+    p.add_argument(
+        "--sets",
+        default=None,
+        metavar="A,B",
+        help="fly only these sets of the file (comma-separated names; e.g. the short companion faults in CI)",
+    )
     p.add_argument("--resume", action="store_true", help="keep DIR's finished runs, fly only the others")
     p.add_argument("--scheduler", metavar="ADDRESS", help="submit to a Dask cluster (tcp://host:8786)")
     p.add_argument("--figures-per-run", action="store_true", help="torque and YZ-path figures for every run")
@@ -80,6 +86,14 @@ def run(args: argparse.Namespace) -> int:
     from uamflight_sim.campaign.spec import load_and_expand
 
     campaign, specs = load_and_expand(args.file, args.seeds)  # ConfigError -> the problems, exit 2
+    if args.sets is not None:
+        wanted = [n.strip() for n in args.sets.split(",") if n.strip()]
+        unknown = sorted(set(wanted) - {rs.name for rs in campaign.sets})
+        if not wanted or unknown:
+            names = ", ".join(rs.name for rs in campaign.sets)
+            missing = ", ".join(unknown) or "(none given)"
+            return _usage_error(f"--sets: no set {missing} in {args.file} (it has {names})")
+        specs = [s for s in specs if s.set_name in wanted]
     mission: Path | None = args.mission
     if mission is not None:
         from uamflight.config import load_mission
@@ -100,8 +114,12 @@ def run(args: argparse.Namespace) -> int:
     plan = runner.plan(specs, out_dir, args.resume, mission)
     order = [s.run_id for s in specs]
     where = f"Dask at {args.scheduler}" if args.scheduler else f"{jobs} local processes"
+    wire = sum(s.path == "wire" for s in plan.todo)
+    if wire and not args.scheduler:
+        where += f" ({wire} on the wire path, in real time, one at a time)"
     print(
-        f"campaign {campaign.name}: {len(specs)} runs in {len(campaign.sets)} sets, {len(plan.done)} already "
+        f"campaign {campaign.name}: {len(specs)} runs in {len({s.set_name for s in specs})} sets, "
+        f"{len(plan.done)} already "
         f"finished, {len(plan.todo)} to fly on {where} -> {out_dir}",
         file=sys.stderr,
     )

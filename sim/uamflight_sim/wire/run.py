@@ -19,6 +19,7 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import tempfile
+from collections.abc import Mapping, Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from types import SimpleNamespace
@@ -44,6 +45,7 @@ from uamflight.errors import UamError
 from uamflight.mission.result import MissionResult
 from uamflight.mission.runner import Mission, PhaseHook
 from uamflight.reasons import Reason
+from uamflight.runtime import Outputs
 from uamflight.service import Lifecycle
 from uamflight.telemetry.scene import TrueRoof
 from uamflight_sim.inprocess.run import (
@@ -54,6 +56,8 @@ from uamflight_sim.inprocess.run import (
     mission_for,
     summarize,
 )
+from uamflight_sim.inprocess.sitl import override_mission
+from uamflight_sim.wire.companion import CompanionFault, Injected, Injector, LogFull, World, point_link
 from uamflight_sim.wire.process import BridgeProcess, free_udp_port
 
 # The servos are a Python thread in a busy child process, not a servo 1 m of cable away, and on a loaded
@@ -83,6 +87,8 @@ class _Flown:
     flight: MavsdkFlight | None
     offset_s: float
     error: Reason | None
+    injected: tuple[Injected, ...] = ()  # the companion faults as they happened (app clock)
+    log: dict[str, Any] | None = None  # the flight log's summary (`LogStats.summary`), when one was kept
 
 
 def wire_app_config(port: int, pty: str, options: RunOptions) -> AppConfig:
@@ -105,16 +111,20 @@ async def _fly_wire(
     max_wall_s: float,
     options: RunOptions,
     true_roof: TrueRoof | None = None,
+    faults_hook: PhaseHook | None = None,
 ) -> _Flown:
     life = Lifecycle()
     t_start = asyncio.get_running_loop().time()  # the bridge's sim time is ~0 now: until a sample tells
     flown = _Flown(None, None, t_start, None)
+    outputs: list[Outputs] = []
 
     def offset() -> float:
         tm = None if flown.flight is None else flown.flight.time_map.offset_s
         return tm if tm is not None else t_start
 
     def on_phase(name: str, t_s: float) -> None:
+        if faults_hook is not None:
+            faults_hook(name, t_s)
         if live is not None:
             live(name, t_s - offset())
 
@@ -137,6 +147,7 @@ async def _fly_wire(
                 ports_hook=options.ports_hook,
                 log_name=log_name,
                 true_roof=true_roof,
+                on_outputs=outputs.append,
             )
     except* TimeoutError:
         flown.error = Reason.WALL_TIME_EXCEEDED
@@ -146,6 +157,8 @@ async def _fly_wire(
         error: Reason = getattr(eg.exceptions[0], "reason", Reason.LINK_ERROR)
         flown.error = error
     flown.offset_s = offset()
+    if outputs and outputs[0].log is not None:  # stopped with the stack: its final counts are in
+        flown.log = outputs[0].log.stats.summary()
     return flown
 
 
@@ -162,21 +175,27 @@ def run_wire(
     live: PhaseHook | None = None,
     port: int | None = None,
     options: RunOptions | None = None,
+    companion: Sequence[CompanionFault] = (),
+    mission_overrides: Mapping[str, Any] | None = None,
 ) -> SimReport:
+    """One wire-level mission; `companion`: faults of the app's own computer (`wire.companion`)."""
     options = options if options is not None else RunOptions()
     sc = build_scenario(scenario, slope_deg, roof_heading_deg, seed)
-    cfg = mission_for(sc, load_mission(mission_path), mode_3d)
+    cfg = mission_for(sc, override_mission(load_mission(mission_path), mission_overrides or {}), mode_3d)
     vehicle = load_vehicle(vehicle_path)
     t0 = wall_time_s()
     with tempfile.TemporaryDirectory(prefix="uamflight-wire-") as tmp:
         sc_path = Path(tmp) / "scenario.yaml"
         sc_path.write_text(yaml.safe_dump(sc.model_dump(mode="json")))
         flown, truth = asyncio.run(
-            _run(sc_path, Path(vehicle_path), vehicle, cfg, live, max_wall_s, port, options)
+            _run(sc_path, Path(vehicle_path), vehicle, cfg, live, max_wall_s, port, options, companion)
         )
     wall = wall_time_s() - t0
     result = flown.mission.result if flown.mission is not None else MissionResult()
     offset_s = flown.offset_s
+    # The mission's end on the app's clock: the flight log's last state is sampled after it (the world
+    # runs on until it is stopped, so the summary's sim_time_s is later).
+    end_app_s = max((p.end_s if p.end_s is not None else p.start_s for p in result.phases), default=None)
     _shift_result(result, offset_s)
     if flown.error is not None:
         result.outcome, result.reason = "failed", flown.error
@@ -186,6 +205,18 @@ def run_wire(
     )
     episodes = ContactEpisodes(onsets={k: list(v) for k, v in truth["onsets"].items()})
     summary = summarize(sc, result, episodes, gt, wall)
+    if flown.log is not None:
+        summary["flight_log"] = flown.log
+    if companion:
+        summary["companion"] = [
+            {
+                "kind": i.kind,
+                "start_s": i.start_s - offset_s,
+                "end_s": None if i.end_s is None else i.end_s - offset_s,
+                "note": i.note,
+            }
+            for i in flown.injected
+        ]
     stats = flown.flight.stats if flown.flight is not None else Stats()
     summary["wire"] = {
         "gyro_samples": stats.gyro_samples,
@@ -196,8 +227,10 @@ def run_wire(
         "bridge_slip_s": truth["status"]["slip_s"],
         "bridge_max_lag_s": truth["status"]["max_lag_s"],
         "arm_force_commands": truth["status"]["arm_force_commands"],
+        "datagrams_lost": truth["status"].get("datagrams_lost", 0),
         # app clock - autopilot clock [s]: the flight log and telemetry are stamped on the app's clock
         "clock_offset_s": offset_s,
+        "mission_end_app_s": end_app_s,
     }
     trace = {
         "observer": {"t_s": [], "tau_nm": [], "armed": []},
@@ -231,13 +264,52 @@ async def _run(
     max_wall_s: float,
     port: int | None,
     options: RunOptions,
+    companion: Sequence[CompanionFault] = (),
 ) -> tuple[_Flown, dict[str, Any]]:
     port = port or free_udp_port()
     bridge = await BridgeProcess.start(port, scenario=sc_path, vehicle=vehicle_path)
     try:
-        app = wire_app_config(port, bridge.pty, options)
-        flown = await _fly_wire(app, vehicle, cfg, live, max_wall_s, options, _true_roof(bridge.roof))
+        if not companion:
+            app = wire_app_config(port, bridge.pty, options)
+            flown = await _fly_wire(app, vehicle, cfg, live, max_wall_s, options, _true_roof(bridge.roof))
+        else:
+            flown = await _fly_with_faults(bridge, port, vehicle, cfg, live, max_wall_s, options, companion)
         truth = await bridge.stop()
     finally:
         await bridge.kill()
     return flown, truth
+
+
+async def _fly_with_faults(
+    bridge: BridgeProcess,
+    port: int,
+    vehicle: VehicleConfig,
+    cfg: MissionConfig,
+    live: PhaseHook | None,
+    max_wall_s: float,
+    options: RunOptions,
+    companion: Sequence[CompanionFault],
+) -> _Flown:
+    """The flight with its companion faults: the app's servo port a symlink to the world's pty (so the
+    adapter can come back as a new tty), the injector a task beside the flight, cancelled at its end."""
+    with tempfile.TemporaryDirectory(prefix="uamflight-dev-") as dev:
+        link = Path(dev) / "ttyUSB-servos"
+        point_link(link, bridge.pty)
+        if options.mcap_path is not None and any(
+            isinstance(f, LogFull) and f.when == "before" for f in companion
+        ):
+            options.mcap_path.unlink(missing_ok=True)
+            options.mcap_path.symlink_to("/dev/full")  # the partition is full before the first byte
+        injector = Injector(list(companion), World(bridge.request, link))
+        await injector.before_flight()
+        app = wire_app_config(port, str(link), options)
+        async with asyncio.TaskGroup() as tg:
+            faults = tg.create_task(injector.run(), name="companion-faults")
+            try:
+                flown = await _fly_wire(
+                    app, vehicle, cfg, live, max_wall_s, options, _true_roof(bridge.roof), injector.on_phase
+                )
+            finally:
+                faults.cancel()
+        flown.injected = tuple(injector.done)
+        return flown

@@ -261,6 +261,7 @@ class MavlinkBridge:
             "landed": ap.landed,
             "failsafe_latched": self.link.failsafe_latched,
             "link_up": self.link.out.up,
+            "datagrams_lost": self.link.out.lost,
             "setpoints": rec.setpoints,
             "last_setpoint_s": rec.last_setpoint_s if math.isfinite(rec.last_setpoint_s) else None,
             "commands": [[t, c, list(p)] for t, c, p in rec.commands],
@@ -294,6 +295,30 @@ class MavlinkBridge:
         self.link.out.up = up
         return {"link_up": up}
 
+    def set_loss(self, rate: float) -> dict[str, Any]:
+        if not 0.0 <= rate < 1.0:
+            raise ValueError(f"loss rate {rate} is not in [0, 1)")
+        self.link.out.loss_rate = rate
+        self.link.out.reseed(self.scenario.seed)
+        return {"loss_rate": rate}
+
+    def servo_unplug(self) -> str:
+        """The USB adapter pulled: the pty is gone (the driver's reads and writes fail); the servos keep
+        power, their registers and their last goals."""
+        if self.emu is None:
+            raise ValueError("no servo bus")
+        self.emu.stop()
+        self.pty = ""
+        return self.pty
+
+    def servo_plug(self) -> str:
+        """The adapter back: a new pty (a new /dev/ttyUSBn; the app's port is the symlink to it)."""
+        if self.emu is None:
+            raise ValueError("no servo bus")
+        if not self.pty:
+            self.pty = self.emu.start()
+        return self.pty
+
 
 # --- the standalone process ----------------------------------------------------------------------------
 def _control(bridge: MavlinkBridge, out_lock: threading.Lock) -> None:
@@ -302,6 +327,9 @@ def _control(bridge: MavlinkBridge, out_lock: threading.Lock) -> None:
         "status": lambda _: bridge.status,
         "truth": lambda _: bridge.truth,
         "link": lambda req: lambda: bridge.set_link(bool(req.get("up", True))),
+        "loss": lambda req: lambda: bridge.set_loss(float(req.get("rate", 0.0))),
+        "servo_unplug": lambda _: bridge.servo_unplug,
+        "servo_plug": lambda _: bridge.servo_plug,
     }
     for line in sys.stdin:
         try:

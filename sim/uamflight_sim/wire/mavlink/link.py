@@ -25,6 +25,7 @@ thrust curve (THR_MDL_FAC 0): pwm = 1000 + 1000 u for u = actuator_motors 0..1.
 from __future__ import annotations
 
 import math
+import random
 import socket
 import struct
 import sys
@@ -84,10 +85,24 @@ class _UdpOut:
     def __init__(self, sock: socket.socket, addr: tuple[str, int]) -> None:
         self.sock, self.addr, self.up = sock, addr, True
         self.sent = 0
+        # A flaky radio (the companion fault campaign): each datagram lost with this probability, each
+        # way; its own seeded generator, so the world's noise draws do not change with it.
+        self.loss_rate = 0.0
+        self.lost = 0
+        self._rng = random.Random(0x11A5)
+
+    def reseed(self, seed: int) -> None:
+        self._rng.seed(seed)
+
+    def drop(self) -> bool:
+        if self.loss_rate > 0.0 and self._rng.random() < self.loss_rate:
+            self.lost += 1
+            return True
+        return False
 
     def write(self, buf: bytes) -> None:
-        if not self.up:
-            return  # link cut: the datagram is lost on the wire
+        if not self.up or self.drop():
+            return  # link cut or datagram lost: gone on the wire
         try:
             self.sock.sendto(buf, self.addr)
             self.sent += 1
@@ -144,7 +159,7 @@ class Px4Link:
 
     # --- receive --------------------------------------------------------------------------------------
     def receive(self, data: bytes) -> None:
-        if not self.out.up:
+        if not self.out.up or self.out.drop():
             return
         for m in self._parse(data):
             self.rec.received += 1
