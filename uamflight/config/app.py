@@ -33,6 +33,9 @@ class MavsdkFlightConfig(Strict):
     url: str = Field(default="udpin://0.0.0.0:14540", min_length=6, max_length=256, description="MAVSDK URL")
     connect_timeout_s: float = Field(default=10.0, gt=0.0, le=300.0)
     command_timeout_s: float = Field(default=5.0, gt=0.0, le=60.0)
+    command_retries: int = Field(
+        default=2, ge=0, le=10, description="times a command the autopilot did not answer is sent again"
+    )
     setpoint_rate_hz: float = Field(default=20.0, ge=2.5, le=200.0, description="offboard stream rate [Hz]")
     imu_rate_hz: float = Field(default=250.0, gt=0.0, le=2000.0, description="HIGHRES_IMU rate [Hz]")
     motor_rate_hz: float = Field(default=100.0, gt=0.0, le=1000.0, description="motor output rate [Hz]")

@@ -15,6 +15,7 @@ from typing import Any, TypeVar
 
 import pytest
 
+from tests.backends.mavsdk.conftest import COMMAND_TIMEOUT_S
 from uamflight.backends.mavsdk import MavsdkFlight
 from uamflight.errors import FlightError
 from uamflight_sim.wire.process import BridgeProcess
@@ -180,6 +181,10 @@ async def test_offboard_refused_without_setpoints(flight: MavsdkFlight, bridge: 
     st = await bridge.status()
     assert st["mode"] != "offboard" and st["setpoints"] == 0
     assert any(c[1] == MAV_CMD_DO_SET_MODE and c[2][1] == 6 for c in st["commands"])  # PX4 said no, not us
+    # TEMPORARILY_REJECTED is MAVLink's "try again later": sent again command_retries times, then final.
+    retries = flight.cfg.command_retries
+    assert flight.stats.command_retries == retries
+    assert sum(c[1] == MAV_CMD_DO_SET_MODE and c[2][1] == 6 for c in st["commands"]) == 1 + retries
     assert flight.state().mode in ("takeoff", "hold")
     await flight.land()
 
@@ -237,3 +242,20 @@ async def test_link_loss_reports_unhealthy_and_commands_fail_typed(
     await until(lambda: flight.state().healthy, 3.0, "link back")
     # Any stream restores `healthy`; the mode comes with the next 1 Hz HEARTBEAT.
     await until(lambda: flight.state().mode == "disarmed", 3.0, "mode back from the heartbeat")
+
+
+async def test_a_command_lost_on_the_link_is_sent_again(flight: MavsdkFlight, bridge: BridgeProcess) -> None:
+    """Issue #21 (30 % MAVLink loss lost the offboard switch): the link is down when the command goes
+    out, nothing answers within command_timeout_s, and the command is sent again once the link is back."""
+    home = await airborne(flight)
+    async with streaming(flight, (home[0], home[1], home[2] - TAKEOFF_M)):
+        await asyncio.sleep(0.3)
+        await bridge.set_link(False)
+        switch = asyncio.create_task(flight.start_offboard())
+        await asyncio.sleep(COMMAND_TIMEOUT_S + 0.5)  # the first attempt is lost whole
+        await bridge.set_link(True)
+        async with asyncio.timeout(3 * COMMAND_TIMEOUT_S):
+            await switch
+        st = await bridge_until(bridge, lambda s: s["mode"] == "offboard", 2.0, "autopilot in offboard")
+    assert st["mode"] == "offboard" and flight.stats.command_retries >= 1
+    await flight.land()

@@ -31,10 +31,11 @@ while any stream arrived within `link_timeout_s`; then `state().healthy` is Fals
 from __future__ import annotations
 
 import asyncio
+import functools
 import json
 import logging
 import math
-from collections.abc import AsyncIterator, Awaitable
+from collections.abc import AsyncIterator, Awaitable, Callable
 from types import TracebackType
 from typing import TYPE_CHECKING, Any, Self, TypeVar
 
@@ -78,9 +79,16 @@ MAV_RESULTS = {
     6: "CANCELLED",
 }
 MASK_POSITION_YAW, MASK_VELOCITY_YAW = 2552, 2503
+# Before a command the autopilot turned down "for now" goes again: PX4 rejects offboard until a setpoint is
+# younger than COM_OF_LOSS_T, and the 20 Hz stream has sent ten by then.
+COMMAND_RETRY_PAUSE_S = 0.5
 #: A non-gyro message waits at most this long for the next gyro wake-up before it wakes the loop itself.
 INBOX_LAZY_WAKE_S = 0.01
 MAV_FRAME_LOCAL_NED = 1
+
+
+class _TryAgain(FlightError):
+    """MAV_RESULT_TEMPORARILY_REJECTED: the command is valid, the autopilot cannot take it just now."""
 
 
 class MavsdkFlight(TelemetryStore):
@@ -193,13 +201,13 @@ class MavsdkFlight(TelemetryStore):
     async def _set_rates(self) -> None:
         tel = self._tel
         assert tel is not None
-        asks: list[tuple[str, Awaitable[Any]]] = [
-            ("imu", tel.set_rate_imu(self.cfg.imu_rate_hz)),
-            ("position", tel.set_rate_position_velocity_ned(self.rates.position_hz)),
-            ("attitude", tel.set_rate_attitude_quaternion(self.rates.attitude_hz)),
-            ("landed", tel.set_rate_landed_state(self.rates.landed_hz)),
-            ("motors", self._set_interval(MSG_ACTUATOR_OUTPUT_STATUS, self.cfg.motor_rate_hz)),
-            ("heartbeat", self._set_interval(MSG_HEARTBEAT, self.rates.heartbeat_hz)),
+        asks: list[tuple[str, Callable[[], Awaitable[Any]]]] = [
+            ("imu", lambda: tel.set_rate_imu(self.cfg.imu_rate_hz)),
+            ("position", lambda: tel.set_rate_position_velocity_ned(self.rates.position_hz)),
+            ("attitude", lambda: tel.set_rate_attitude_quaternion(self.rates.attitude_hz)),
+            ("landed", lambda: tel.set_rate_landed_state(self.rates.landed_hz)),
+            ("motors", lambda: self._set_interval(MSG_ACTUATOR_OUTPUT_STATUS, self.cfg.motor_rate_hz)),
+            ("heartbeat", lambda: self._set_interval(MSG_HEARTBEAT, self.rates.heartbeat_hz)),
         ]
         for name, aw in asks:
             try:
@@ -222,8 +230,12 @@ class MavsdkFlight(TelemetryStore):
             try:
                 await self._command(
                     f"stop {name}",
-                    self._send_command(
-                        f"stop {name}", MAV_CMD_SET_MESSAGE_INTERVAL, UNUSED_ONBOARD_STREAMS[name], -1
+                    functools.partial(
+                        self._send_command,
+                        f"stop {name}",
+                        MAV_CMD_SET_MESSAGE_INTERVAL,
+                        UNUSED_ONBOARD_STREAMS[name],
+                        -1,
                     ),
                 )
                 stopped.append(name)
@@ -306,16 +318,32 @@ class MavsdkFlight(TelemetryStore):
                 log.debug("setpoint not sent: %s", exc)
 
     # --- commands -------------------------------------------------------------------------------------
-    async def _command(self, what: str, aw: Awaitable[T]) -> T:
-        try:
-            async with asyncio.timeout(self.cfg.command_timeout_s):
-                return await aw
-        except TimeoutError as exc:
-            raise FlightError(
-                f"{what}: no answer from the autopilot in {self.cfg.command_timeout_s:g} s"
-            ) from exc
-        except (ActionError, TelemetryError, MavlinkDirectError) as exc:
-            raise FlightError(f"{what} refused: {getattr(exc.result, 'name', exc.result)}") from exc
+    async def _command(self, what: str, make: Callable[[], Awaitable[T]]) -> T:
+        """`make()` sent and awaited; sent again, up to `command_retries` times, while the autopilot does
+        not answer (a lossy link loses the command or its ACK: 30 % each way lost the offboard switch in
+        the companion fault campaign) or answers TEMPORARILY_REJECTED (MAVLink's "try again later"; after
+        an outage the command can arrive before the first setpoint); any other refusal is final."""
+        for attempt in range(self.cfg.command_retries + 1):
+            last = attempt == self.cfg.command_retries
+            try:
+                async with asyncio.timeout(self.cfg.command_timeout_s):
+                    return await make()
+            except _TryAgain as exc:
+                if last:
+                    raise FlightError(str(exc)) from exc
+                await self._clock.sleep(COMMAND_RETRY_PAUSE_S)
+            except TimeoutError as exc:
+                if last:
+                    raise FlightError(
+                        f"{what}: no answer from the autopilot in {self.cfg.command_timeout_s:g} s"
+                    ) from exc
+            except (ActionError, TelemetryError, MavlinkDirectError) as exc:
+                name = getattr(exc.result, "name", exc.result)
+                if last or name != "TIMEOUT":
+                    raise FlightError(f"{what} refused: {name}") from exc
+            self.stats.command_retries += 1
+            log.warning("%s: no answer from the autopilot, sending it again", what)
+        raise AssertionError("unreachable")  # the last attempt returns or raises
 
     async def _send_command(self, what: str, command: int, *params: float) -> None:
         if self._direct is None:
@@ -331,7 +359,8 @@ class MavsdkFlight(TelemetryStore):
         ack = await self._direct.send_command(MavlinkMessage("COMMAND_LONG", 0, 0, 1, 1, json.dumps(fields)))
         result = int(json.loads(ack.fields_json).get("result", -1)) if ack.fields_json else -1
         if result != 0:
-            raise FlightError(
+            error = _TryAgain if result == 1 else FlightError
+            raise error(
                 f"{what} refused: {MAV_RESULTS.get(result, f'no ACK ({result})')} (command {command})"
             )
 
@@ -354,25 +383,26 @@ class MavsdkFlight(TelemetryStore):
             raise FlightError("autopilot refused stream rates: " + "; ".join(self.stats.rate_errors))
 
     async def arm(self) -> None:
-        await self._command("arm", self._plugins().arm())
+        await self._command("arm", self._plugins().arm)
         self._commanded("hold", True)
 
     async def disarm(self) -> None:
-        await self._command("disarm", self._plugins().disarm())
+        await self._command("disarm", self._plugins().disarm)
         self._commanded("disarmed", False)
 
     async def takeoff(self, altitude_m: float) -> None:
         if not (math.isfinite(altitude_m) and 0.0 < altitude_m <= 100.0):
             raise FlightError(f"takeoff refused: altitude {altitude_m!r} m")
         action = self._plugins()
-        await self._command("set takeoff altitude", action.set_takeoff_altitude(float(altitude_m)))
-        await self._command("takeoff", action.takeoff())
+        await self._command("set takeoff altitude", lambda: action.set_takeoff_altitude(float(altitude_m)))
+        await self._command("takeoff", action.takeoff)
         self._commanded("takeoff", True)
 
     async def start_offboard(self) -> None:
         base = MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | (MAV_MODE_FLAG_SAFETY_ARMED if self._state.armed else 0)
         await self._command(
-            "offboard", self._send_command("offboard", MAV_CMD_DO_SET_MODE, base, PX4_MAIN_OFFBOARD, 0)
+            "offboard",
+            lambda: self._send_command("offboard", MAV_CMD_DO_SET_MODE, base, PX4_MAIN_OFFBOARD, 0),
         )
         self._commanded("offboard", True)
 
@@ -380,16 +410,16 @@ class MavsdkFlight(TelemetryStore):
         await self.hold()
 
     async def hold(self) -> None:
-        await self._command("hold", self._plugins().hold())
+        await self._command("hold", self._plugins().hold)
         self._commanded("hold", self._state.armed)
 
     async def land(self) -> None:
-        await self._command("land", self._plugins().land())
+        await self._command("land", self._plugins().land)
         self._commanded("land", True)
 
     async def kill(self) -> None:
         """Motors off now, in the air too (Action.kill: ARM_DISARM 0 with 21196). Operator command only."""
-        await self._command("kill", self._plugins().kill())
+        await self._command("kill", self._plugins().kill)
         self._commanded("disarmed", False)
 
     # --- the port's reads -----------------------------------------------------------------------------

@@ -63,6 +63,7 @@ class Stats:
     setpoint_errors: int = 0
     bad_messages: int = 0
     link_losses: int = 0
+    command_retries: int = 0  # commands sent again after no answer (a lossy link)
     rate_errors: list[str] = field(default_factory=list)
     streams_stopped: tuple[str, ...] = ()
 
