@@ -4,7 +4,7 @@
 # a mission phase begins. The expected endings below were written before the first run (docs/reliability.md,
 # "Faults of the companion computer", has what each run did).
 #
-# Run: `uamflight campaign sim/scenarios/faults-companion.yaml` (10 runs, about 25 min: wire runs fly one at
+# Run: `uamflight campaign sim/scenarios/faults-companion.yaml` (11 runs, about 25 min: wire runs fly one at
 # a time, in real time; the machine should be otherwise idle). CI flies the two short ones:
 # `uamflight campaign sim/scenarios/faults-companion.yaml --sets loop-stall-1s,servo-unplug`.
 # Same summary fields as faults.yaml: runs, outcome_as_expected, crashes, unsafe_endings, logs_incomplete
@@ -20,8 +20,11 @@
 #   mavlink_outage  {phase, after_s, duration_s}  no MAVLink either way
 #   servo_unplug    {phase, after_s, duration_s}  the servo pty gone, then a new one behind the app's
 #                   port symlink (the servos keep power and registers)
+#   command_flood   {phase, after_s, duration_s, rate_hz, oversized}  forged/unsigned/malformed (and
+#                   oversized) command queries from another process (uamflight_sim/wire/flood.py); the
+#                   run's telemetry is turned on, on a loopback endpoint
 name: faults-companion
-description: "companion-computer faults on the wire path: loop stalls, CPU hog, full log disk, MAVLink loss and outage, unplugged servo adapter"
+description: "companion-computer faults on the wire path: loop stalls, CPU hog, full log disk, MAVLink loss and outage, unplugged servo adapter, command flood"
 seed: 2121
 sets:
   - name: loop-stall-0.1s
@@ -103,3 +106,11 @@ sets:
     seed: 21900
     companion: [{kind: servo_unplug, phase: probe, after_s: 5.0, duration_s: 1.0}]
     expect: {outcome: aborted, reason: servo_lost, on_ground: true, action: abort-and-land}
+
+  - name: command-flood
+    description: "10 000 forged, unsigned, malformed and oversized command queries a second on Zenoh for 20 s of probing: all refused, the flight unchanged"
+    base: *roof20
+    path: wire
+    seed: 22000
+    companion: [{kind: command_flood, phase: probe, after_s: 2.0, duration_s: 20.0, rate_hz: 10000, oversized: true}]
+    expect: *lands

@@ -97,6 +97,13 @@ def test_probe_offset_is_relative_to_the_default_start() -> None:
         ({"mission": {"landing.no_such_key": 1.0}}, "landing.no_such_key' is not in the config"),
         ({"mission": {"landing.max_incline_ci95_deg": -1.0}}, "max_incline_ci95_deg"),
         ({"mission": {"Landing Max": 1.0}}, "dotted key"),
+        ({"companion": [{"kind": "loop_stall", "duration_s": 0.3}]}, "need path: wire"),
+        ({"path": "wire", "companion": [{"kind": "fire"}]}, "fire"),
+        ({"path": "wire", "companion": [{"kind": "loop_stall", "duration_s": 30.0}]}, "duration_s"),
+        ({"path": "wire", "companion": [{"kind": "mavlink_loss", "rate": 0.9}]}, "rate"),
+        ({"path": "wire", "companion": [{"kind": "servo_unplug", "duration_s": 1, "phase": "x"}]}, "phase"),
+        ({"path": "wire", "companion": [{"kind": "log_full"}]}, "when"),
+        ({"path": "carrier-pigeon"}, "path"),
     ],
 )
 def test_bad_campaigns_are_clear_errors(fields: dict[str, object], needle: str, tmp_path: Path) -> None:
@@ -140,3 +147,58 @@ def test_cli_bad_file_exits_2_without_traceback(tmp_path: Path, capsys: pytest.C
     assert main(["campaign", str(tmp_path / "missing.yaml")]) == 2
     assert main(["campaign", str(f), "--jobs", "0"]) == 2
     assert not (tmp_path / "o").exists()
+
+
+def test_the_companion_fault_campaign_is_wire_runs_with_one_fault_each() -> None:
+    _, specs = load_and_expand(REPO / "sim" / "scenarios" / "faults-companion.yaml")
+    assert len(specs) == 11 and all(s.path == "wire" and len(s.companion) == 1 for s in specs)
+    kinds = {s.companion[0].kind for s in specs}
+    assert kinds == {
+        "loop_stall",
+        "cpu_hog",
+        "log_full",
+        "mavlink_loss",
+        "mavlink_outage",
+        "servo_unplug",
+        "command_flood",
+    }
+    assert all(s.expect is not None for s in specs)  # every case has its ending written down
+    cut = {s.set_name for s in specs if s.expect is not None and s.expect.log == "cut"}
+    assert cut == {"log-full-before", "log-full-during"}
+
+
+def test_the_path_and_the_faults_are_part_of_a_runs_identity() -> None:
+    (plain,) = expand(_campaign(runs=1))
+    (wire,) = expand(_campaign(runs=1, path="wire"))
+    (stall,) = expand(_campaign(runs=1, path="wire", companion=[{"kind": "loop_stall", "duration_s": 0.3}]))
+    (longer,) = expand(_campaign(runs=1, path="wire", companion=[{"kind": "loop_stall", "duration_s": 1.0}]))
+    assert len({plain.digest, wire.digest, stall.digest, longer.digest}) == 4
+    assert plain.scenario == stall.scenario
+    assert stall.params()["companion"] == [
+        {"kind": "loop_stall", "phase": "probe", "after_s": 5.0, "duration_s": 0.3}
+    ]
+    # An in-process run's digest is what it was before the wire path existed: old results stay valid.
+    import hashlib
+    import json
+
+    blob = json.dumps([plain.scenario.model_dump(mode="json"), plain.mode_3d], sort_keys=True)
+    assert plain.digest == hashlib.sha256(blob.encode()).hexdigest()[:16]
+
+
+def test_cli_sets_picks_sets_and_names_a_wrong_one(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    f = REPO / "sim" / "scenarios" / "faults-companion.yaml"
+    assert main(["campaign", str(f), "--sets", "loop-stall-1s,nope", "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert "no set nope" in err and "servo-unplug" in err and "Traceback" not in err
+    assert main(["campaign", str(f), "--sets", ",", "--out", str(tmp_path / "o")]) == 2
+    assert not (tmp_path / "o").exists()
+
+
+def test_wire_runs_are_refused_on_a_cluster(tmp_path: Path) -> None:
+    from uamflight_sim.campaign import runner
+
+    specs = expand(_campaign(runs=1, path="wire"))
+    with pytest.raises(ConfigError, match="run them locally"):
+        runner.execute(runner.plan(specs, tmp_path, False), tmp_path, jobs=1, scheduler="tcp://127.0.0.1:1")

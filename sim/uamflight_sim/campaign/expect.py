@@ -72,6 +72,11 @@ def assess(expect: Expect | None, summary: dict[str, Any]) -> dict[str, Any]:
     }
 
 
+def log_incomplete(record: dict[str, Any]) -> bool:
+    """The run's flight log is incomplete, and its set did not cut it on purpose (a full disk)."""
+    return record.get("log_complete") is False and not record.get("log_cut_expected")
+
+
 def counts(records: list[dict[str, Any]]) -> dict[str, int]:
     """The campaign's safety totals; a run without a kept flight log is not counted as incomplete."""
     return {
@@ -82,9 +87,7 @@ def counts(records: list[dict[str, Any]]) -> dict[str, int]:
         "unsafe_endings": sum(bool(r.get("unsafe_ending")) for r in records),
         "logs_checked": sum(r.get("log_complete") is not None for r in records),
         # a log cut by the full disk its set injects is not counted: the set checks the run said so
-        "logs_incomplete": sum(
-            r.get("log_complete") is False and not r.get("log_cut_expected") for r in records
-        ),
+        "logs_incomplete": sum(log_incomplete(r) for r in records),
         "logs_cut_as_expected": sum(
             r.get("log_complete") is False and bool(r.get("log_cut_expected")) for r in records
         ),

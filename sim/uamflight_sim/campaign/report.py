@@ -10,7 +10,7 @@ from __future__ import annotations
 from collections import Counter
 from typing import Any
 
-from uamflight_sim.campaign.expect import counts
+from uamflight_sim.campaign.expect import counts, log_incomplete
 
 MAX_LISTED = 50  # runs listed under the table with what went wrong; the rest are counted
 
@@ -59,7 +59,7 @@ def problems(records: list[dict[str, Any]]) -> list[dict[str, Any]]:
         if r.get("expect") is None:
             continue
         bad = r.get("as_expected") is False or r.get("crashed") or r.get("unsafe_ending")
-        if bad or r.get("log_complete") is False:
+        if bad or log_incomplete(r):
             out.append(
                 {
                     "run_id": r["run_id"],

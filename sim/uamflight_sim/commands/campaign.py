@@ -155,7 +155,9 @@ def run(args: argparse.Namespace) -> int:
 def exit_code(records: list[dict[str, Any]]) -> int:
     """See `EPILOG`: sets without `expect:` keep the old rule (landed or 1)."""
     fault = [r for r in records if r.get("expect") is not None]
-    if any(r.get("crashed") or r.get("unsafe_ending") or r.get("log_complete") is False for r in fault):
+    from uamflight_sim.campaign.expect import log_incomplete
+
+    if any(r.get("crashed") or r.get("unsafe_ending") or log_incomplete(r) for r in fault):
         return EXIT_UNSAFE
     others_landed = all(r.get("landed") for r in records if r.get("expect") is None)
     if not others_landed or any(r.get("as_expected") is not True for r in fault):
@@ -252,8 +254,10 @@ class _Progress:
         err = rec.get("incline_error_deg")
         what = "landed" if rec.get("landed") else f"NOT landed ({rec.get('outcome')}: {rec.get('reason')})"
         if rec.get("expect") is not None:
-            ok = rec.get("as_expected") and rec.get("log_complete") is not False
-            why = "; ".join(rec["mismatch"] + rec["log_problems"])
+            from uamflight_sim.campaign.expect import log_incomplete
+
+            ok = rec.get("as_expected") and not log_incomplete(rec)
+            why = "; ".join(rec["mismatch"] + ([] if rec.get("log_cut_expected") else rec["log_problems"]))
             what = f"{rec.get('outcome')}/{rec.get('reason') or '-'}, "
             what += "as expected" if ok else f"NOT as expected: {why}"
         self._progress.console.print(

@@ -84,8 +84,20 @@ class ServoUnplug(_Timed):
     duration_s: float = Field(gt=0.0, le=60.0, description="time unplugged [s]")
 
 
+class CommandFlood(_Timed):
+    """Forged, unsigned and malformed command queries on Zenoh (`uamflight_sim.wire.flood`, its own
+    process), paced at `rate_hz` for `duration_s`; the run's telemetry is on, on a loopback endpoint."""
+
+    kind: Literal["command_flood"] = "command_flood"
+    rate_hz: float = Field(default=10_000.0, gt=0.0, le=50_000.0, description="queries per second")
+    duration_s: float = Field(default=20.0, gt=0.0, le=600.0, description="flood length [s]")
+    oversized: bool = Field(default=True, description="every fourth payload over the command size limit")
+
+
+_TimedFault = LoopStall | CpuHog | LogFull | MavlinkOutage | ServoUnplug | CommandFlood
 CompanionFault = Annotated[
-    LoopStall | CpuHog | LogFull | MavlinkLoss | MavlinkOutage | ServoUnplug, Field(discriminator="kind")
+    LoopStall | CpuHog | LogFull | MavlinkLoss | MavlinkOutage | ServoUnplug | CommandFlood,
+    Field(discriminator="kind"),
 ]
 
 
@@ -102,9 +114,15 @@ class Injected:
 class World:
     """What the injector asks of the world process (`uamflight_sim.wire.process.BridgeProcess.request`)."""
 
-    def __init__(self, request: Callable[..., Awaitable[Any]], servo_link: Path | None) -> None:
+    def __init__(
+        self,
+        request: Callable[..., Awaitable[Any]],
+        servo_link: Path | None,
+        zenoh: tuple[str, str] | None = None,
+    ) -> None:
         self.request = request
         self.servo_link = servo_link  # the app's servo port: a symlink to the world's current pty
+        self.zenoh = zenoh  # (endpoint, key prefix) of the app's telemetry, for a command flood
 
     async def unplug(self) -> None:
         await self.request("servo_unplug")
@@ -172,7 +190,9 @@ class Injector:
                 await self.world.request("loss", rate=f.rate)
                 self.done.append(Injected(f.kind, loop.time(), None, f"{f.rate:.0%} each way"))
 
-    async def _one(self, f: LoopStall | CpuHog | LogFull | MavlinkOutage | ServoUnplug) -> None:
+    async def _one(
+        self, f: LoopStall | CpuHog | LogFull | MavlinkOutage | ServoUnplug | CommandFlood
+    ) -> None:
         await self._event(f.phase).wait()
         loop = asyncio.get_running_loop()
         await asyncio.sleep(max(0.0, self._phase_t[f.phase] + f.after_s - loop.time()))
@@ -184,6 +204,8 @@ class Injector:
             rec.note = await _hog(f)
         elif isinstance(f, LogFull):
             rec.note = _cap_log_writer()
+        elif isinstance(f, CommandFlood):
+            rec.note = await _flood(f, self.world.zenoh)
         elif isinstance(f, MavlinkOutage):
             await self.world.request("link", up=False)
             try:
@@ -213,6 +235,34 @@ async def _hog(f: CpuHog) -> str:
     return f"{n} busy processes"
 
 
+async def _flood(f: CommandFlood, zenoh: tuple[str, str] | None) -> str:
+    """The flood's process, to its end; its JSON report line (sent, replies, refused, seconds)."""
+    if zenoh is None:
+        raise ValueError("a command flood needs the run's telemetry (World.zenoh)")
+    args = [
+        "--connect",
+        zenoh[0],
+        "--prefix",
+        zenoh[1],
+        "--rate",
+        str(f.rate_hz),
+        "--duration",
+        str(f.duration_s),
+    ]
+    proc = await asyncio.create_subprocess_exec(
+        sys.executable, "-m", "uamflight_sim.wire.flood", *args, *(["--oversized"] if f.oversized else []),
+        stdout=asyncio.subprocess.PIPE,
+    )  # fmt: skip
+    try:
+        async with asyncio.timeout(f.duration_s + 30.0):
+            out, _ = await proc.communicate()
+    finally:
+        if proc.returncode is None:
+            proc.kill()
+            await proc.wait()
+    return out.decode().strip().splitlines()[-1] if out.strip() else f"flood exited {proc.returncode}"
+
+
 def _cap_log_writer() -> str:
     """The log writer's file-size limit set to what it has written: its next write gets EFBIG."""
     pids = writer_pids()
@@ -227,3 +277,44 @@ def _is_mcap(p: Path) -> bool:
     with contextlib.suppress(OSError):
         return os.readlink(p).endswith(".mcap")
     return False
+
+
+# --- instruments beside the faults (the soak) ------------------------------------------------------
+@dataclass(frozen=True)
+class Sample:
+    t_s: float  # loop time since the sampler started [s]
+    rss_mb: float
+    fds: int
+    threads: int
+    tasks: int
+
+
+def sample(t_s: float) -> Sample:
+    """This process now (Linux /proc)."""
+    rss_kb, threads = 0, 0
+    for line in Path("/proc/self/status").read_text().splitlines():
+        if line.startswith("VmRSS:"):
+            rss_kb = int(line.split()[1])
+        elif line.startswith("Threads:"):
+            threads = int(line.split()[1])
+    fds = len(os.listdir("/proc/self/fd"))
+    return Sample(t_s, rss_kb / 1024.0, fds, threads, len(asyncio.all_tasks()))
+
+
+@dataclass
+class Watch:
+    """Samples every `every_s` on the loop until cancelled; `on_sample` sees each one."""
+
+    every_s: float
+    samples: list[Sample]
+    on_sample: Callable[[Sample], None] | None = None
+
+    async def run(self) -> None:
+        loop = asyncio.get_running_loop()
+        t0 = loop.time()
+        while True:
+            s = sample(loop.time() - t0)
+            self.samples.append(s)
+            if self.on_sample is not None:
+                self.on_sample(s)
+            await asyncio.sleep(self.every_s)

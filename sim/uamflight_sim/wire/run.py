@@ -20,7 +20,7 @@ import asyncio
 import contextlib
 import tempfile
 from collections.abc import Mapping, Sequence
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from types import SimpleNamespace
 from typing import Any, cast
@@ -57,8 +57,18 @@ from uamflight_sim.inprocess.run import (
     summarize,
 )
 from uamflight_sim.inprocess.sitl import override_mission
-from uamflight_sim.wire.companion import CompanionFault, Injected, Injector, LogFull, World, point_link
-from uamflight_sim.wire.process import BridgeProcess, free_udp_port
+from uamflight_sim.scenario import Scenario
+from uamflight_sim.wire.companion import (
+    CommandFlood,
+    CompanionFault,
+    Injected,
+    Injector,
+    LogFull,
+    Watch,
+    World,
+    point_link,
+)
+from uamflight_sim.wire.process import BridgeProcess, free_tcp_port, free_udp_port
 
 # The servos are a Python thread in a busy child process, not a servo 1 m of cable away, and on a loaded
 # 2-core machine either process is descheduled for 30-100 ms now and then (measured): a reply can then
@@ -89,6 +99,7 @@ class _Flown:
     error: Reason | None
     injected: tuple[Injected, ...] = ()  # the companion faults as they happened (app clock)
     log: dict[str, Any] | None = None  # the flight log's summary (`LogStats.summary`), when one was kept
+    telemetry: dict[str, Any] | None = None  # the publisher's counters, when telemetry was on
 
 
 def wire_app_config(port: int, pty: str, options: RunOptions) -> AppConfig:
@@ -159,12 +170,21 @@ async def _fly_wire(
     flown.offset_s = offset()
     if outputs and outputs[0].log is not None:  # stopped with the stack: its final counts are in
         flown.log = outputs[0].log.stats.summary()
+    if outputs and outputs[0].publisher is not None:
+        st = outputs[0].publisher.stats
+        flown.telemetry = {
+            "commands_refused": st.commands_refused,
+            "commands_handled": st.commands_handled,
+            "commands_dropped": st.commands_dropped,
+            "published": sum(st.published.values()),
+            "dropped": sum(st.dropped.values()),
+        }
     return flown
 
 
 def run_wire(
     *,
-    scenario: str | Path | None = None,
+    scenario: str | Path | Scenario | None = None,
     slope_deg: float | None = None,
     roof_heading_deg: float | None = None,
     seed: int | None = None,
@@ -177,8 +197,10 @@ def run_wire(
     options: RunOptions | None = None,
     companion: Sequence[CompanionFault] = (),
     mission_overrides: Mapping[str, Any] | None = None,
+    watch: Watch | None = None,
 ) -> SimReport:
-    """One wire-level mission; `companion`: faults of the app's own computer (`wire.companion`)."""
+    """One wire-level mission; `companion`: faults of the app's own computer (`wire.companion`);
+    `watch`: a resource sampler beside the flight (the soak)."""
     options = options if options is not None else RunOptions()
     sc = build_scenario(scenario, slope_deg, roof_heading_deg, seed)
     cfg = mission_for(sc, override_mission(load_mission(mission_path), mission_overrides or {}), mode_3d)
@@ -188,7 +210,7 @@ def run_wire(
         sc_path = Path(tmp) / "scenario.yaml"
         sc_path.write_text(yaml.safe_dump(sc.model_dump(mode="json")))
         flown, truth = asyncio.run(
-            _run(sc_path, Path(vehicle_path), vehicle, cfg, live, max_wall_s, port, options, companion)
+            _run(sc_path, Path(vehicle_path), vehicle, cfg, live, max_wall_s, port, options, companion, watch)
         )
     wall = wall_time_s() - t0
     result = flown.mission.result if flown.mission is not None else MissionResult()
@@ -207,6 +229,8 @@ def run_wire(
     summary = summarize(sc, result, episodes, gt, wall)
     if flown.log is not None:
         summary["flight_log"] = flown.log
+    if flown.telemetry is not None:
+        summary["telemetry"] = flown.telemetry
     if companion:
         summary["companion"] = [
             {
@@ -265,19 +289,31 @@ async def _run(
     port: int | None,
     options: RunOptions,
     companion: Sequence[CompanionFault] = (),
+    watch: Watch | None = None,
 ) -> tuple[_Flown, dict[str, Any]]:
     port = port or free_udp_port()
     bridge = await BridgeProcess.start(port, scenario=sc_path, vehicle=vehicle_path)
     try:
-        if not companion:
+        if not companion and watch is None:
             app = wire_app_config(port, bridge.pty, options)
             flown = await _fly_wire(app, vehicle, cfg, live, max_wall_s, options, _true_roof(bridge.roof))
         else:
-            flown = await _fly_with_faults(bridge, port, vehicle, cfg, live, max_wall_s, options, companion)
+            flown = await _fly_with_faults(
+                bridge, port, vehicle, cfg, live, max_wall_s, options, companion, watch
+            )
         truth = await bridge.stop()
     finally:
         await bridge.kill()
     return flown, truth
+
+
+def _flood_telemetry(options: RunOptions, tmp: Path) -> tuple[RunOptions, tuple[str, str]]:
+    """The run's telemetry on a loopback endpoint (one ground station known) for a command flood to hit."""
+    stations = tmp / "ground_stations.txt"
+    stations.write_text("gs-lab:" + "t" * 32 + "\n")
+    endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
+    telemetry = TelemetryConfig(enabled=True, listen=(endpoint,), ground_stations_file=str(stations))
+    return replace(options, telemetry=telemetry), (endpoint, f"uam/{options.vehicle_id}")
 
 
 async def _fly_with_faults(
@@ -289,6 +325,7 @@ async def _fly_with_faults(
     max_wall_s: float,
     options: RunOptions,
     companion: Sequence[CompanionFault],
+    watch: Watch | None = None,
 ) -> _Flown:
     """The flight with its companion faults: the app's servo port a symlink to the world's pty (so the
     adapter can come back as a new tty), the injector a task beside the flight, cancelled at its end."""
@@ -298,18 +335,26 @@ async def _fly_with_faults(
         if options.mcap_path is not None and any(
             isinstance(f, LogFull) and f.when == "before" for f in companion
         ):
+            options.mcap_path.parent.mkdir(parents=True, exist_ok=True)
             options.mcap_path.unlink(missing_ok=True)
             options.mcap_path.symlink_to("/dev/full")  # the partition is full before the first byte
-        injector = Injector(list(companion), World(bridge.request, link))
+        zenoh = None
+        if any(isinstance(f, CommandFlood) for f in companion):
+            options, zenoh = _flood_telemetry(options, Path(dev))
+        injector = Injector(list(companion), World(bridge.request, link, zenoh))
         await injector.before_flight()
         app = wire_app_config(port, str(link), options)
         async with asyncio.TaskGroup() as tg:
             faults = tg.create_task(injector.run(), name="companion-faults")
+            if watch is not None:
+                watching = tg.create_task(watch.run(), name="resource-watch")
             try:
                 flown = await _fly_wire(
                     app, vehicle, cfg, live, max_wall_s, options, _true_roof(bridge.roof), injector.on_phase
                 )
             finally:
                 faults.cancel()
+                if watch is not None:
+                    watching.cancel()
         flown.injected = tuple(injector.done)
         return flown
