@@ -190,3 +190,19 @@ def test_a_ground_stop_is_the_outcome(vehicle: VehicleConfig, mission: MissionCo
     assert m.status().outcome == "aborted"
     end = q.drain()[-1]
     assert isinstance(end, MissionEnded) and end.reason == Reason.SHUTDOWN_SIGNAL
+
+
+def test_the_observer_trace_is_compact_and_keeps_its_newest_samples() -> None:
+    """Issue #21's soak: lists of floats and tuples grew 0.6 MB a minute while hovering; the trace is
+    flat arrays with a cap, dropping its oldest half when full."""
+    from uamflight.mission.pipeline import Trace
+
+    tr = Trace(max_entries=100)
+    for k in range(250):
+        tr.add(0.02 * k, (float(k), -float(k), 0.5), k % 2 == 0)
+    assert 50 <= len(tr) <= 100
+    assert tr.t_s[-1] == pytest.approx(0.02 * 249) and tr.tau_nm[-1] == (249.0, -249.0, 0.5)
+    first = round(tr.t_s[0] / 0.02)
+    assert tr.t_s == pytest.approx([0.02 * k for k in range(first, 250)])  # contiguous, oldest dropped
+    assert tr.armed == [k % 2 == 0 for k in range(first, 250)]
+    assert tr.tau_nm[0] == (float(first), -float(first), 0.5)

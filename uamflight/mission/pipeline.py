@@ -9,8 +9,9 @@ accepts a contact. The chain itself is in the model, so the replays and the benc
 from __future__ import annotations
 
 import asyncio
+from array import array
 from collections.abc import Awaitable, Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Literal
 
 from uamflight.config import MissionConfig, VehicleConfig
@@ -22,6 +23,7 @@ from uamflight.model.pipeline import ContactPipeline
 from uamflight.ports import Arms, ArmsSample, Clock, Flight, VehicleState
 
 TRACE_PERIOD_S = 0.02  # 50 Hz history for plots and telemetry; the observer itself runs at IMU rate
+TRACE_MAX_ENTRIES = 180_000  # an hour of it (a mission is 2-3 minutes)
 
 
 @dataclass(frozen=True)
@@ -71,13 +73,41 @@ class StrokeMarker:
         }
 
 
-@dataclass
 class Trace:
-    """Decimated history of the residual and the detector state (for figures and telemetry)."""
+    """Decimated history of the residual and the detector state (for the figures), the last
+    `max_entries` samples in flat arrays: 33 bytes a sample, not the ~190 of lists of floats and tuples.
+    A soak hovering for hours (issue #21) grew 0.6 MB a minute with the lists; here an hour at 50 Hz is
+    6 MB at most, and then the oldest half goes."""
 
-    t_s: list[float] = field(default_factory=list)
-    tau_nm: list[tuple[float, float, float]] = field(default_factory=list)
-    armed: list[bool] = field(default_factory=list)
+    def __init__(self, max_entries: int = TRACE_MAX_ENTRIES) -> None:
+        self.max_entries = max_entries
+        self._t = array("d")
+        self._tau = array("d")  # x, y, z per sample
+        self._armed = bytearray()
+
+    def add(self, t_s: float, tau_nm: tuple[float, float, float], armed: bool) -> None:
+        self._t.append(t_s)
+        self._tau.extend(tau_nm)
+        self._armed.append(armed)
+        if len(self._t) > self.max_entries:
+            half = len(self._t) // 2
+            del self._t[:half], self._tau[: 3 * half], self._armed[:half]
+
+    def __len__(self) -> int:
+        return len(self._t)
+
+    @property
+    def t_s(self) -> list[float]:
+        return self._t.tolist()
+
+    @property
+    def tau_nm(self) -> list[tuple[float, float, float]]:
+        v = self._tau
+        return [(v[i], v[i + 1], v[i + 2]) for i in range(0, len(v), 3)]
+
+    @property
+    def armed(self) -> list[bool]:
+        return [bool(a) for a in self._armed]
 
 
 class Pipeline:
@@ -201,9 +231,7 @@ class Pipeline:
                     events.put_nowait(DetectedContact(ev, self.last_arms, self._flight.state()))
             if t >= self._next_trace_s:
                 self._next_trace_s = t + TRACE_PERIOD_S
-                trace.t_s.append(t)
-                trace.tau_nm.append(tau)
-                trace.armed.append(det.armed)
+                trace.add(t, tau, det.armed)
 
     async def run_motors(self) -> None:
         set_motors = self.model.set_motors
