@@ -246,6 +246,11 @@ class Px4Link:
 
     def _takeoff(self, t: float, alt_amsl: float) -> int:
         ap = self.ap
+        if ap.armed and ap.mode == "takeoff":
+            # Already taking off: ACCEPTED, as PX4's Commander.cpp answers NAV_TAKEOFF in AUTO_TAKEOFF. On a
+            # lossy link this is the common case (the first ACK lost, the command sent again); found by the
+            # 30 % loss case of the companion fault campaign.
+            return R_ACCEPTED
         if not ap.armed or not ap.landed:
             return R_DENIED
         # MAVSDK sends NaN: PX4 then climbs to MIS_TAKEOFF_ALT above home (local frame: alt = -z).
