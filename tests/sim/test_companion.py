@@ -204,3 +204,38 @@ async def test_the_flooder_is_refused_query_by_query_by_a_real_publisher(tmp_pat
         assert proc.returncode == 0 and report["seconds"] < 1.5  # it ends on time, behind or not
         assert 0 < report["sent"] <= 401 and report["replies"] == report["sent"] == report["refused"]
         assert tp.stats.commands_refused == report["sent"] and tp.stats.commands_handled == 0
+
+
+def test_the_soak_verdict_measures_from_the_settled_sample() -> None:
+    from uamflight_sim.wire.companion import Sample
+    from uamflight_sim.wire.soak import verdict
+
+    flat = [Sample(60.0 * k, 80.0 + (5.0 if k == 0 else 0.01 * k), 35, 13, 12) for k in range(30)]
+    v = verdict(flat, settle_s=600.0)
+    assert v["judged"] and v["met"] and v["rss_growth_mb"] == pytest.approx(0.19)
+    leaking = [Sample(60.0 * k, 80.0 + 0.6 * k, 35 + k // 10, 13, 12) for k in range(30)]
+    v = verdict(leaking, settle_s=600.0)
+    assert not v["met"] and v["rss_growth_mb"] == pytest.approx(11.4) and v["fds"][:2] == [36, 37]
+    assert verdict(flat[:5], settle_s=600.0)["judged"] is False
+
+
+def test_the_soak_refuses_bad_arguments_without_flying(capsys: pytest.CaptureFixture[str]) -> None:
+    from uamflight_sim.wire.soak import main
+
+    assert main(["--minutes", "0"]) == 2 and main(["--sample-s", "0.1"]) == 2
+    assert "--minutes must be within" in capsys.readouterr().err
+
+
+async def test_the_sampler_reads_this_process() -> None:
+    from uamflight_sim.wire.companion import Sample, Watch
+
+    got: list[Sample] = []
+    w = Watch(0.01, [], got.append)
+    task = asyncio.create_task(w.run())
+    await asyncio.sleep(0.05)
+    task.cancel()
+    with contextlib.suppress(asyncio.CancelledError):
+        await task
+    assert len(got) >= 2 and got == w.samples
+    s = got[-1]
+    assert s.rss_mb > 10.0 and s.fds > 3 and s.threads >= 1 and s.tasks >= 1

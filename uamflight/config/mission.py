@@ -355,7 +355,8 @@ class TimeoutsConfig(Strict):
     align_s: float = Field(default=30.0, gt=0.0, le=600.0)
     set_arms_s: float = Field(default=30.0, gt=0.0, le=600.0)
     land_s: float = Field(default=60.0, gt=0.0, le=600.0)
-    confirmation_s: float = Field(default=120.0, gt=0.0, le=3600.0)
+    # The operator's gate; up to 4 h because a soak of the service hovers there (issue #21).
+    confirmation_s: float = Field(default=120.0, gt=0.0, le=14_400.0, description="operator gate [s]")
     setpoint_tolerance_m: float = Field(default=0.05, gt=0.0, le=1.0, description="'reached' radius [m]")
 
 
