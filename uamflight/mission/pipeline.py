@@ -23,7 +23,7 @@ from uamflight.model.pipeline import ContactPipeline
 from uamflight.ports import Arms, ArmsSample, Clock, Flight, VehicleState
 
 TRACE_PERIOD_S = 0.02  # 50 Hz history for plots and telemetry; the observer itself runs at IMU rate
-TRACE_MAX_ENTRIES = 180_000  # an hour of it (a mission is 2-3 minutes)
+TRACE_MAX_ENTRIES = 90_000  # half an hour of it (a mission is 2-3 minutes; a battery lasts ~20)
 
 
 @dataclass(frozen=True)
@@ -76,8 +76,8 @@ class StrokeMarker:
 class Trace:
     """Decimated history of the residual and the detector state (for the figures), the last
     `max_entries` samples in flat arrays: 33 bytes a sample, not the ~190 of lists of floats and tuples.
-    A soak hovering for hours (issue #21) grew 0.6 MB a minute with the lists; here an hour at 50 Hz is
-    6 MB at most, and then the oldest half goes."""
+    A soak hovering for hours (issue #21) grew 0.6 MB a minute with the lists; here half an hour at 50 Hz
+    is 3 MB at most, and then the oldest half goes."""
 
     def __init__(self, max_entries: int = TRACE_MAX_ENTRIES) -> None:
         self.max_entries = max_entries
