@@ -60,7 +60,7 @@ def test_tiny_fault_campaign(tmp_path: Path, capsys: pytest.CaptureFixture[str])
     assert sorted(recs) == sorted(IDS)
     for rid, r in recs.items():
         assert (r["outcome"], r["reason"], r["disarmed"]) == ("aborted", "servo_lost", True)
-        assert r["expect"] == {**ABORT, "max_abs_incline_error_deg": None}
+        assert r["expect"] == {**ABORT, "max_abs_incline_error_deg": None, "log": "complete"}
         assert r["as_expected"] is True and r["mismatch"] == []
         assert r["crashed"] is False and r["unsafe_ending"] is False
         assert r["log_complete"] is True and r["log_problems"] == []

@@ -23,7 +23,8 @@ every other frame; with `mavsdk` they come through `Telemetry.subscribe_imu` and
 keeps time_usec). Every other stream comes through MAVSDK's sync callbacks into one inbox (inbox.py).
 Both time_usec map onto the app Clock through one `AutopilotTime`. PX4's onboard streams that nothing
 reads are stopped after connecting (`stop_streams`). Commands wait for the ACK under
-`asyncio.timeout(command_timeout_s)` and raise `FlightError` on refusal or timeout. The link is healthy
+`asyncio.timeout(command_timeout_s)`, are sent again when unanswered or rejected "for now", and raise
+`FlightError` on refusal or when never answered (commands.py). The link is healthy
 while any stream arrived within `link_timeout_s`; then `state().healthy` is False and the mode "unknown"
 (the mission fails over).
 """
@@ -40,10 +41,11 @@ from types import TracebackType
 from typing import TYPE_CHECKING, Any, Self, TypeVar
 
 from mavsdk.asyncio import ComponentType, Configuration, Mavsdk, MavsdkConnectionError
-from mavsdk.asyncio.plugins.action import ActionAsync, ActionError
+from mavsdk.asyncio.plugins.action import ActionAsync
 from mavsdk.asyncio.plugins.mavlink_direct import MavlinkDirectAsync, MavlinkDirectError, MavlinkMessage
-from mavsdk.asyncio.plugins.telemetry import TelemetryAsync, TelemetryError
+from mavsdk.asyncio.plugins.telemetry import TelemetryAsync
 
+from uamflight.backends.mavsdk.commands import command_long, with_retries
 from uamflight.backends.mavsdk.conversions import (
     MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
     MAV_MODE_FLAG_SAFETY_ARMED,
@@ -69,26 +71,10 @@ log = logging.getLogger(__name__)
 T = TypeVar("T")
 MAV_CMD_DO_SET_MODE, MAV_CMD_SET_MESSAGE_INTERVAL = 176, 511
 MSG_HEARTBEAT, MSG_ACTUATOR_OUTPUT_STATUS = 0, 375
-MAV_RESULTS = {
-    0: "ACCEPTED",
-    1: "TEMPORARILY_REJECTED",
-    2: "DENIED",
-    3: "UNSUPPORTED",
-    4: "FAILED",
-    5: "IN_PROGRESS",
-    6: "CANCELLED",
-}
 MASK_POSITION_YAW, MASK_VELOCITY_YAW = 2552, 2503
-# Before a command the autopilot turned down "for now" goes again: PX4 rejects offboard until a setpoint is
-# younger than COM_OF_LOSS_T, and the 20 Hz stream has sent ten by then.
-COMMAND_RETRY_PAUSE_S = 0.5
 #: A non-gyro message waits at most this long for the next gyro wake-up before it wakes the loop itself.
 INBOX_LAZY_WAKE_S = 0.01
 MAV_FRAME_LOCAL_NED = 1
-
-
-class _TryAgain(FlightError):
-    """MAV_RESULT_TEMPORARILY_REJECTED: the command is valid, the autopilot cannot take it just now."""
 
 
 class MavsdkFlight(TelemetryStore):
@@ -319,50 +305,15 @@ class MavsdkFlight(TelemetryStore):
 
     # --- commands -------------------------------------------------------------------------------------
     async def _command(self, what: str, make: Callable[[], Awaitable[T]]) -> T:
-        """`make()` sent and awaited; sent again, up to `command_retries` times, while the autopilot does
-        not answer (a lossy link loses the command or its ACK: 30 % each way lost the offboard switch in
-        the companion fault campaign) or answers TEMPORARILY_REJECTED (MAVLink's "try again later"; after
-        an outage the command can arrive before the first setpoint); any other refusal is final."""
-        for attempt in range(self.cfg.command_retries + 1):
-            last = attempt == self.cfg.command_retries
-            try:
-                async with asyncio.timeout(self.cfg.command_timeout_s):
-                    return await make()
-            except _TryAgain as exc:
-                if last:
-                    raise FlightError(str(exc)) from exc
-                await self._clock.sleep(COMMAND_RETRY_PAUSE_S)
-            except TimeoutError as exc:
-                if last:
-                    raise FlightError(
-                        f"{what}: no answer from the autopilot in {self.cfg.command_timeout_s:g} s"
-                    ) from exc
-            except (ActionError, TelemetryError, MavlinkDirectError) as exc:
-                name = getattr(exc.result, "name", exc.result)
-                if last or name != "TIMEOUT":
-                    raise FlightError(f"{what} refused: {name}") from exc
-            self.stats.command_retries += 1
-            log.warning("%s: no answer from the autopilot, sending it again", what)
-        raise AssertionError("unreachable")  # the last attempt returns or raises
+        cfg = self.cfg
+        return await with_retries(
+            what, make, cfg.command_timeout_s, cfg.command_retries, self._clock, self.stats
+        )
 
     async def _send_command(self, what: str, command: int, *params: float) -> None:
         if self._direct is None:
             raise FlightError("not connected to an autopilot")
-        p = [*params, *[0.0] * (7 - len(params))]
-        fields = {
-            "target_system": 1,
-            "target_component": 1,
-            "command": command,
-            "confirmation": 0,
-            **{f"param{i + 1}": float(v) for i, v in enumerate(p)},
-        }
-        ack = await self._direct.send_command(MavlinkMessage("COMMAND_LONG", 0, 0, 1, 1, json.dumps(fields)))
-        result = int(json.loads(ack.fields_json).get("result", -1)) if ack.fields_json else -1
-        if result != 0:
-            error = _TryAgain if result == 1 else FlightError
-            raise error(
-                f"{what} refused: {MAV_RESULTS.get(result, f'no ACK ({result})')} (command {command})"
-            )
+        await command_long(self._direct, what, command, *params)
 
     def _plugins(self) -> ActionAsync:
         if self._action is None:
