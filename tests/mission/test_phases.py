@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import asyncio
+import itertools
 import math
 from collections.abc import Awaitable, Callable
 
@@ -12,6 +13,7 @@ from tests.fakes import FakeWorld
 from uamflight.config import MissionConfig, VehicleConfig
 from uamflight.errors import FlightError, MissionAborted
 from uamflight.mission import phases
+from uamflight.mission.guidance import GuidanceLimits
 from uamflight.mission.runner import Mission
 from uamflight.model.frames import euler_to_quat, quat_mul
 
@@ -98,6 +100,28 @@ def test_takeoff_climbs_then_starts_offboard(vehicle: VehicleConfig, mission: Mi
     assert st.mode == "offboard" and m.io.checks.offboard
     assert st.pos_ned_m[2] == pytest.approx(-mission.takeoff_altitude_m, abs=0.1)
     assert m.io.guidance.streaming
+
+
+def test_the_setpoint_stream_goes_on_while_the_offboard_switch_waits_for_its_ack(
+    vehicle: VehicleConfig, mission: MissionConfig
+) -> None:
+    """Issue #21 (30 % MAVLink loss): the switch waited seconds for an ACK (resent, command_retries) while
+    the mission's heartbeat stopped, so did the setpoints, and PX4 turned the switch down for want of a
+    fresh one. Here the fake's switch takes 3 s of mission time, as on a lossy link: the stream goes on."""
+    w, m = _setup(vehicle, mission)
+    fake_switch = w.flight.start_offboard
+
+    async def slow_switch() -> None:
+        await w.clock.sleep(3.0)
+        await fake_switch()  # refuses without a setpoint younger than 0.5 s, as PX4
+
+    w.flight.start_offboard = slow_switch  # type: ignore[method-assign]
+    _run(w, m, lambda: phases.takeoff(m.io, mission))
+    assert w.flight.state().mode == "offboard"
+    (t_switch,) = w.flight.called("start_offboard")
+    during = [t for t in w.flight.called("set_position_ned") if t_switch - 3.0 <= t <= t_switch]
+    gaps = [b - a for a, b in itertools.pairwise(during)]
+    assert len(during) >= 3.0 * GuidanceLimits().rate_hz * 0.9 and max(gaps) < 0.2
 
 
 def test_takeoff_times_out_on_the_mission_clock(vehicle: VehicleConfig, mission: MissionConfig) -> None:

@@ -8,7 +8,9 @@ the autopilot's offboard-loss failsafe takes over (we never rely on a library re
 
 from __future__ import annotations
 
+import contextlib
 import math
+from collections.abc import Iterator
 from dataclasses import dataclass
 
 from uamflight.config.mission import GeofenceConfig
@@ -41,6 +43,7 @@ class Guidance:
         self._sp_yaw = 0.0
         self._speed = limits.speed_m_s
         self._beat_s = -math.inf
+        self._awaiting = 0  # autopilot commands the mission is waiting for (it is alive meanwhile)
         self.streaming = False
         self.sent = 0
 
@@ -48,6 +51,17 @@ class Guidance:
     def beat(self) -> None:
         """The mission is alive; call at least every HEARTBEAT_STALE_S."""
         self._beat_s = self._clock.now()
+
+    @contextlib.contextmanager
+    def awaiting_autopilot(self) -> Iterator[None]:
+        """The mission awaits a bounded autopilot command: the stream beats for it meanwhile."""
+        self._awaiting += 1
+        self.beat()
+        try:
+            yield
+        finally:
+            self._awaiting -= 1
+            self.beat()
 
     @property
     def last_beat_s(self) -> float:
@@ -137,6 +151,8 @@ class Guidance:
         dt = 1.0 / self._lim.rate_hz
         next_t = self._clock.now()
         while True:
+            if self._awaiting:
+                self.beat()
             fresh = self._clock.now() - self._beat_s <= HEARTBEAT_STALE_S
             self.streaming = fresh and self._sp is not None
             if self.streaming:

@@ -77,7 +77,7 @@ async def takeoff(io: VehicleIO, cfg: MissionConfig) -> None:
         # PX4 refuses offboard without a setpoint stream: start streaming where we are, then switch.
         io.guidance.hold_here()
         await io.wait(0.3)
-        await io.flight.start_offboard()
+        await io.alive_while(io.flight.start_offboard())
         io.checks.offboard_started()
 
 

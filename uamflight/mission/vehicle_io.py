@@ -4,8 +4,9 @@ from __future__ import annotations
 
 import asyncio
 import math
-from collections.abc import Callable
+from collections.abc import Awaitable, Callable
 from dataclasses import dataclass, field
+from typing import TypeVar
 
 from uamflight.config.mission import BatteryConfig
 from uamflight.errors import LinkError, MissionAborted
@@ -15,6 +16,7 @@ from uamflight.ports import FAULT_LOST, ArmsSample, Clock, Flight, Vec3
 from uamflight.reasons import Reason
 
 TICK_S = 0.02  # 50 Hz: the mission's control tick (probing advance, waits)
+T = TypeVar("T")
 
 
 @dataclass
@@ -106,6 +108,15 @@ class VehicleIO:
         async with self.clock.timeout(timeout_s):
             while not self.guidance.at_goal(tol_m):
                 await self.tick()
+
+    async def alive_while(self, command: Awaitable[T]) -> T:
+        """Await an autopilot command with the heartbeat going: the mission is waiting, not stuck. On a
+        lossy link a command waits seconds for its ACK (resent, `command_retries`); without beats the
+        setpoint stream stopped after HEARTBEAT_STALE_S and PX4 turned the offboard switch down for want
+        of a fresh setpoint (found by the companion campaign's 30 % loss case). The wait is bounded by the
+        command's own timeouts and the phase's."""
+        with self.guidance.awaiting_autopilot():
+            return await command
 
     async def wait(self, dt_s: float) -> None:
         """Wait on the mission clock while staying alive (heartbeat, abort, mode checks)."""
