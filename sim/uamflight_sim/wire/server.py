@@ -265,6 +265,7 @@ class MavlinkBridge:
             "setpoints": rec.setpoints,
             "last_setpoint_s": rec.last_setpoint_s if math.isfinite(rec.last_setpoint_s) else None,
             "commands": [[t, c, list(p)] for t, c, p in rec.commands],
+            "offboard_requests": [list(r) for r in rec.offboard_requests],
             "arm_force_commands": sum(
                 1 for _, c, p in rec.commands if c == mav.MAV_CMD_COMPONENT_ARM_DISARM and p[1] == FORCE_MAGIC
             ),

@@ -127,6 +127,8 @@ class LinkRecord:
     bad_data: int = 0  # garbage, bad CRC, truncated frames: dropped
     intervals_us: dict[int, float] = field(default_factory=dict)
     sent_count: dict[int, int] = field(default_factory=dict)
+    # Every offboard request: (time, MAV_RESULT, age of the last setpoint [s]) - why one was turned down.
+    offboard_requests: deque[tuple[float, int, float]] = field(default_factory=lambda: deque(maxlen=500))
 
 
 class Px4Link:
@@ -265,8 +267,11 @@ class Px4Link:
         ap = self.ap
         if main == PX4_MAIN_OFFBOARD:
             # PX4: no offboard without a live setpoint stream (and we need to be flying it).
-            if not ap.armed or t - ap.sp_t > self.params["COM_OF_LOSS_T"]:
+            age = t - ap.sp_t
+            if not ap.armed or age > self.params["COM_OF_LOSS_T"]:
+                self.rec.offboard_requests.append((t, R_TEMPORARILY_REJECTED, age))
                 return R_TEMPORARILY_REJECTED
+            self.rec.offboard_requests.append((t, R_ACCEPTED, age))
             ap.start_offboard(t)
         elif main == PX4_MAIN_AUTO and sub == PX4_SUB_LOITER:
             if not ap.armed:
