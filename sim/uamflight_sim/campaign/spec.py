@@ -13,7 +13,7 @@ import hashlib
 import json
 import re
 import zlib
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal, Self
 
@@ -350,10 +350,21 @@ def expand(campaign: Campaign, campaign_dir: Path = Path(), seeds: int | None = 
                     problems.append(f"set '{rs.name}' run {k}: {exc}")
                     break
                 var = None if variation is None else v
-                spec = RunSpec(
-                    run_id, rs.name, k, var, sc, rs.mode_3d, overrides, rs.expect, dict(rs.mission)
+                specs.append(
+                    RunSpec(
+                        run_id,
+                        rs.name,
+                        k,
+                        var,
+                        sc,
+                        rs.mode_3d,
+                        overrides,
+                        rs.expect,
+                        dict(rs.mission),
+                        path=rs.path,
+                        companion=tuple(rs.companion),
+                    )
                 )
-                specs.append(replace(spec, path=rs.path, companion=tuple(rs.companion)))
             else:
                 continue
             break  # one message per bad set is enough: the others would repeat it
