@@ -8,7 +8,8 @@ velocityGain 1), clipped to +-maxVelocity, impulse <= force dt (notes section 2)
 maxVelocity needs setJointMotorControl2 (setJointMotorControlArray has no such argument), so a joint
 is re-sent only when its command changes; joint states are read with one getJointStates call.
 Reported: joint position quantized at the *servo shaft* (4096 counts/rev, i.e. 2 pi / 4096 / ratio at
-the joint) with count noise, speed, and current = applied joint torque / (ratio K_t) plus noise.
+the joint) with count noise, speed, and current = applied joint torque / (ratio K_t) plus the motor's
+friction current (with the motion's sign while turning) plus noise.
 """
 
 from __future__ import annotations
@@ -48,7 +49,11 @@ DEFAULT_SPEC = ServoSpec(1.9, 4.7, 2.7)
 BANDWIDTH_RAD_S = 25.0
 #: Holding torque of a geared servo with torque off (backdrive friction), at the servo shaft [N m].
 BACKDRIVE_NM = 0.15
+#: The motor's friction current [A]: it opposes the motion while the joint turns, and takes the sign of
+#: the load while it stands (then it holds, friction or not).
 IDLE_CURRENT_A = 0.05
+#: Joint speed [rad/s] above which the friction current follows the motion (a count a bus cycle or so).
+MOVING_RAD_S = 0.01
 
 
 class Servos:
@@ -162,7 +167,8 @@ class Servos:
             qs.append(off + counts * d_res)
             qds.append(round(s[1] * c_v) / c_v)
             amps = s[3] * c_i
-            amps = amps + (IDLE_CURRENT_A if amps >= 0.0 else -IDLE_CURRENT_A) + na * r12[6 + j]
+            ref = s[1] if abs(s[1]) > MOVING_RAD_S else amps
+            amps = amps + (IDLE_CURRENT_A if ref >= 0.0 else -IDLE_CURRENT_A) + na * r12[6 + j]
             cur.append(amps if hw is None else quantize(amps, self.lsb_a))
         if hw is not None:
             for j in hw.update([s[3] for s in st]):
