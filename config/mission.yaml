@@ -70,6 +70,34 @@ detector:
   min_duration_s: 0.01
   refractory_s: 1.2                   # seed debounce
 
+# The servo-load contact channel (issue #18, uamflight/model/load.py): the probing arm's servo currents,
+# less its own weight (link masses at their midpoints, gravity from the attitude), the load of the body's
+# angular acceleration (inertia: angular; a bump turns the vehicle and the arm's inertia loads its
+# joints) and the free-air load it learns at each stroke's start, give the force pushing back along the
+# stroke, each joint weighed by its current noise. A contact: that force above threshold_n for
+# min_samples bus samples; confirmed when it stays confirm_s and the body torque residual agrees.
+load_detector:
+  enabled: true
+  threshold_n: 0.3                    # its noise is ~0.06 N (5-sample median, 4-sample mean) on the hardware profile
+  hysteresis_n: 0.1
+  average_samples: 4
+  min_samples: 3
+  inertia: angular                    # full adds the estimate's linear acceleration (noisier, no gain measured)
+  accel_time_constant_s: 0.03
+  settle_s: 0.1                       # a stroke's start-up transient is not free-air load
+  bias_window_s: 0.2                  # its median is the free-air load (a current spike does not set it)
+  baseline_time_constant_s: 2.0       # the weight model's error drifts along a stroke: tracked while quiet
+  max_bias_n: 2.0                     # a servo reading 0 A sets the free-air load off by its whole weight: off
+  stuck_current_a: 0.05
+  # Confirmation: the force stays (its mean over the window's last quarter >= 0.5 x threshold and >= 0.3 x
+  # its peak) and the body residual along the moment it gives is at least 0.25 x that moment. What the
+  # inertia term leaves of a 0.15 s bump reverses as the vehicle turns back: the window outlasts it.
+  confirm_s: 0.25
+  confirm_fraction: 0.5
+  confirm_peak_ratio: 0.3
+  torque_agreement: 0.25
+  torque_agreement_min_nm: 0.0
+
 localization:
   angle_gate_deg: 45.0                # seed
   still_speed_m_s: 0.005

@@ -70,10 +70,12 @@ arms:
     # IDs [11, 32, 13], gear ratios servo:joint [4, 1, 2] (pivot planetary 4:1, elbow belt 2:1),
     # directions [-1, -1, -1], offsets [1.75, 0, -1.82] rad (seed driver). Paper: ST3025 / STS3250 /
     # STS3235 from body to end-effector; the pivot servo uses the STS3215 control table.
+    # torque_per_amp_nm_a: stall torque / stall current at 12 V (datasheets: STS3215 1.9 N m / 2.7 A,
+    # STS3250 4.9 / 3.0, STS3235 2.9 / 2.5), the servo-load contact channel's current-to-torque factor.
     servos:
-      - {id: 11, gear_ratio: 4.0, direction: -1, offset_rad: 1.75, model: STS3215}
-      - {id: 32, gear_ratio: 1.0, direction: -1, offset_rad: 0.0, model: STS3250}
-      - {id: 13, gear_ratio: 2.0, direction: -1, offset_rad: -1.82, model: STS3235}
+      - {id: 11, gear_ratio: 4.0, direction: -1, offset_rad: 1.75, model: STS3215, torque_per_amp_nm_a: 0.70}
+      - {id: 32, gear_ratio: 1.0, direction: -1, offset_rad: 0.0, model: STS3250, torque_per_amp_nm_a: 1.63}
+      - {id: 13, gear_ratio: 2.0, direction: -1, offset_rad: -1.82, model: STS3235, torque_per_amp_nm_a: 1.16}
     max_joint_speed_rad_s: 0.5      # seed: 0.1-0.5 rad/s
     end_effector_radius_m: 0.02
     # Stowed = the flat-ground landing pose: end-effector at body (0.15, +-0.45, 0.11), level with the feet
@@ -88,9 +90,9 @@ arms:
     q3: {min_rad: -1.85, max_rad: 1.85}
     # IDs [1, 2, 3], ratios [4, 1, 2], directions [1, 1, -1], offsets [-1.75, 0, 1.82] rad (seed driver).
     servos:
-      - {id: 1, gear_ratio: 4.0, direction: 1, offset_rad: -1.75, model: STS3215}
-      - {id: 2, gear_ratio: 1.0, direction: 1, offset_rad: 0.0, model: STS3250}
-      - {id: 3, gear_ratio: 2.0, direction: -1, offset_rad: 1.82, model: STS3235}
+      - {id: 1, gear_ratio: 4.0, direction: 1, offset_rad: -1.75, model: STS3215, torque_per_amp_nm_a: 0.70}
+      - {id: 2, gear_ratio: 1.0, direction: 1, offset_rad: 0.0, model: STS3250, torque_per_amp_nm_a: 1.63}
+      - {id: 3, gear_ratio: 2.0, direction: -1, offset_rad: 1.82, model: STS3235, torque_per_amp_nm_a: 1.16}
     max_joint_speed_rad_s: 0.5
     end_effector_radius_m: 0.02
     stowed_q_rad: [-1.1853, -0.5273, -1.6879]

@@ -30,8 +30,14 @@ def test_replay_of_a_sitl_log_reproduces_contacts_and_plane(tmp_path: Path) -> N
     assert out["surface"]["incline_deg"] == pytest.approx(s["estimated_incline_deg"], abs=1e-9)
     assert out["surface"]["heading_deg"] == pytest.approx(s["estimated_roof_heading_deg"], abs=1e-9)
     # A changed parameter changes the outcome: the replay is not a recording being played back.
-    stiff = load_mission().model_copy(
-        update={"detector": load_mission().detector.model_copy(update={"threshold_nm": 5.0})}
+    # The flight's contacts came from both channels; deaf thresholds on both find none.
+    assert {c["method"] for c in s["contacts"]} <= {"torque", "load"}
+    m = load_mission()
+    stiff = m.model_copy(
+        update={
+            "detector": m.detector.model_copy(update={"threshold_nm": 5.0}),
+            "load_detector": m.load_detector.model_copy(update={"threshold_n": 20.0}),
+        }
     )
     assert replay_exact(mcap, load_vehicle(), stiff)["contacts"] == []
 
@@ -59,9 +65,14 @@ def test_replay_reproduces_the_confirmation_and_the_spike_filter(fault_set: str,
     assert [r for r in out["rejected_contacts"] if r["why"] == "unconfirmed"] == [
         r for r in s["rejected_contacts"] if r["why"] == "unconfirmed"
     ]
+    # and the load channel's rejections (it knows the probing arm from the log's strokes)
+    assert [r for r in out["rejected_contacts"] if r["why"].startswith("load_")] == [
+        r for r in s["rejected_contacts"] if r["why"].startswith("load_")
+    ]
     assert out["gyro_dropped"] == s["pipeline"]["gyro_dropped"]
     if fault_set == "false-contact-active":
-        assert [r["why"] for r in s["rejected_contacts"]] == ["unconfirmed"]
+        # The impulse: the torque channel's confirmation rejects it (and the load channel's, when it felt it).
+        assert [r["why"] for r in s["rejected_contacts"] if not r["why"].startswith("load_")] == ["unconfirmed"]
     else:
         assert s["pipeline"]["gyro_dropped"] > 500
     assert out["surface"]["incline_deg"] == pytest.approx(s["estimated_incline_deg"], abs=1e-9)
@@ -76,6 +87,7 @@ def test_replay_reproduces_blocked_contacts_and_the_blocked_confirmation(tmp_pat
 
     data, _ = read_yaml(CONFIG / "mission.yaml")
     data["detector"]["threshold_nm"] = 0.7
+    data["load_detector"]["enabled"] = False  # the torque and blocked channels are under test here
     # The flight this test was built on (its last touch found by the blocked channel alone) took no level
     # from the pad; the level's replay is tested in test_refine_sitl.py.
     data["surface"]["level_from_ground"] = False

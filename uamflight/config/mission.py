@@ -8,6 +8,7 @@ from typing import Annotated, Literal, Self
 from pydantic import Field, model_validator
 
 from uamflight.config.base import Dir3, Strict, Vec3
+from uamflight.config.load_detector import LoadDetectorConfig
 
 Axis = Literal["x", "y", "z"]
 # A joint angle [rad]: the vehicle config has the real limits, this only refuses what is no angle at all.
@@ -383,6 +384,7 @@ class MissionConfig(Strict):
     observer: ObserverConfig = ObserverConfig()
     gyro_filter: GyroFilterConfig = GyroFilterConfig()
     detector: DetectorConfig = DetectorConfig()
+    load_detector: LoadDetectorConfig = LoadDetectorConfig()
     localization: LocalizationConfig = LocalizationConfig()
     surface: SurfaceConfig = SurfaceConfig()
     landing: LandingConfig = LandingConfig()

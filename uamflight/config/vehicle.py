@@ -41,6 +41,11 @@ class ServoConfig(Strict):
     direction: Literal[-1, 1] = Field(description="sign between servo and joint rotation [-]")
     offset_rad: float = Field(ge=-2 * math.pi, le=2 * math.pi, description="joint angle at servo zero [rad]")
     model: str = Field(default="STS3215", min_length=2, max_length=32, description="servo model name")
+    # The load channel turns Present_Current into torque with it (datasheet stall torque / stall current;
+    # the STS3215 at 12 V: 1.9 N m / 2.7 A). A wrong value scales the load estimate, it does not bias it.
+    torque_per_amp_nm_a: float = Field(
+        default=0.70, gt=0.0, le=10.0, description="servo-shaft torque per ampere of motor current [N m/A]"
+    )
 
 
 class ArmConfig(Strict):

@@ -18,6 +18,7 @@ from uamflight.config import MissionConfig, VehicleConfig
 from uamflight.model.contact import ContactConfirmer, ContactDetector, ContactEvent
 from uamflight.model.gyro_filter import RateStepFilter
 from uamflight.model.latency import DelayHistogram
+from uamflight.model.load import LoadEvent
 from uamflight.model.observer import MomentumObserver
 from uamflight.model.pipeline import ContactPipeline
 from uamflight.ports import Arms, ArmsSample, Clock, Flight, VehicleState
@@ -33,6 +34,18 @@ class DetectedContact:
     event: ContactEvent
     arms: ArmsSample | None
     state: VehicleState
+
+
+@dataclass(frozen=True)
+class DetectedLoad:
+    """A load-channel event with the joint sample it came from and the pose the channel had then (that of
+    the last gyro sample: the flight log holds it beside that sample, so the replay places it the same)."""
+
+    event: LoadEvent
+    arms: ArmsSample
+    pos_ned_m: tuple[float, float, float]
+    q_wxyz: tuple[float, float, float, float]
+    tau_nm: tuple[float, float, float]  # the body torque residual then
 
 
 @dataclass(frozen=True)
@@ -52,7 +65,7 @@ class StrokeMarker:
     end-effector and the stroke direction, body frame) and each tick's input ("check")."""
 
     t_s: float
-    kind: str  # "begin" | "check"
+    kind: str  # "begin" | "check" | "end" (the arm stopped advancing: its load channel stops listening)
     side: str
     p_ee_body_m: tuple[float, float, float]
     p_ee_world_m: tuple[float, float, float] = (0.0, 0.0, 0.0)
@@ -119,6 +132,7 @@ class Pipeline:
         self._clock = clock
         self.model = ContactPipeline(vehicle, cfg)
         self.events: asyncio.Queue[DetectedContact] = asyncio.Queue(maxsize=64)
+        self.load_events: asyncio.Queue[DetectedLoad] = asyncio.Queue(maxsize=64)
         self.last_arms: ArmsSample | None = None
         self.dropped_events = 0
         self.trace = Trace()
@@ -167,11 +181,32 @@ class Pipeline:
     def disarm_detector(self) -> None:
         if self.model.armed:
             self.mark(DetectorMarker(self._clock.now(), "disarm"))
-        self.model.disarm()
+        self.model.disarm()  # the load channels too
 
     def verdict(self, event: ContactEvent) -> bool | None:
         """The confirmer's verdict on this event: None while it is judged, False if it never will be."""
         return self.model.verdict(event)
+
+    def load_verdict(self, event: LoadEvent) -> bool | None:
+        return self.model.load_verdict(event)
+
+    def begin_stroke(
+        self, side: str, p_ee_body_m: tuple[float, float, float], dir_body: tuple[float, float, float]
+    ) -> None:
+        """An arm's stroke starts: logged (the replay's blocked and load channels start from it), and its
+        load channel learns the free-air load, then listens."""
+        t = self._clock.now()
+        self.mark(StrokeMarker(t, "begin", side, p_ee_body_m, dir_body=dir_body))
+        if side in ("right", "left"):
+            self.model.arm_load(t, "right" if side == "right" else "left", dir_body)
+        while not self.load_events.empty():
+            self.load_events.get_nowait()  # from an earlier stroke
+
+    def end_stroke(self, side: str, p_ee_body_m: tuple[float, float, float]) -> None:
+        """The arm stopped advancing along its stroke (its decelerating joints are not a load)."""
+        self.mark(StrokeMarker(self._clock.now(), "end", side, p_ee_body_m))
+        if side in ("right", "left"):
+            self.model.end_load("right" if side == "right" else "left")
 
     def counters(self) -> dict[str, int]:
         """For the run summary: samples seen, withheld by the spike filter, real steps, lost events, the
@@ -207,8 +242,10 @@ class Pipeline:
         return bias
 
     async def run_gyro(self) -> None:
-        on_gyro, taps, trace, events = self.model.on_gyro, self.taps, self.trace, self.events
-        det = self.model.detector
+        model = self.model
+        on_gyro, taps, trace, events = model.on_gyro, self.taps, self.trace, self.events
+        det = model.detector
+        state = self._flight.state
         now, latency = self._clock.now, self.gyro_latency
         last = None
         async for s in self._flight.gyro():
@@ -221,7 +258,10 @@ class Pipeline:
             last = t_now
             kept, tau, ev, _ = on_gyro(t, s.wx_rad_s, s.wy_rad_s, s.wz_rad_s)
             for tap in taps:
-                tap(s)
+                tap(s)  # the log writes this sample with state(), the pose set below
+            if model.load_armed:
+                st = state()
+                model.set_pose(st.t_s, st.pos_ned_m, st.vel_ned_m_s, st.q_wxyz)
             if not kept:
                 continue
             if ev is not None:
@@ -241,9 +281,18 @@ class Pipeline:
                 tap(m)
 
     async def run_arms(self) -> None:
-        set_arms = self.model.set_arms
+        model = self.model
+        set_arms, on_currents, events = model.set_arms, model.on_currents, self.load_events
         async for a in self._arms.samples():
             for tap in self.taps:
                 tap(a)  # every sample is logged: the replay decimates it again as here
-            if set_arms(a.t_s, a.right.q_rad, a.right.qdot_rad_s, a.left.q_rad, a.left.qdot_rad_s):
+            r, le = a.right, a.left
+            if set_arms(a.t_s, r.q_rad, r.qdot_rad_s, le.q_rad, le.qdot_rad_s):
                 self.last_arms = a
+                if model.load_armed:
+                    ev, _ = on_currents(a.t_s, r.q_rad, r.current_a, le.q_rad, le.current_a)
+                    if ev is not None and model.pose is not None:
+                        if events.full():
+                            self.dropped_events += 1
+                        else:
+                            events.put_nowait(DetectedLoad(ev, a, model.pose[0], model.pose[1], model.tau_nm))

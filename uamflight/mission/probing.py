@@ -17,14 +17,20 @@ import numpy as np
 from uamflight.config import ARM_SIDES, ArmSide, MissionConfig, VehicleConfig
 from uamflight.errors import MissionAborted
 from uamflight.mission.arm_motion import ArmMotion
-from uamflight.mission.pipeline import DetectedContact, Pipeline, StrokeMarker
+from uamflight.mission.pipeline import DetectedContact, DetectedLoad, Pipeline, StrokeMarker
 from uamflight.mission.record import MissionRecord
 from uamflight.mission.refine import Refiner
 from uamflight.mission.result import ConfirmedBy, ContactRecord
 from uamflight.mission.vehicle_io import TICK_S, VehicleIO
 from uamflight.model.blocked import BlockedChannel
 from uamflight.model.frames import quat_to_matrix
-from uamflight.model.registration import Contact, Rejection, register_blocked, register_contact
+from uamflight.model.registration import (
+    Contact,
+    Rejection,
+    register_blocked,
+    register_contact,
+    register_load,
+)
 from uamflight.ports import Vec3
 from uamflight.reasons import Reason
 
@@ -39,7 +45,7 @@ def _add(a: Vec3, b: Vec3, k: float = 1.0) -> Vec3:
 def _record(c: Contact) -> ContactRecord:
     return ContactRecord(
         c.arm, c.t_s, c.onset_t_s, c.point_world_m, c.p_e_body_m, c.tau_nm, c.angle_deg, c.method,
-        q_rad=c.q_rad, q_wxyz=c.q_wxyz,
+        q_rad=c.q_rad, q_wxyz=c.q_wxyz, force_n=c.force_n,
     )  # fmt: skip
 
 
@@ -95,8 +101,29 @@ class Prober:
                 return rec, detected
         return None
 
+    def _next_load(self, active: list[ArmSide]) -> tuple[ContactRecord, DetectedLoad] | None:
+        """The first queued load event that registers (on an active arm, not too close to a contact)."""
+        while not self._pipeline.load_events.empty():
+            d = self._pipeline.load_events.get_nowait()
+            got = register_load(
+                d.event, d.pos_ned_m, self._io.attitude(d.q_wxyz), d.tau_nm, self._cfg, active,
+                self._record.points(),
+            )  # fmt: skip
+            if isinstance(got, Rejection):
+                self._record.reject(got.t_s, got.why, got.tau_nm)
+                continue
+            return _record(got), d
+        return None
+
     def _confirmed(self, rec: ContactRecord, by: ConfirmedBy) -> ContactRecord:
-        t = self._pipeline.confirmer.decided_t_s if by == "residual" else None
+        conf = self._pipeline.model.load_confirmer
+        t = (
+            self._pipeline.confirmer.decided_t_s
+            if by == "residual"
+            else conf.decided_t_s
+            if by == "load"
+            else None
+        )
         rec.confirmed_t_s = self._io.clock.now() if t is None else t
         rec.confirmed_by = by
         return rec
@@ -119,13 +146,26 @@ class Prober:
         ended_at: float | None = None
         progress = {s: BlockedChannel(self._cfg.probing, self._arms.ee_body(s), dirs[s]) for s in active}
         for s in active:
-            self._pipeline.mark(
-                StrokeMarker(self._io.clock.now(), "begin", s, self._arms.ee_body(s), dir_body=dirs[s])
-            )
+            self._pipeline.begin_stroke(s, self._arms.ee_body(s), dirs[s])
         pending: tuple[ContactRecord, DetectedContact] | None = None
+        pending_load: tuple[ContactRecord, DetectedLoad] | None = None
         self._pipeline.arm_detector()
         try:
             while True:
+                # The load channel first: it feels a press sooner and its confirmation is shorter.
+                if pending_load is None:
+                    pending_load = self._next_load(active)
+                if pending_load is not None:
+                    ev = pending_load[1].event
+                    got = self._pipeline.load_verdict(ev)
+                    if got:
+                        self._hold_arms(active)
+                        return self._confirmed(pending_load[0], "load")
+                    if got is not None:
+                        conf = self._pipeline.model.load_confirmer
+                        why = conf.why if conf.event is ev and conf.why else "load_unconfirmed"
+                        self._record.reject(ev.t_s, why, pending_load[0].tau_nm)
+                        pending_load = None
                 if pending is None:
                     pending = self._next_contact(active)
                     if pending is not None and not confirm:
@@ -150,6 +190,7 @@ class Prober:
                 for s in list(moving):
                     if steps_left < 0:
                         moving.remove(s)
+                        self._pipeline.end_stroke(s, self._arms.ee_body(s))
                         continue
                     nxt = _add(targets[s], dirs[s], speed * TICK_S)
                     pivot = self._arms.pivot_body_m(s)
@@ -160,10 +201,11 @@ class Prober:
                     )
                     if q is None:
                         moving.remove(s)
+                        self._pipeline.end_stroke(s, self._arms.ee_body(s))
                         continue
                     targets[s] = nxt
                     self._arms.command(s, q)
-                if not moving and pending is None:
+                if not moving and pending is None and pending_load is None:
                     ended_at = self._io.clock.now() if ended_at is None else ended_at
                     if self._io.clock.now() - ended_at > LATE_EVENT_WAIT_S:
                         return None

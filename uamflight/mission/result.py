@@ -16,12 +16,13 @@ PhaseName = Literal[
     "preflight", "takeoff", "approach", "probe", "plan", "confirm", "align", "set_arms", "land",
     "failsafe", "done",
 ]  # fmt: skip
-# How a contact was detected: "torque" (the observer's residual) or "blocked" (the end-effector stood
-# still in the world while its stroke target went on).
-ContactMethod = Literal["torque", "blocked"]
-# How the pressing arm confirmed a torque contact: "residual" (it stayed for probing.confirm_s) or
-# "blocked" (the end-effector stopped meanwhile).
-ConfirmedBy = Literal["residual", "blocked"]
+# How a contact was detected: "torque" (the observer's residual), "blocked" (the end-effector stood
+# still in the world while its stroke target went on) or "load" (the probing arm's servo currents).
+ContactMethod = Literal["torque", "blocked", "load"]
+# How the pressing arm confirmed a contact: "residual" (the torque stayed for probing.confirm_s),
+# "blocked" (the end-effector stopped meanwhile) or "load" (the load stayed for load_detector.confirm_s and
+# the body torque agreed).
+ConfirmedBy = Literal["residual", "blocked", "load"]
 
 
 @dataclass
@@ -52,6 +53,8 @@ class ContactRecord:
     q_wxyz: tuple[float, float, float, float] | None = None
     # Left out of the plane as an outlier (model.robust_plane): its distance to the others' plane [m].
     outlier_distance_m: float | None = None
+    # The load channel's push-back force when the contact was detected [N]; None when it was not listening.
+    force_n: float | None = None
 
 
 @dataclass

@@ -12,6 +12,8 @@ from typing import TYPE_CHECKING
 
 from uamflight.model.contact import ContactConfirmer, ContactDetector, ContactEvent, ResidualEwma
 from uamflight.model.gyro_filter import RateStepFilter
+from uamflight.model.load import GRAVITY_M_S2, LoadChannel, LoadEvent, gravity_body, to_body
+from uamflight.model.load_confirm import LoadConfirmer
 from uamflight.model.observer import MomentumObserver
 
 if TYPE_CHECKING:
@@ -19,6 +21,11 @@ if TYPE_CHECKING:
     from uamflight.config.vehicle import ArmSide, VehicleConfig
 
 Vec3f = tuple[float, float, float]
+Quat = tuple[float, float, float, float]
+# What one arms sample did to the load channel: (the event it detected or None, the load confirmer's
+# verdict given on this very sample or None).
+LoadStep = tuple[LoadEvent | None, bool | None]
+_NO_LOAD: LoadStep = (None, None)
 # What one gyro sample did: (kept by the spike filter, residual tau [N m], the detector's event or None,
 # the confirmer's verdict given on this very sample or None). A plain tuple: a NamedTuple costs 0.6 us
 # per sample to build, a fifth of the whole chain.
@@ -43,8 +50,10 @@ class ContactPipeline:
     """
 
     __slots__ = (
-        "_accept", "_detect", "_joint_period_s", "_next_joint_s", "_observe", "confirmer", "detector",
-        "ewma", "gyro_filter", "observer", "samples", "tau_nm",
+        "_accel", "_accel_tc", "_accept", "_detect", "_joint_period_s", "_last_gyro_t", "_load_dirs",
+        "_max_gap", "_next_joint_s", "_observe", "_vel", "_w", "alpha_body", "confirmer", "detector", "ewma",
+        "g_body", "gyro_filter", "inertia", "load", "load_armed", "load_confirmer", "observer", "pose",
+        "samples", "tau_nm",
     )  # fmt: skip
 
     def __init__(self, vehicle: VehicleConfig, cfg: MissionConfig) -> None:
@@ -71,6 +80,29 @@ class ContactPipeline:
         rate = cfg.localization.joint_state_rate_hz
         self._joint_period_s = 0.0 if rate is None else 1.0 / rate
         self._next_joint_s = -math.inf
+        # The servo-load channel (model.load), one per arm, listening only during an arm's stroke.
+        lc = cfg.load_detector
+        self.load: dict[ArmSide, LoadChannel] | None = (
+            {s: LoadChannel(s, vehicle.arms[s], lc) for s in ("right", "left")} if lc.enabled else None
+        )
+        self.load_confirmer = LoadConfirmer(lc)
+        self.load_armed = False  # some arm's load channel listens: the shell then feeds `set_pose`
+        self._load_dirs: dict[ArmSide, Vec3f] = {}
+        self.g_body: Vec3f = (0.0, 0.0, GRAVITY_M_S2)
+        self.pose: tuple[Vec3f, Quat] | None = (
+            None  # the vehicle's (position, attitude) of the last gyro sample
+        )
+        self._last_gyro_t = -math.inf
+        self._max_gap = cfg.observer.max_gap_s
+        # The vehicle's own motion for the arms' load model (load_detector.inertia): the body's angular
+        # acceleration from the gyro, its linear one from the estimate's velocity, each differentiated and
+        # low-passed; (t, value) of the last sample of each.
+        self.inertia = lc.inertia
+        self._accel_tc = lc.accel_time_constant_s
+        self.alpha_body: Vec3f = (0.0, 0.0, 0.0)
+        self._accel: Vec3f = (0.0, 0.0, 0.0)  # world NED [m/s^2]
+        self._w: tuple[float, Vec3f] | None = None
+        self._vel: tuple[float, Vec3f] | None = None
 
     def take_joints(self, t_s: float) -> bool:
         """Whether a joint sample of time t_s is used (`localization.joint_state_rate_hz`): the first one
@@ -104,6 +136,9 @@ class ContactPipeline:
         if accept is not None and not accept(t_s, wx, wy, wz):
             return (False, self.tau_nm, None, None)  # a spike: nothing new downstream
         tau = self.tau_nm = self._observe(t_s, wx, wy, wz)
+        self._last_gyro_t = t_s
+        if self.load_armed and self.inertia != "off":
+            self.alpha_body = self._derive("_w", t_s, (wx, wy, wz), self.alpha_body)
         ev = self._detect(t_s, tau)
         conf = self.confirmer
         verdict: bool | None = None
@@ -117,6 +152,66 @@ class ContactPipeline:
                 verdict = conf.verdict  # no confirmation window: decided at once
         return (True, tau, ev, verdict)
 
+    def _derive(self, slot: str, t_s: float, v: Vec3f, prev: Vec3f) -> Vec3f:
+        """The low-passed derivative of the series in `slot` after its sample (t_s, v); 0 after a gap."""
+        last: tuple[float, Vec3f] | None = getattr(self, slot)
+        setattr(self, slot, (t_s, v))
+        if last is None:
+            return (0.0, 0.0, 0.0)
+        dt = t_s - last[0]
+        if dt <= 0.0:
+            return prev  # the same sample again (an estimate read between its updates)
+        if dt > self._max_gap:
+            return (0.0, 0.0, 0.0)
+        k = 1.0 - math.exp(-dt / self._accel_tc)
+        u = last[1]
+        return (
+            prev[0] + k * ((v[0] - u[0]) / dt - prev[0]),
+            prev[1] + k * ((v[1] - u[1]) / dt - prev[1]),
+            prev[2] + k * ((v[2] - u[2]) / dt - prev[2]),
+        )
+
+    def set_pose(self, t_s: float, pos_ned_m: Vec3f, vel_ned_m_s: Vec3f, q_wxyz: Quat) -> None:
+        """The vehicle's estimate (its own time t_s) with a gyro sample, while a load channel listens: the
+        field the arms' weight feels in the body (gravity, less the vehicle's acceleration with
+        `inertia: full`), and the pose a load contact is placed with."""
+        g = gravity_body(q_wxyz)
+        if self.inertia == "full":
+            self._accel = self._derive("_vel", t_s, vel_ned_m_s, self._accel)
+            a = to_body(q_wxyz, self._accel)
+            g = (g[0] - a[0], g[1] - a[1], g[2] - a[2])
+        self.g_body = g
+        self.pose = (pos_ned_m, q_wxyz)
+
+    def on_currents(
+        self, t_s: float, q_right: Vec3f, i_right: Vec3f, q_left: Vec3f, i_left: Vec3f
+    ) -> LoadStep:
+        """One joint sample's angles and currents [rad, A] (one that `set_arms` took) for the load channel."""
+        if not self.load_armed or self.load is None:
+            return _NO_LOAD
+        conf = self.load_confirmer
+        ev: LoadEvent | None = None
+        verdict: bool | None = None
+        sides: tuple[tuple[ArmSide, Vec3f, Vec3f], ...] = (
+            ("right", q_right, i_right),
+            ("left", q_left, i_left),
+        )
+        for side, q, i in sides:
+            ch = self.load[side]
+            if not ch.armed:
+                continue
+            got = ch.update(t_s, q, i, self.g_body, self.alpha_body)
+            if conf.pending and conf.event is not None and conf.event.side == side:
+                conf.update(t_s, ch.force_n, self.tau_nm, t_s - self._last_gyro_t <= self._max_gap)
+                if not conf.pending:
+                    verdict = conf.verdict
+            elif got is not None and not conf.pending:
+                conf.start(got, self._load_dirs[side])
+                ev = got
+                if not conf.pending:
+                    verdict = conf.verdict  # no confirmation window: decided at once
+        return (ev, verdict)
+
     # --- the mission's markers ---------------------------------------------------------------------
     def arm(self, t_s: float) -> None:
         """Listen for contacts from t_s on; a verdict still pending is never given."""
@@ -126,6 +221,32 @@ class ContactPipeline:
     def disarm(self) -> None:
         self.detector.disarm()
         self.confirmer.cancel()
+        if self.load is not None:
+            for side in self.load:
+                self.end_load(side)
+
+    def arm_load(self, t_s: float, side: ArmSide, d_body: Vec3f) -> None:
+        """`side` starts a stroke along `d_body` at t_s: its load channel learns its free-air load, then
+        listens (nothing when the channel is off)."""
+        if self.load is None:
+            return
+        self.load[side].arm(t_s, d_body)
+        self._load_dirs[side] = d_body
+        if not self.load_armed:  # the derivatives start afresh: their last samples may be a stroke old
+            self._w = self._vel = None
+            self.alpha_body = self._accel = (0.0, 0.0, 0.0)
+        self.load_armed = True
+
+    def end_load(self, side: ArmSide) -> None:
+        """`side` stopped advancing (its stroke's end, or the stroke is over): its channel stops listening
+        and an event of it still pending gets no verdict."""
+        if self.load is None:
+            return
+        self.load[side].disarm()
+        conf = self.load_confirmer
+        if conf.event is not None and conf.event.side == side:
+            conf.cancel()
+        self.load_armed = any(ch.armed for ch in self.load.values())
 
     def begin_bias(self) -> None:
         self.observer.begin_bias()
@@ -141,6 +262,13 @@ class ContactPipeline:
     def verdict(self, event: ContactEvent) -> bool | None:
         """The confirmer's verdict on this event: None while it is judged, False if it never will be."""
         c = self.confirmer
+        if c.event is not event:
+            return False
+        return c.verdict
+
+    def load_verdict(self, event: LoadEvent) -> bool | None:
+        """The load confirmer's verdict on this event: None while it is judged, False if it never will be."""
+        c = self.load_confirmer
         if c.event is not event:
             return False
         return c.verdict

@@ -19,6 +19,7 @@ from typing import TYPE_CHECKING, Literal
 from uamflight.errors import DegenerateGeometryError
 from uamflight.model.contact import ContactEvent, contact_point_world, localize
 from uamflight.model.frames import FloatArray, quat_to_matrix
+from uamflight.model.load import LoadEvent
 from uamflight.model.pipeline import probe_direction
 from uamflight.model.surface import Plane, fit_plane, plane_from_two_points_and_axis
 
@@ -42,12 +43,13 @@ class Contact:
     point_world_m: Vec3f
     p_e_body_m: Vec3f
     tau_nm: Vec3f
-    angle_deg: float  # localization angle; -1 for a blocked contact (not localized by torque)
-    method: Literal["torque", "blocked"] = "torque"
+    angle_deg: float  # localization angle; -1 for a blocked or load contact (not localized by torque)
+    method: Literal["torque", "blocked", "load"] = "torque"
     # The contacting arm's joint angles and the attitude the point was placed with (the plane's interval
     # propagates their errors); None where the caller did not have them.
     q_rad: Vec3f | None = None
     q_wxyz: Quat | None = None
+    force_n: float | None = None  # the load channel's push-back force at detection (load contacts) [N]
 
 
 @dataclass(frozen=True)
@@ -116,6 +118,29 @@ def register_blocked(
     if _too_close(p_ee_world_m, previous_points, cfg):
         return None
     return Contact(side, t_s, onset_t_s, p_ee_world_m, p_ee_body_m, tau_nm, -1.0, "blocked", q_rad, q_wxyz)
+
+
+def register_load(
+    event: LoadEvent,
+    pos_ned_m: Vec3f,
+    q_wxyz: Quat,
+    tau_nm: Vec3f,
+    cfg: MissionConfig,
+    active: Collection[ArmSide],
+    previous_points: Sequence[Vec3f],
+) -> Contact | Rejection:
+    """A load-channel event as a contact: the arm is the one whose joints felt it, the point its
+    end-effector at that joint sample, placed with `q_wxyz` (level removed) and `pos_ned_m`."""
+    if event.side not in active:
+        return Rejection(event.t_s, f"inactive_arm_{event.side}", tau_nm)
+    p_w = contact_point_world(pos_ned_m, quat_to_matrix(q_wxyz), event.p_e_body_m)
+    point = (float(p_w[0]), float(p_w[1]), float(p_w[2]))
+    if _too_close(point, previous_points, cfg):
+        return Rejection(event.t_s, "too_close_to_previous", tau_nm)
+    return Contact(
+        event.side, event.t_s, event.onset_t_s, point, event.p_e_body_m, tau_nm, -1.0, "load",
+        q_rad=event.q_rad, q_wxyz=q_wxyz, force_n=event.force_n,
+    )  # fmt: skip
 
 
 PlannerFrame = Literal["world_points", "yaw_only_body_points"]

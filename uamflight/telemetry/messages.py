@@ -187,9 +187,10 @@ class DetectorMsg(Msg):
 
 
 class StrokeMsg(Msg):
-    """What the blocked-contact channel saw of one arm's stroke: its start, then each tick's check."""
+    """What the blocked and load channels saw of one arm's stroke: its start, each tick's check, and where
+    the arm stopped advancing ("end": its load channel stops listening)."""
 
-    event: Literal["begin", "check"]
+    event: Literal["begin", "check", "end"]
     side: Side
     p_ee_world_m: Vec3 = Field(default=(0.0, 0.0, 0.0), description="end-effector, world NED (check) [m]")
     p_ee_body_m: Vec3 = Field(description="end-effector from the measured joints, body FRD [m]")

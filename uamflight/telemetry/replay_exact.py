@@ -21,8 +21,16 @@ from uamflight.errors import ModelError
 from uamflight.model.blocked import BlockedChannel
 from uamflight.model.contact import ContactEvent
 from uamflight.model.frames import FloatArray, Quat, quat_to_matrix, remove_level
+from uamflight.model.load import LoadEvent
 from uamflight.model.pipeline import ContactPipeline
-from uamflight.model.registration import Contact, Joints, Rejection, register_blocked, register_contact
+from uamflight.model.registration import (
+    Contact,
+    Joints,
+    Rejection,
+    register_blocked,
+    register_contact,
+    register_load,
+)
 from uamflight.model.roof_estimate import PlaneContact, estimate_roof
 from uamflight.model.surface import Plane
 from uamflight.telemetry.log import read_log
@@ -49,6 +57,7 @@ def _contact(c: Contact, confirmed_t_s: float | None, by: str) -> dict[str, Any]
         "method": c.method,
         "confirmed_t_s": confirmed_t_s,
         "confirmed_by": by,
+        "force_estimate_n": c.force_n,
     }
 
 
@@ -66,6 +75,7 @@ class _Replay:
         self.awaiting: tuple[Contact, ContactEvent] | None = (
             None  # registered, waits for the confirmer's verdict
         )
+        self.awaiting_load: tuple[Contact, LoadEvent] | None = None  # a load contact waiting for its verdict
         self.done = False  # the stroke took its contact: nothing counts until the detector is re-armed
         self.contacts: list[dict[str, Any]] = []
         self.rejected: list[dict[str, Any]] = []
@@ -83,7 +93,7 @@ class _Replay:
         self.plane_contacts.append(
             PlaneContact(c.arm, c.point_world_m, c.p_e_body_m, c.q_rad, c.q_wxyz, c.tau_nm)
         )
-        self.awaiting, self.done = None, True
+        self.awaiting, self.awaiting_load, self.done = None, None, True
 
     def reject(self, t_s: float, why: str) -> None:
         self.rejected.append({"t_s": t_s, "why": why})
@@ -108,12 +118,44 @@ class _Replay:
         self.reject(c.t_s, "unconfirmed")
         self.awaiting, self.done = None, True  # the mission re-arms: the events queued meanwhile are dropped
 
+    def arms(self, d: dict[str, Any]) -> None:
+        """One joint sample (after `set_arms` took it): the load channel, as the mission's arms task."""
+        pipe = self.pipe
+        if not pipe.load_armed:
+            return
+        ev, verdict = pipe.on_currents(
+            d["t_s"], _v(d["right"]["q_rad"]), _v(d["right"]["current_a"]), _v(d["left"]["q_rad"]),
+            _v(d["left"]["current_a"]),
+        )  # fmt: skip
+        a = self.awaiting_load
+        if a is not None and verdict is not None and pipe.load_confirmer.event is a[1]:
+            if verdict:
+                self.take(a[0], pipe.load_confirmer.decided_t_s, "load")
+            else:
+                why = pipe.load_confirmer.why or "load_unconfirmed"
+                self.reject(a[1].t_s, why)
+                self.awaiting_load = None
+        if ev is None or self.done or pipe.pose is None:
+            return
+        pos, q_raw = pipe.pose
+        got = register_load(
+            ev, pos, remove_level(q_raw, self.level_q), pipe.tau_nm, self.cfg, self.active, self.points
+        )
+        if isinstance(got, Rejection):
+            self.reject(got.t_s, got.why)
+        elif verdict:  # no confirmation window
+            self.take(got, ev.t_s, "load")
+        else:
+            self.awaiting_load = (got, ev)
+
     def pose(self, d: dict[str, Any]) -> None:
+        w, x, y, z = (float(v) for v in d["q_wxyz"])
+        if self.pipe.load_armed:
+            self.pipe.set_pose(d["t_s"], _v(d["pos_ned_m"]), _v(d["vel_ned_m_s"]), (w, x, y, z))
         if self.detected is None:
             return
         ev, joints = self.detected
         self.detected = None
-        w, x, y, z = (float(v) for v in d["q_wxyz"])
         q = remove_level((w, x, y, z), self.level_q)
         self.R_plan = quat_to_matrix(q)
         self.last_pos_ned_m = _v(d["pos_ned_m"])
@@ -141,6 +183,14 @@ class _Replay:
         if d["event"] == "begin":
             self.active.append(side)
             self.channels[side] = BlockedChannel(self.cfg.probing, _v(d["p_ee_body_m"]), _v(d["dir_body"]))
+            self.pipe.arm_load(d["t_s"], side, _v(d["dir_body"]))
+            return
+        if d["event"] == "end":
+            self.pipe.end_load(side)
+            a = self.awaiting_load
+            if a is not None and a[1].side == side:
+                self.reject(a[1].t_s, "load_unconfirmed")  # as the mission: the stroke ended first
+                self.awaiting_load = None
             return
         ch = self.channels.get(side)
         tau = self.pipe.tau_nm
@@ -172,7 +222,7 @@ class _Replay:
             self.done = False
         elif kind == "disarm":
             self.pipe.disarm()
-            self.detected = self.awaiting = None
+            self.detected = self.awaiting = self.awaiting_load = None
             if self.strokes_logged:
                 self.active, self.channels = [], {}
         elif kind == "bias_begin":
@@ -201,6 +251,7 @@ def replay_exact(path: str | Path, vehicle: VehicleConfig, cfg: MissionConfig) -
             a = {s: (_v(d[s]["q_rad"]), _v(d[s]["qdot_rad_s"])) for s in ARM_SIDES}
             if pipe.set_arms(d["t_s"], a["right"][0], a["right"][1], a["left"][0], a["left"][1]):
                 r.joints = a
+                r.arms(d)
         elif m.topic == "raw/stroke":
             r.stroke(d)
         elif m.topic == "raw/detector":

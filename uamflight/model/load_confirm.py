@@ -1,0 +1,105 @@
+"""The load channel's confirmation: a press stays and the body feels it; a spike, a knock, a bump do not.
+
+See `uamflight.model.load` for the channel itself.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import TYPE_CHECKING
+
+from uamflight.model.load import LoadEvent
+
+if TYPE_CHECKING:
+    from uamflight.config.load_detector import LoadDetectorConfig
+
+Vec3f = tuple[float, float, float]
+
+
+class LoadConfirmer:
+    """Persistence of one load event, and its agreement with the body torque.
+
+    Fed the arm's force after the event for `confirm_s`: the mean over the window's last quarter must be
+    at least `confirm_fraction` x threshold and `confirm_peak_ratio` x the peak since the event (a spike
+    or a knock decays, a press stays). Then the body residual must point along the moment the force gives
+    the vehicle, p_e x (-d) F: its component along it at least `torque_agreement` of that moment's size,
+    unless the moment is too small to tell (`torque_agreement_min_nm`) or the gyro is silent (then the
+    load channel stands alone). A bump that turns the vehicle loads the arms' joints through their inertia
+    much as a press would, and the body residual agrees with it; such a load reverses when the vehicle
+    turns back, which is what the window's length is for. `why` says what failed: "load_decayed" or
+    "load_torque_disagrees".
+    """
+
+    __slots__ = (
+        "_agree", "_d", "_level", "_min_nm", "_n", "_ratio", "_sum", "_t_end", "_t_tail", "_window",
+        "agreement", "decided_t_s", "event", "peak_n", "pending", "tail_mean_n", "verdict", "why",
+    )  # fmt: skip
+
+    def __init__(self, cfg: LoadDetectorConfig) -> None:
+        self._window = cfg.confirm_s
+        self._level = cfg.confirm_fraction * cfg.threshold_n
+        self._ratio = cfg.confirm_peak_ratio
+        self._agree = cfg.torque_agreement
+        self._min_nm = cfg.torque_agreement_min_nm
+        self._d: Vec3f = (0.0, 0.0, 1.0)
+        self._t_end = self._t_tail = 0.0
+        self._sum = 0.0
+        self._n = 0
+        self.event: LoadEvent | None = None
+        self.verdict: bool | None = None
+        self.decided_t_s: float | None = None
+        self.pending = False
+        self.peak_n = 0.0
+        self.tail_mean_n = math.nan
+        self.agreement = math.nan  # the body residual along the expected moment / its size, once decided
+        self.why = ""
+
+    def start(self, ev: LoadEvent, d_body: Vec3f) -> None:
+        self.event, self._d = ev, d_body
+        self.verdict = self.decided_t_s = None
+        self.peak_n = ev.force_n
+        self.tail_mean_n = self.agreement = math.nan
+        self.why = ""
+        self._t_end = ev.t_s + self._window
+        self._t_tail = ev.t_s + 0.75 * self._window
+        self._sum, self._n = 0.0, 0
+        self.pending = True
+        if self._window <= 0.0:
+            self.verdict, self.decided_t_s, self.pending = True, ev.t_s, False
+
+    def cancel(self) -> None:
+        if self.pending:
+            self.event = None
+            self.pending = False
+
+    def update(self, t_s: float, force_n: float, tau_nm: Vec3f, torque_live: bool) -> None:
+        """One force sample of the event's arm after the event, with the latest body residual [N m]."""
+        if not math.isfinite(force_n):
+            return
+        self.peak_n = max(self.peak_n, force_n)
+        if t_s >= self._t_tail:
+            self._sum += force_n
+            self._n += 1
+        if t_s < self._t_end or self._n == 0:
+            return
+        mean = self._sum / self._n
+        self.tail_mean_n = mean
+        self.decided_t_s, self.pending = t_s, False
+        if not (mean >= self._level and mean >= self._ratio * self.peak_n):
+            self.verdict, self.why = False, "load_decayed"
+            return
+        ev = self.event
+        assert ev is not None
+        px, py, pz = ev.p_e_body_m
+        dx, dy, dz = self._d
+        # The moment of a force F along -d at p_e: p_e x (-d) F.
+        mx, my, mz = (-(py * dz - pz * dy) * mean, -(pz * dx - px * dz) * mean, -(px * dy - py * dx) * mean)
+        size = math.sqrt(mx * mx + my * my + mz * mz)
+        if not torque_live or size < self._min_nm:
+            self.verdict = True
+            return
+        along = (tau_nm[0] * mx + tau_nm[1] * my + tau_nm[2] * mz) / size
+        self.agreement = along / size
+        self.verdict = self.agreement >= self._agree
+        if not self.verdict:
+            self.why = "load_torque_disagrees"
