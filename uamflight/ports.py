@@ -50,7 +50,8 @@ FAULT_LOST = 0x100
 class JointState:
     """One arm's three joints (q1 pivot, q2 out of plane, q3 elbow) from one bus cycle.
 
-    `fault_flags` holds the FAULT_* bits of each joint (above).
+    `fault_flags` holds the FAULT_* bits of each joint (above). `current_a` is the motor current with the
+    sign of the joint's torque (the backend turns a servo's own sense of rotation into the joint's).
     """
 
     side: ArmSide

@@ -205,9 +205,11 @@ class MavlinkBridge:
             return
         for j, jt in enumerate(self._joints):
             scale = jt.direction * jt.ratio / RAD_PER_STEP
-            load = round(1000.0 * max(-1.0, min(1.0, cur[j] / self._stall_a[j])))
-            # Present_Current in its register's unit (6.5 mA): the same current the in-process adapter gives.
-            amps = round(cur[j] / regs.CURRENT_A_PER_COUNT)
+            # The servo reports load and current in its own sense of rotation; the driver turns them back
+            # into the joint's (the in-process adapter's JointState.current_a).
+            load = round(1000.0 * max(-1.0, min(1.0, jt.direction * cur[j] / self._stall_a[j])))
+            # Present_Current in its register's unit (6.5 mA).
+            amps = round(jt.direction * cur[j] / regs.CURRENT_A_PER_COUNT)
             pos = round(regs.CENTER_STEPS + (q[j] - jt.offset) * scale)
             emu.set_present(jt.id, pos, qd[j] * scale, load, amps)
         with emu.lock:

@@ -319,7 +319,8 @@ class FeetechArms:
                 (
                     steps_to_joint_rad(fb.position_steps, joint.servo),
                     steps_s_to_joint_rad_s(fb.speed_steps_s, joint.servo),
-                    fb.current_counts * regs.CURRENT_A_PER_COUNT,
+                    # The servo's sign turned into the joint's (JointState.current_a: as the joint torque).
+                    joint.servo.direction * fb.current_counts * regs.CURRENT_A_PER_COUNT,
                     float(fb.temperature_c),
                     fb.status | packet.code | (FAULT_LOST if sid in self.lost_servo_ids else 0),
                 )
