@@ -1,5 +1,5 @@
 # The fault campaign (issue #11): every injectable fault over many seeds, each set with its expected outcome.
-# Run: `uamflight campaign sim/scenarios/faults.yaml --jobs 2` (208 runs; --seeds K for K per set, --resume to
+# Run: `uamflight campaign sim/scenarios/faults.yaml --jobs 2` (240 runs; --seeds K for K per set, --resume to
 # continue an interrupted campaign). Exit 0 all as expected, 1 an outcome not as expected, 3 a crash, an
 # unsafe ending or an incomplete flight log (docs/reliability.md, "Running the fault campaign").
 #
@@ -22,7 +22,7 @@
 # attempt; with 2 retries a cycle fails with rate^3, and one failed cycle latches the servo as lost (as
 # FeetechArms does): 0.005 gives P(loss in a 140 s mission) ~ 0.2 %, 0.3 loses a servo within a second.
 name: faults
-description: "fault injection: servo bus, dead servo, gyro spikes and bias, gusts, false contacts, roof, battery"
+description: "fault injection: servo bus, dead servo, servo currents, gyro spikes and bias, gusts, false contacts, roof, battery"
 seed: 1111
 sets:
   - name: servo-bus-low
@@ -58,6 +58,35 @@ sets:
       faults.servo_bus.dead_at_s: 60.0
     random: *mismatch
     expect: {outcome: aborted, reason: servo_lost, on_ground: true, action: abort-and-land}
+
+  - name: current-spikes
+    # Issue #18: the load channel's 3-sample median and its confirmation keep one-sample current spikes
+    # (a bus glitch, a gear tooth) from being a load; the stroke goes on listening.
+    description: "one-sample current spikes of 2 A, 5 Hz, on the right pivot servo (ID 11) all flight"
+    base: *roof20
+    runs: 16
+    seed: 22000
+    set:
+      faults.current.spike_servo_id: 11
+      faults.current.spike_rate_hz: 5.0
+      faults.current.spike_a: 2.0
+    random: *mismatch
+    expect: {outcome: landed, reason: "", on_ground: true, max_abs_incline_error_deg: 3.0, action: continue}
+
+  - name: current-dead
+    # A servo whose current sense reads 0 A (its position still works): the load channel of that arm sees
+    # a reading it cannot explain and goes off for the stroke (current_stuck or bias_implausible); the
+    # torque channel finds the contacts as before.
+    description: "the left pivot servo (ID 1) reads 0 A from a time in probing (20..60 s) on"
+    base: *roof20
+    runs: 16
+    seed: 23000
+    set:
+      faults.current.zero_servo_id: 1
+    random:
+      <<: *mismatch
+      faults.current.zero_at_s: {uniform: [20.0, 60.0]}
+    expect: {outcome: landed, reason: "", on_ground: true, max_abs_incline_error_deg: 3.0, action: continue}
 
   - name: gyro-spikes
     description: "one-sample gyro spikes, 2 Hz, 3 rad/s on a random axis (the rate-step filter drops them)"

@@ -207,6 +207,8 @@ class SimulatedSystem:
             if self.joint_hw is not None:
                 self._arms_touching(self.joint_hw)
             q, qd, cur = self.servos.read()
+            if self.faults is not None:
+                cur = self.faults.currents(t, cur, self.div_arms * self.dt_s)
             if self._arm_delay_on:
                 q, qd, cur = self._arm_delay.push(t, (q, qd, cur))
             self.out_arms.append((t, q, qd, cur))

@@ -5,7 +5,8 @@ Pure: the injector computes what the faults do, `SimulatedSystem` applies it. `S
 all). Per physics step `step()` returns the `FaultEffects`: wind gusts (world-frame forces on the
 body's CoM), a false contact (a body torque, at a fixed time or after the first true roof contact)
 and a dead servo (limp from its time on). `SimulatedSystem.step` passes every published gyro sample through
-`gyro()` (spikes, a bias step). The roof faults change only the world's copy of the scenario
+`gyro()` (spikes, a bias step) and every bus cycle's currents through `currents()` (spikes on one servo,
+a servo reading 0 A). The roof faults change only the world's copy of the scenario
 (`world_scenario`): the mission still probes where the configured roof is. The battery and servo-bus
 faults are read by the app-side backend (uamflight_sim.inprocess.bus_faults). All randomness comes from its
 own generator
@@ -70,6 +71,11 @@ class FaultInjector:
         self.false_contact_s: float | None = None  # when the false contact started (truth, for the report)
         dead = faults.servo_bus.dead_servo_id
         self._dead_joint = servo_ids.index(dead) if dead is not None and dead in servo_ids else None
+        c = faults.current
+        self._spike_joint = servo_ids.index(c.spike_servo_id) if c.spike_servo_id in servo_ids else None
+        self._zero_joint = servo_ids.index(c.zero_servo_id) if c.zero_servo_id in servo_ids else None
+        self._current_rng = np.random.default_rng([seed, FAULT_SEED_SALT, 2])
+        self.current_spikes = 0
         self._torque_on = False
         self._key: tuple[object, ...] = ((), False, False)
         self._effects = NO_EFFECTS
@@ -86,6 +92,21 @@ class FaultInjector:
             s = g.spike_rad_s if self.rng.random() < 0.5 else -g.spike_rad_s
             x, y, z = (x + s, y, z) if axis == 0 else (x, y + s, z) if axis == 1 else (x, y, z + s)
         return x, y, z
+
+    # --- per servo bus cycle ------------------------------------------------------------------------------
+    def currents(self, t_s: float, cur: list[float], period_s: float) -> list[float]:
+        """The six currents as read (right q1..q3, left q1..q3) [A]: spikes and a dead reading applied."""
+        c = self.cfg.current
+        j = self._spike_joint
+        if j is not None and c.spike_a > 0.0 and self._current_rng.random() < c.spike_rate_hz * period_s:
+            self.current_spikes += 1
+            cur = list(cur)
+            cur[j] += c.spike_a if self._current_rng.random() < 0.5 else -c.spike_a
+        z = self._zero_joint
+        if z is not None and t_s >= c.zero_at_s:
+            cur = list(cur)
+            cur[z] = 0.0
+        return cur
 
     # --- per physics step -------------------------------------------------------------------------------
     def step(self, t_s: float, first_contact_s: Mapping[str, float]) -> FaultEffects:
@@ -116,7 +137,9 @@ class FaultInjector:
 def injector_for(scenario: Scenario, servo_ids: tuple[int, ...], seed: int) -> FaultInjector | None:
     """The run's injector, or None when the scenario has no world-side fault (the default path)."""
     f = scenario.faults
-    world_side = f.gyro != type(f.gyro)() or f.gusts or f.false_contact is not None
+    world_side = (
+        f.gyro != type(f.gyro)() or f.gusts or f.false_contact is not None or f.current != type(f.current)()
+    )
     if not world_side and f.servo_bus.dead_servo_id is None:
         return None
     return FaultInjector(f, servo_ids, scenario.gyro_rate_hz, seed)

@@ -3,6 +3,7 @@
 from uamflight_sim.scenario.models import (
     SCENARIO_DIR,
     BatteryFaults,
+    CurrentFaults,
     FalseContact,
     FaultsConfig,
     Gust,
@@ -20,6 +21,7 @@ from uamflight_sim.scenario.models import (
 __all__ = [
     "SCENARIO_DIR",
     "BatteryFaults",
+    "CurrentFaults",
     "FalseContact",
     "FaultsConfig",
     "Gust",

@@ -139,6 +139,19 @@ class ServoBusFaults(Strict):
     dead_at_s: SimTime = 0.0
 
 
+class CurrentFaults(Strict):
+    """The servos' Present_Current readings (what the load channel listens to): one-sample spikes on one
+    servo, or one servo that reads 0 A from a time on (a dead current sense; its position still works)."""
+
+    spike_servo_id: int | None = Field(
+        default=None, ge=0, le=253, description="spikes on this servo [bus ID]"
+    )
+    spike_rate_hz: float = Field(default=0.0, ge=0.0, le=100.0, description="mean rate of spikes [Hz]")
+    spike_a: float = Field(default=0.0, ge=0.0, le=5.0, description="spike size, random sign [A]")
+    zero_servo_id: int | None = Field(default=None, ge=0, le=253, description="this servo reads 0 A [bus ID]")
+    zero_at_s: SimTime = 0.0
+
+
 class GyroFaults(Strict):
     spike_rate_hz: float = Field(
         default=0.0, ge=0.0, le=100.0, description="mean rate of one-sample spikes [Hz]"
@@ -195,6 +208,7 @@ class BatteryFaults(Strict):
 
 class FaultsConfig(Strict):
     servo_bus: ServoBusFaults = ServoBusFaults()
+    current: CurrentFaults = CurrentFaults()
     gyro: GyroFaults = GyroFaults()
     gusts: tuple[Gust, ...] = Field(default=(), max_length=20)
     false_contact: FalseContact | None = None
