@@ -4,7 +4,8 @@ A record is one run_sim summary plus `set`, `run_id`, `digest`, `params` and the
 `uamflight_sim.campaign.runner.record_for` (`faults`, `expect`, `as_expected`, `mismatch`, `crashed`,
 `unsafe_ending`, `log_complete`, `log_problems`). Errors are real - estimated (the paper's sign: positive
 means the estimate is too low), as in the summary's `incline_error_deg`. Campaigns with fault sets
-(`expect:`) get the fault table of `uamflight_sim.campaign.report` too.
+(`expect:`) get the fault table of `uamflight_sim.campaign.report` too; every campaign the sensing table of
+`uamflight_sim.campaign.sensing` (latency, force at detection, flight time).
 """
 
 from __future__ import annotations
@@ -18,6 +19,7 @@ from typing import Any, TextIO
 
 from uamflight_sim.campaign.expect import counts
 from uamflight_sim.campaign.report import fault_rows, fault_table_md, problems
+from uamflight_sim.campaign.sensing import sensing_stats, sensing_table_md
 
 PAPER_TABLE_MAX_RUNS = 10  # wider sets get one row per run instead of one column per run
 
@@ -108,6 +110,7 @@ def summarize(
         "false_contact_runs": [r["run_id"] for r in records if r.get("false_contacts")],
         "fault_sets": fault_rows(records),
         "not_as_expected": problems(records),
+        "sensing": sensing_stats(records),
     }
 
 
@@ -174,7 +177,8 @@ def table_md(records: list[dict[str, Any]], title: str = "campaign") -> str:
             f"(mean half-width {_deg(total['mean_incline_ci95_deg'])})."
         )
     faults = fault_table_md(records)
-    return "\n".join(lines) + "\n" + ("\n" + faults if faults else "")
+    sensing = sensing_table_md(records)
+    return "\n".join(lines) + "\n" + ("\n" + faults if faults else "") + ("\n" + sensing if sensing else "")
 
 
 _NUM = re.compile(r"^(-?\d+\.\d+)°")

@@ -35,6 +35,7 @@ from uamflight.telemetry.foxglove_live import FoxgloveLive
 from uamflight.telemetry.log import FlightLog, LogStats
 from uamflight.telemetry.scene import TrueRoof
 from uamflight_sim.inprocess.backend import SimBackend
+from uamflight_sim.inprocess.episodes import ContactEpisodes
 from uamflight_sim.inprocess.sitl import mission_for, override_mission
 from uamflight_sim.scenario import Scenario, load_scenario
 
@@ -53,29 +54,6 @@ __all__ = [
 
 TRUTH_PERIOD_S = 0.005  # ground-truth contact sampling for detection latencies
 PATH_DECIMATION = 4  # the true path is kept at 50 Hz
-# A registered contact counts as true when its arm touched the roof at most this long before.
-LATENCY_WINDOW_S = 10.0
-
-
-@dataclass
-class ContactEpisodes:
-    """Ground-truth onsets of each arm's contact with the roof."""
-
-    onsets: dict[str, list[float]] = field(default_factory=lambda: {"right": [], "left": []})
-    touching: dict[str, bool] = field(default_factory=lambda: {"right": False, "left": False})
-
-    def update(self, t_s: float, links: set[str]) -> None:
-        for side in ("right", "left"):
-            now = any(name.startswith(side) for name in links)
-            if now and not self.touching[side]:
-                self.onsets[side].append(t_s)
-            self.touching[side] = now
-
-    def latency(self, side: str, t_s: float) -> float | None:
-        before = [t for t in self.onsets.get(side, []) if t <= t_s + 1e-9]
-        if not before or t_s - before[-1] > LATENCY_WINDOW_S:
-            return None
-        return t_s - before[-1]
 
 
 @dataclass
@@ -162,7 +140,11 @@ async def _fly(
         try:
             while True:
                 gt = backend.truth()
-                episodes.update(gt.t_s, {c.link for c in gt.contacts if c.other == "roof"})
+                on_roof = [c for c in gt.contacts if c.other == "roof"]
+                force = {"right": 0.0, "left": 0.0}
+                for c in on_roof:
+                    force["right" if c.link.startswith("right") else "left"] += c.normal_force_n
+                episodes.update(gt.t_s, {c.link for c in on_roof}, force)
                 if n % PATH_DECIMATION == 0:
                     path.t_s.append(gt.t_s)
                     path.pos_ned_m.append(gt.pos_ned_m)
@@ -306,6 +288,14 @@ def summarize(
                 "t_s": c.t_s,
                 "point_world_m": list(c.point_world_m),
                 "detection_latency_s": lat,
+                "confirmation_latency_s": episodes.latency(c.arm, c.confirmed_t_s)
+                if c.confirmed_t_s is not None and lat is not None
+                else None,
+                "force_at_detection_n": episodes.force_at(c.arm, c.t_s) if lat is not None else None,
+                "force_at_confirmation_n": episodes.force_at(c.arm, c.confirmed_t_s)
+                if lat is not None
+                else None,
+                "force_estimate_n": c.force_n,
                 "angle_deg": c.angle_deg,
                 "method": c.method,
                 "tau_nm": list(c.tau_nm),
@@ -316,6 +306,9 @@ def summarize(
         )
     roll, pitch, _ = matrix_to_euler(quat_to_matrix(gt.q_wxyz))
     on_roof = result.outcome == "landed"
+    takeoff = next((p.start_s for p in result.phases if p.name == "takeoff"), None)
+    ends = [p.end_s if p.end_s is not None else p.start_s for p in result.phases]
+    flight_time = None if takeoff is None or not ends else max(ends) - takeoff
     return {
         "schema_version": 1,
         "scenario": sc.name,
@@ -347,6 +340,7 @@ def summarize(
         "final_tilt_deg": math.degrees(math.hypot(roll, pitch)),
         "disarmed": result.disarmed,
         "sim_time_s": gt.t_s,
+        "flight_time_s": flight_time,
         "wall_time_s": wall_s,
     }
 
