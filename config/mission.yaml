@@ -78,8 +78,8 @@ detector:
 # min_samples bus samples; confirmed when it stays confirm_s and the body torque residual agrees.
 load_detector:
   enabled: true
-  threshold_n: 0.3                    # its noise is ~0.06 N (5-sample median, 4-sample mean) on the hardware profile
-  hysteresis_n: 0.1
+  threshold_n: 0.4                    # noise ~0.06 N on the hardware profile; 0.3 took gusts (randomized-hardware)
+  hysteresis_n: 0.15
   average_samples: 4
   min_samples: 3
   inertia: angular                    # full adds the estimate's linear acceleration (noisier, no gain measured)

@@ -34,7 +34,7 @@ def _expect(**kw: Any) -> Expect:
 
 def test_the_fault_campaign_loads_with_every_expectation() -> None:
     _, specs = load_and_expand(REPO / "sim" / "scenarios" / "faults.yaml")
-    assert len(specs) == 208 and all(s.expect is not None for s in specs)
+    assert len(specs) == 240 and all(s.expect is not None for s in specs)
     by_set = {s.set_name: s.expect for s in specs}
     assert by_set["servo-bus-high"] == Expect.model_validate(ABORTED)
     assert by_set["roof-missing"] is not None and by_set["roof-missing"].action == "abort-and-fly-home"
@@ -43,6 +43,10 @@ def test_the_fault_campaign_loads_with_every_expectation() -> None:
     assert fault_keys(first["servo-bus-low"]) == ["servo_bus.timeout_rate", "servo_bus.corrupt_rate"]
     assert fault_keys(first["gust"]) == ["gusts"]
     assert fault_keys(first["false-contact-active"]) == ["false_contact"]
+    assert fault_keys(first["current-spikes"]) == [
+        "current.spike_servo_id", "current.spike_rate_hz", "current.spike_a",
+    ]  # fmt: skip
+    assert by_set["current-dead"] is not None and by_set["current-dead"].outcome == "landed"
     assert fault_keys(first["low-battery"]) == ["battery.drain_start_s", "battery.drain_per_s"]
 
 

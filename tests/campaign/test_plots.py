@@ -75,5 +75,14 @@ def test_campaign_figures(tmp_path: Path) -> None:
         for s, v in (("11.3", 11.3), ("20.6", 20.6))
         for i in range(3)
     ]
-    for p in campaign_figures(recs, tmp_path):
+    figs = campaign_figures(recs, tmp_path)
+    assert [p.name for p in figs] == ["incline_scatter.png", "error.png"]  # no contacts: no sensing figure
+    for p in figs:
         assert p.read_bytes()[:4] == b"\x89PNG" and p.stat().st_size > 20_000
+    touch = [
+        {"method": m, "detection_latency_s": 0.1 * (k + 1), "force_at_detection_n": 0.2 * k}
+        for k, m in enumerate(["load", "load", "torque", "blocked"])
+    ]
+    recs[0]["contacts"] = [*touch, {"method": "torque", "detection_latency_s": None}]  # and a false one
+    figs = campaign_figures(recs, tmp_path)
+    assert figs[-1].name == "sensing.png" and figs[-1].stat().st_size > 20_000

@@ -112,3 +112,43 @@ def test_the_table_counts_how_often_the_true_incline_is_inside_the_interval() ->
     assert s["mean_incline_ci95_deg"] == pytest.approx(0.4)
     assert "True incline within the 95 % interval: 3/5 (mean half-width 0.40°)." in table_md(recs, "t")
     assert "95 % interval" not in table_md(RECORDS, "t")  # runs from before the interval: no line
+
+
+def _contact(method: str, latency: float | None, force: float | None) -> dict[str, Any]:
+    return {"method": method, "detection_latency_s": latency, "force_at_detection_n": force}
+
+
+def test_sensing_statistics_and_table_per_channel() -> None:
+    recs = [
+        _rec(
+            "a",
+            0,
+            0.1,
+            flight_time_s=150.0,
+            contacts=[_contact("load", 0.2, 0.4), _contact("torque", 0.5, 1.0)],
+        ),
+        _rec(
+            "a",
+            1,
+            0.2,
+            flight_time_s=130.0,
+            contacts=[_contact("load", 0.3, 0.6), _contact("load", 0.1, None)],
+        ),
+        # a false contact (no true touch) counts in neither the latencies nor the forces
+        _rec("a", 2, 0.2, flight_time_s=140.0, contacts=[_contact("torque", None, None)]),
+    ]
+    st = summarize(recs, "s")["sensing"]
+    assert st["contacts"] == 4
+    assert st["median_latency_s"] == pytest.approx(0.25)
+    assert st["median_force_at_detection_n"] == pytest.approx(0.6) and st["max_force_at_detection_n"] == 1.0
+    assert st["median_flight_time_s"] == 140.0
+    assert st["channels"]["load"]["contacts"] == 3 and st["channels"]["load"]["median_latency_s"] == 0.2
+    assert st["channels"]["torque"]["median_latency_s"] == 0.5 and st["channels"]["blocked"]["contacts"] == 0
+    text = table_md(recs, "s")
+    assert "| a-000 | 1/1/0 | 0.35 s | 0.70 N | 150.0 s |" in text
+    assert "| a-002 | 0/0/0 | n/a | n/a | 140.0 s |" in text
+    assert "| load | 3 | 0.20 s |" in text
+    assert "Median flight time (take-off to disarmed): 140.0 s." in text
+    # The paper's table is still parsed from the same file: the sensing table does not confuse it.
+    assert parse_table_errors(text) == {"a": [0.1, 0.2, 0.2]}
+    assert "Sensing" not in table_md(RECORDS, "t")  # no contacts recorded: no sensing table

@@ -91,3 +91,27 @@ def test_gyro_spikes_at_their_rate_on_one_axis_and_seeded() -> None:
     assert all(sorted(abs(v) for v in s) == [0.0, 0.0, spike] for s in spiked)
     again = _injector(faults, seed=3)
     assert [again.gyro(k / GYRO_HZ, 0.0, 0.0, 0.0) for k in range(n)] == out
+
+
+def test_current_spikes_hit_one_servo_at_their_rate_and_seeded() -> None:
+    faults = {"current": {"spike_servo_id": 11, "spike_rate_hz": 5.0, "spike_a": 2.0}}
+    assert injector_for(Scenario.model_validate({"faults": faults}), IDS, 1) is not None
+    base = [0.1, -0.2, 0.3, 0.4, -0.5, 0.6]
+    runs = []
+    for _ in range(2):
+        inj = _injector(faults, seed=3)
+        out = [inj.currents(0.01 * k, base, 0.01) for k in range(20_000)]  # 200 s of 100 Hz cycles
+        runs.append(out)
+        hit = [c for c in out if c != base]
+        assert all(c[1:] == base[1:] and abs(abs(c[0] - base[0]) - 2.0) < 1e-12 for c in hit)
+        assert inj.current_spikes == len(hit)
+        assert 800 < len(hit) < 1200  # 5 Hz x 200 s
+    assert runs[0] == runs[1]
+
+
+def test_a_dead_current_sense_reads_zero_from_its_time() -> None:
+    inj = _injector({"current": {"zero_servo_id": 1, "zero_at_s": 30.0}})
+    cur = [0.1, -0.2, 0.3, 0.4, -0.5, 0.6]
+    assert inj.currents(29.99, cur, 0.01) == cur
+    assert inj.currents(30.0, cur, 0.01) == [0.1, -0.2, 0.3, 0.0, -0.5, 0.6]
+    assert cur[3] == 0.4  # the caller's list is not changed

@@ -20,9 +20,9 @@ class LoadDetectorConfig(Strict):
     """
 
     enabled: bool = Field(default=True, description="listen to the servo currents while probing")
-    threshold_n: float = Field(default=0.3, gt=0.0, le=20.0, description="push-back force threshold [N]")
+    threshold_n: float = Field(default=0.4, gt=0.0, le=20.0, description="push-back force threshold [N]")
     hysteresis_n: float = Field(
-        default=0.1, ge=0.0, le=10.0, description="release below threshold - this [N]"
+        default=0.15, ge=0.0, le=10.0, description="release below threshold - this [N]"
     )
     average_samples: int = Field(
         default=4, ge=1, le=50, description="the force is the mean of this many bus samples [-]"

@@ -283,12 +283,55 @@ def error_figure(records: list[dict[str, Any]], path: Path) -> Path:
     return _save(fig, path)
 
 
+def sensing_figure(records: list[dict[str, Any]], path: Path) -> Path | None:
+    """Per detection channel: the latency from the first true touch, and the roof's force at detection
+    (issue #18). None when no run recorded a true contact."""
+    contacts = [
+        c for r in records for c in r.get("contacts") or [] if c.get("detection_latency_s") is not None
+    ]
+    if not contacts:
+        return None
+    plt = pyplot()
+    fig, (a1, a2) = plt.subplots(1, 2, figsize=(10.0, 4.0), dpi=120)
+    colours = {"load": "tab:green", "torque": "tab:blue", "blocked": "tab:orange"}
+    lat_max = max(c["detection_latency_s"] for c in contacts)
+    bins = np.linspace(0.0, max(0.5, lat_max), 26)
+    for ch, colour in colours.items():
+        cs = [c for c in contacts if c.get("method") == ch]
+        if not cs:
+            continue
+        lat = [c["detection_latency_s"] for c in cs]
+        a1.hist(
+            lat, bins=bins, color=colour, alpha=0.6, label=f"{ch} ({len(cs)}, median {np.median(lat):.2f} s)"
+        )
+        pts = [
+            (c["detection_latency_s"], c["force_at_detection_n"])
+            for c in cs
+            if c.get("force_at_detection_n") is not None
+        ]
+        if pts:
+            a2.scatter(*zip(*pts, strict=True), s=14, color=colour, alpha=0.7, label=ch)
+    a1.set_xlabel("latency from the first true touch [s]")
+    a1.set_ylabel("contacts")
+    a1.legend(fontsize=8)
+    a2.set_xlabel("latency from the first true touch [s]")
+    a2.set_ylabel("roof force on the arm at detection [N]")
+    if a2.get_legend_handles_labels()[0]:
+        a2.legend(fontsize=8)
+    for ax in (a1, a2):
+        ax.grid(True, alpha=0.3)
+    fig.suptitle("Feeling the roof: how soon and how hard, per detection channel")
+    return _save(fig, path)
+
+
 def campaign_figures(records: list[dict[str, Any]], out_dir: Path) -> list[Path]:
     out_dir.mkdir(parents=True, exist_ok=True)
-    return [
+    figs = [
         incline_scatter(records, out_dir / "incline_scatter.png"),
         error_figure(records, out_dir / "error.png"),
     ]
+    sensing = sensing_figure(records, out_dir / "sensing.png")
+    return figs if sensing is None else [*figs, sensing]
 
 
 def _save(fig: Any, path: Path) -> Path:

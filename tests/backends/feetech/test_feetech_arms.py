@@ -253,3 +253,18 @@ async def test_an_unplugged_adapter_loses_every_servo_and_the_port_comes_back(
             arms.clear_lost()
             sample = await arms.cycle()
             assert sample.right.fault_flags == (0, 0, 0) and sample.left.fault_flags == (0, 0, 0)
+
+
+async def test_present_current_comes_in_the_joints_sign(
+    arms: FeetechArms, emulator: FeetechEmulator, vehicle: VehicleConfig
+) -> None:
+    """A servo mounted the other way round (direction -1) reports the joint's torque with the other sign:
+    JointState.current_a is the joint's (the load channel sums joint torques)."""
+    for side in ("right", "left"):
+        for s in vehicle.arms[side].servos:
+            emulator.set_present(s.id, 2048, 0.0, 0, current_counts=100)  # +0.65 A in the servo's own sense
+    sample = await arms.cycle()
+    for side in ("right", "left"):
+        want = tuple(s.direction * 100 * 0.0065 for s in vehicle.arms[side].servos)
+        assert sample.side(side).current_a == pytest.approx(want)
+    assert {s.direction for s in vehicle.arms["left"].servos} == {-1, 1}  # both senses are in the test

@@ -1,0 +1,38 @@
+"""The servo-load contact channel in the PyBullet world on the hardware profile (issue #18): it finds the
+roof beside the torque channel, reports how soon and how hard, and each channel alone still lands."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import jsonschema
+import pytest
+
+from uamflight_sim.inprocess.run import run_sim
+
+pytestmark = [pytest.mark.sitl, pytest.mark.slow]
+
+SCHEMA = json.loads((Path(__file__).parents[2] / "docs" / "sim-summary.schema.json").read_text())
+
+
+def test_the_load_channel_finds_contacts_and_reports_latency_and_force() -> None:
+    s = run_sim(scenario="hardware", seed=3).summary
+    jsonschema.validate(s, SCHEMA)
+    assert s["landed"] and s["false_contacts"] == 0, s
+    assert abs(s["incline_error_deg"]) < 1.5
+    load = [c for c in s["contacts"] if c["method"] == "load"]
+    assert load, s["contacts"]
+    for c in load:
+        assert c["confirmed_by"] == "load" and c["confirmed_t_s"] > c["t_s"]
+        assert 0.0 <= c["detection_latency_s"] < 1.0
+        assert c["force_at_detection_n"] is not None and c["force_at_detection_n"] < 3.0
+        assert c["force_estimate_n"] >= 0.3  # the channel's threshold
+    assert 60.0 < s["flight_time_s"] < s["sim_time_s"]
+
+
+def test_the_torque_channel_alone_still_lands() -> None:
+    s = run_sim(scenario="hardware", seed=3, mission_overrides={"load_detector.enabled": False}).summary
+    assert s["landed"] and s["false_contacts"] == 0, s
+    assert {c["method"] for c in s["contacts"]} <= {"torque", "blocked"}
+    assert all(c["force_estimate_n"] is None for c in s["contacts"])
