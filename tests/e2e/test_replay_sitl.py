@@ -72,7 +72,9 @@ def test_replay_reproduces_the_confirmation_and_the_spike_filter(fault_set: str,
     assert out["gyro_dropped"] == s["pipeline"]["gyro_dropped"]
     if fault_set == "false-contact-active":
         # The impulse: the torque channel's confirmation rejects it (and the load channel's, when it felt it).
-        assert [r["why"] for r in s["rejected_contacts"] if not r["why"].startswith("load_")] == ["unconfirmed"]
+        assert [r["why"] for r in s["rejected_contacts"] if not r["why"].startswith("load_")] == [
+            "unconfirmed"
+        ]
     else:
         assert s["pipeline"]["gyro_dropped"] > 500
     assert out["surface"]["incline_deg"] == pytest.approx(s["estimated_incline_deg"], abs=1e-9)
