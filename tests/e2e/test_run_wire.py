@@ -82,7 +82,8 @@ def test_the_service_flies_the_wire_world_lands_on_the_roof_and_agrees_with_it(
     check = check_log(log, {"sim_time_s": phases[-1]["t_s"]})
     assert check.complete, check.problems
     (surface,) = [m.data for m in contents.topic("surface")]
-    contacts = [m.data for m in contents.topic("contact")]
+    # The contacts the app took (a rejected event is logged on the same topic with no arm).
+    contacts = [m.data for m in contents.topic("contact") if m.data["arm"] is not None]
 
     truth = world.stop()
     assert truth["stopped_by"] == "SIGTERM"
@@ -91,7 +92,9 @@ def test_the_service_flies_the_wire_world_lands_on_the_roof_and_agrees_with_it(
     assert truth["final"]["resting_on_roof"], truth["final"]
     assert not truth["final"]["armed"]
     assert abs(surface["incline_deg"] - truth["roof"]["incline_deg"]) < 0.5, (surface, truth["roof"])
-    assert {c["arm"] for c in contacts} <= {a for a, ts in truth["contacts"]["onsets_s"].items() if ts}
+    assert contacts and {c["arm"] for c in contacts} <= {
+        a for a, ts in truth["contacts"]["onsets_s"].items() if ts
+    }
     assert truth["pacing"]["slip_s"] < 5.0, truth["pacing"]
 
 

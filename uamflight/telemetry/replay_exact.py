@@ -1,12 +1,14 @@
 """Exact replay of our own flight logs: the flight's contact pipeline, fed the logged samples in order.
 
-The MCAP holds every raw input in the order the pipeline consumed it, when the detector was armed and the
-bias calibrated (`raw/detector`), and what the blocked-contact channel saw of each stroke (`raw/stroke`:
-which arm probed, and the end-effector on each mission tick). Feeding the same `ContactPipeline`,
-`register_contact`, `BlockedChannel` and `estimate_plane` (uamflight.model) the same calls in the same
-order reproduces the flight's contacts (torque and blocked, and how each was confirmed) and plane with
-unchanged parameters, and shows what changed parameters would have done with the same inputs. A log
-without `raw/stroke` (older flights) replays with both arms taken as probing and no blocked channel.
+The MCAP holds every raw input in the order the pipeline consumed it (the gyro with the pose read beside
+it, the motors, the arms with their currents), when the detector was armed and the bias calibrated
+(`raw/detector`), and what the blocked and load channels saw of each stroke (`raw/stroke`: which arm
+probed along which direction, the end-effector on each mission tick, where the arm stopped advancing).
+Feeding the same `ContactPipeline`, `register_contact`, `register_load`, `BlockedChannel` and
+`estimate_plane` (uamflight.model) the same calls in the same order reproduces the flight's contacts
+(torque, load and blocked, and how each was confirmed) and plane with unchanged parameters, and shows
+what changed parameters would have done with the same inputs. A log without `raw/stroke` (older flights)
+replays with both arms taken as probing and no blocked or load channel.
 """
 
 from __future__ import annotations
