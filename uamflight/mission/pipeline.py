@@ -14,7 +14,7 @@ from collections.abc import Awaitable, Callable
 from dataclasses import dataclass
 from typing import Literal
 
-from uamflight.config import MissionConfig, VehicleConfig
+from uamflight.config import ArmSide, MissionConfig, VehicleConfig
 from uamflight.model.contact import ContactConfirmer, ContactDetector, ContactEvent
 from uamflight.model.gyro_filter import RateStepFilter
 from uamflight.model.latency import DelayHistogram
@@ -191,22 +191,20 @@ class Pipeline:
         return self.model.load_verdict(event)
 
     def begin_stroke(
-        self, side: str, p_ee_body_m: tuple[float, float, float], dir_body: tuple[float, float, float]
+        self, side: ArmSide, p_ee_body_m: tuple[float, float, float], dir_body: tuple[float, float, float]
     ) -> None:
         """An arm's stroke starts: logged (the replay's blocked and load channels start from it), and its
         load channel learns the free-air load, then listens."""
         t = self._clock.now()
         self.mark(StrokeMarker(t, "begin", side, p_ee_body_m, dir_body=dir_body))
-        if side in ("right", "left"):
-            self.model.arm_load(t, "right" if side == "right" else "left", dir_body)
+        self.model.arm_load(t, side, dir_body)
         while not self.load_events.empty():
             self.load_events.get_nowait()  # from an earlier stroke
 
-    def end_stroke(self, side: str, p_ee_body_m: tuple[float, float, float]) -> None:
+    def end_stroke(self, side: ArmSide, p_ee_body_m: tuple[float, float, float]) -> None:
         """The arm stopped advancing along its stroke (its decelerating joints are not a load)."""
         self.mark(StrokeMarker(self._clock.now(), "end", side, p_ee_body_m))
-        if side in ("right", "left"):
-            self.model.end_load("right" if side == "right" else "left")
+        self.model.end_load(side)
 
     def counters(self) -> dict[str, int]:
         """For the run summary: samples seen, withheld by the spike filter, real steps, lost events, the

@@ -116,14 +116,11 @@ class Prober:
         return None
 
     def _confirmed(self, rec: ContactRecord, by: ConfirmedBy) -> ContactRecord:
-        conf = self._pipeline.model.load_confirmer
-        t = (
-            self._pipeline.confirmer.decided_t_s
-            if by == "residual"
-            else conf.decided_t_s
-            if by == "load"
-            else None
-        )
+        t: float | None = None  # blocked: now
+        if by == "residual":
+            t = self._pipeline.confirmer.decided_t_s
+        elif by == "load":
+            t = self._pipeline.model.load_confirmer.decided_t_s
         rec.confirmed_t_s = self._io.clock.now() if t is None else t
         rec.confirmed_by = by
         return rec
@@ -152,7 +149,7 @@ class Prober:
         self._pipeline.arm_detector()
         try:
             while True:
-                # The load channel first: it feels a press sooner and its confirmation is shorter.
+                # The load channel first: its confirmation is the shorter (0.25 against 0.4 s).
                 if pending_load is None:
                     pending_load = self._next_load(active)
                 if pending_load is not None:

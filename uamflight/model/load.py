@@ -164,7 +164,8 @@ class LoadChannel:
 
     `arm()` at a stroke's start (its direction in the body frame); then `update()` per bus sample of this
     arm. States: learning the free-air load (the settle time, then the bias window), listening, latched
-    after an event (until disarmed), or off for this stroke (`fault`: a current the model cannot explain).
+    after an event (until the force drops below the release level: a rejected press does not fire again
+    while it goes on), or off for this stroke (`fault`: a current the model cannot explain).
     """
 
     __slots__ = (

@@ -89,9 +89,8 @@ class ContactPipeline:
         self.load_armed = False  # some arm's load channel listens: the shell then feeds `set_pose`
         self._load_dirs: dict[ArmSide, Vec3f] = {}
         self.g_body: Vec3f = (0.0, 0.0, GRAVITY_M_S2)
-        self.pose: tuple[Vec3f, Quat] | None = (
-            None  # the vehicle's (position, attitude) of the last gyro sample
-        )
+        # The vehicle's (position, attitude) of the last gyro sample: where a load contact is placed.
+        self.pose: tuple[Vec3f, Quat] | None = None
         self._last_gyro_t = -math.inf
         self._max_gap = cfg.observer.max_gap_s
         # The vehicle's own motion for the arms' load model (load_detector.inertia): the body's angular
