@@ -24,8 +24,9 @@ def test_present_current_and_position_come_from_the_simulated_servos(vehicle) ->
         for j, jt in enumerate(bridge._joints):
             mem = bridge.emu.servo(jt.id).mem
             amps = codec.decode_register(regs.PRESENT_CURRENT, mem, regs.PRESENT_CURRENT.address)
-            # The sim's current is already on the 6.5 mA grid (servo_current_lsb_a): the register is exact.
-            assert amps * regs.CURRENT_A_PER_COUNT == pytest.approx(cur[j], abs=1e-9)
+            # The sim's current is already on the 6.5 mA grid (servo_current_lsb_a): the register is exact,
+            # in the servo's own sense of rotation; the driver turns it into the joint's (what the app reads).
+            assert jt.direction * amps * regs.CURRENT_A_PER_COUNT == pytest.approx(cur[j], abs=1e-9)
             steps = codec.decode_register(regs.PRESENT_POSITION, mem, regs.PRESENT_POSITION.address)
             back = jt.offset + jt.direction * (steps - regs.CENTER_STEPS) * RAD_PER_STEP / jt.ratio
             assert back == pytest.approx(
