@@ -38,11 +38,10 @@ class DetectedContact:
 
 @dataclass(frozen=True)
 class DetectedLoad:
-    """A load-channel event with the joint sample it came from and the pose the channel had then (that of
-    the last gyro sample: the flight log holds it beside that sample, so the replay places it the same)."""
+    """A load-channel event (its joint sample's angles are in it) with the pose the channel had then (that
+    of the last gyro sample: the flight log holds it beside that sample, so the replay places it the same)."""
 
     event: LoadEvent
-    arms: ArmsSample
     pos_ned_m: tuple[float, float, float]
     q_wxyz: tuple[float, float, float, float]
     tau_nm: tuple[float, float, float]  # the body torque residual then
@@ -293,4 +292,4 @@ class Pipeline:
                         if events.full():
                             self.dropped_events += 1
                         else:
-                            events.put_nowait(DetectedLoad(ev, a, model.pose[0], model.pose[1], model.tau_nm))
+                            events.put_nowait(DetectedLoad(ev, model.pose[0], model.pose[1], model.tau_nm))

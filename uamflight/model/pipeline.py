@@ -41,6 +41,42 @@ def probe_direction(cfg: ProbingConfig, side: ArmSide) -> Vec3f:
     return (dx / n, dy / n, dz / n)
 
 
+class _Derivative:
+    """The low-passed derivative of a sampled 3-vector (time constant `tc_s`); 0 after a gap longer than
+    `max_gap_s` or a reset, the last value again for a sample of the same time (an estimate read between
+    its updates)."""
+
+    __slots__ = ("_last", "_max_gap", "_tc", "value")
+
+    def __init__(self, tc_s: float, max_gap_s: float) -> None:
+        self._tc, self._max_gap = tc_s, max_gap_s
+        self._last: tuple[float, Vec3f] | None = None
+        self.value: Vec3f = (0.0, 0.0, 0.0)
+
+    def reset(self) -> None:
+        self._last, self.value = None, (0.0, 0.0, 0.0)
+
+    def step(self, t_s: float, v: Vec3f) -> Vec3f:
+        last, self._last = self._last, (t_s, v)
+        if last is None:
+            self.value = (0.0, 0.0, 0.0)
+            return self.value
+        dt = t_s - last[0]
+        if dt <= 0.0:
+            return self.value
+        if dt > self._max_gap:
+            self.value = (0.0, 0.0, 0.0)
+            return self.value
+        k = 1.0 - math.exp(-dt / self._tc)
+        u, p = last[1], self.value
+        self.value = (
+            p[0] + k * ((v[0] - u[0]) / dt - p[0]),
+            p[1] + k * ((v[1] - u[1]) / dt - p[1]),
+            p[2] + k * ((v[2] - u[2]) / dt - p[2]),
+        )
+        return self.value
+
+
 class ContactPipeline:
     """Feed the inputs as they arrive; `on_gyro` per gyro sample returns what it did (a `GyroStep`).
 
@@ -50,8 +86,8 @@ class ContactPipeline:
     """
 
     __slots__ = (
-        "_accel", "_accel_tc", "_accept", "_detect", "_joint_period_s", "_last_gyro_t", "_load_dirs",
-        "_max_gap", "_next_joint_s", "_observe", "_vel", "_w", "alpha_body", "confirmer", "detector", "ewma",
+        "_accel", "_accept", "_alpha", "_detect", "_joint_period_s", "_last_gyro_t", "_load_dirs",
+        "_max_gap", "_next_joint_s", "_observe", "alpha_body", "confirmer", "detector", "ewma",
         "g_body", "gyro_filter", "inertia", "load", "load_armed", "load_confirmer", "observer", "pose",
         "samples", "tau_nm",
     )  # fmt: skip
@@ -97,11 +133,9 @@ class ContactPipeline:
         # acceleration from the gyro, its linear one from the estimate's velocity, each differentiated and
         # low-passed; (t, value) of the last sample of each.
         self.inertia = lc.inertia
-        self._accel_tc = lc.accel_time_constant_s
+        self._alpha = _Derivative(lc.accel_time_constant_s, self._max_gap)  # of the gyro
+        self._accel = _Derivative(lc.accel_time_constant_s, self._max_gap)  # of the velocity, world NED
         self.alpha_body: Vec3f = (0.0, 0.0, 0.0)
-        self._accel: Vec3f = (0.0, 0.0, 0.0)  # world NED [m/s^2]
-        self._w: tuple[float, Vec3f] | None = None
-        self._vel: tuple[float, Vec3f] | None = None
 
     def take_joints(self, t_s: float) -> bool:
         """Whether a joint sample of time t_s is used (`localization.joint_state_rate_hz`): the first one
@@ -137,7 +171,7 @@ class ContactPipeline:
         tau = self.tau_nm = self._observe(t_s, wx, wy, wz)
         self._last_gyro_t = t_s
         if self.load_armed and self.inertia != "off":
-            self.alpha_body = self._derive("_w", t_s, (wx, wy, wz), self.alpha_body)
+            self.alpha_body = self._alpha.step(t_s, (wx, wy, wz))
         ev = self._detect(t_s, tau)
         conf = self.confirmer
         verdict: bool | None = None
@@ -151,33 +185,13 @@ class ContactPipeline:
                 verdict = conf.verdict  # no confirmation window: decided at once
         return (True, tau, ev, verdict)
 
-    def _derive(self, slot: str, t_s: float, v: Vec3f, prev: Vec3f) -> Vec3f:
-        """The low-passed derivative of the series in `slot` after its sample (t_s, v); 0 after a gap."""
-        last: tuple[float, Vec3f] | None = getattr(self, slot)
-        setattr(self, slot, (t_s, v))
-        if last is None:
-            return (0.0, 0.0, 0.0)
-        dt = t_s - last[0]
-        if dt <= 0.0:
-            return prev  # the same sample again (an estimate read between its updates)
-        if dt > self._max_gap:
-            return (0.0, 0.0, 0.0)
-        k = 1.0 - math.exp(-dt / self._accel_tc)
-        u = last[1]
-        return (
-            prev[0] + k * ((v[0] - u[0]) / dt - prev[0]),
-            prev[1] + k * ((v[1] - u[1]) / dt - prev[1]),
-            prev[2] + k * ((v[2] - u[2]) / dt - prev[2]),
-        )
-
     def set_pose(self, t_s: float, pos_ned_m: Vec3f, vel_ned_m_s: Vec3f, q_wxyz: Quat) -> None:
         """The vehicle's estimate (its own time t_s) with a gyro sample, while a load channel listens: the
         field the arms' weight feels in the body (gravity, less the vehicle's acceleration with
         `inertia: full`), and the pose a load contact is placed with."""
         g = gravity_body(q_wxyz)
         if self.inertia == "full":
-            self._accel = self._derive("_vel", t_s, vel_ned_m_s, self._accel)
-            a = to_body(q_wxyz, self._accel)
+            a = to_body(q_wxyz, self._accel.step(t_s, vel_ned_m_s))
             g = (g[0] - a[0], g[1] - a[1], g[2] - a[2])
         self.g_body = g
         self.pose = (pos_ned_m, q_wxyz)
@@ -232,8 +246,9 @@ class ContactPipeline:
         self.load[side].arm(t_s, d_body)
         self._load_dirs[side] = d_body
         if not self.load_armed:  # the derivatives start afresh: their last samples may be a stroke old
-            self._w = self._vel = None
-            self.alpha_body = self._accel = (0.0, 0.0, 0.0)
+            self._alpha.reset()
+            self._accel.reset()
+            self.alpha_body = (0.0, 0.0, 0.0)
         self.load_armed = True
 
     def end_load(self, side: ArmSide) -> None:

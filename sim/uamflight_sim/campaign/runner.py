@@ -10,6 +10,7 @@ returns its bytes. Each record then gets the checks of `uamflight_sim.campaign.e
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import importlib
 import json
@@ -55,7 +56,11 @@ def worker_run(payload: dict[str, Any]) -> dict[str, Any]:
     try:
         try:
             mission = payload.get("mission_path")  # None: the default config/mission.yaml
-            fly = _wire_run if payload.get("path") == "wire" else run_sim
+            fly = (
+                functools.partial(_wire_run, companion=payload["companion"])
+                if payload.get("path") == "wire"
+                else run_sim
+            )
             rep = fly(
                 scenario=sc,
                 mode_3d=payload["mode_3d"],
@@ -63,7 +68,6 @@ def worker_run(payload: dict[str, Any]) -> dict[str, Any]:
                 options=RunOptions(mcap_path=log),
                 mission_overrides=payload.get("mission_overrides") or {},
                 **({} if mission is None else {"mission_path": mission}),
-                **({"companion": payload["companion"]} if payload.get("path") == "wire" else {}),
             )
             out: dict[str, Any] = {"summary": rep.summary, "trace": rep.trace}
         except Exception as exc:  # a bug in one run must not end the campaign: it is recorded and reported
