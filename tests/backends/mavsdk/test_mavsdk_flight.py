@@ -15,8 +15,12 @@ from typing import Any, TypeVar
 
 import pytest
 
+import uamflight.backends.mavsdk.release as mavsdk_release
 from tests.backends.mavsdk.conftest import COMMAND_TIMEOUT_S
 from uamflight.backends.mavsdk import MavsdkFlight
+from uamflight.clock import RealClock
+from uamflight.config import VehicleConfig
+from uamflight.config.app import MavsdkFlightConfig
 from uamflight.errors import FlightError
 from uamflight_sim.wire.process import BridgeProcess
 
@@ -259,3 +263,35 @@ async def test_a_command_lost_on_the_link_is_sent_again(flight: MavsdkFlight, br
         st = await bridge_until(bridge, lambda s: s["mode"] == "offboard", 2.0, "autopilot in offboard")
     assert st["mode"] == "offboard" and flight.stats.command_retries >= 1
     await flight.land()
+
+
+async def test_close_while_a_call_is_inside_mavsdk_frees_the_instance_after_it(
+    bridge: BridgeProcess, vehicle: VehicleConfig
+) -> None:
+    """CI once segfaulted: close() destroyed MAVSDK while an executor worker was inside `land()` with the
+    link down (the coroutine had given up; the C++ call had not). The instance must outlive the call."""
+    cfg = MavsdkFlightConfig(url=f"udpin://127.0.0.1:{bridge.port}", command_timeout_s=0.5, command_retries=0)
+    flight = MavsdkFlight(cfg, vehicle, RealClock())
+    await flight.open()
+    try:
+        async with asyncio.TaskGroup() as tg:
+            run = tg.create_task(flight.run(), name="mavsdk.run")
+            await flight.connect()
+            await until(lambda: flight.state().healthy, 10.0, "healthy")
+            await bridge.set_link(False)
+            await until(lambda: not flight.state().healthy, 2.0, "link loss seen")
+            with pytest.raises(FlightError, match="no answer"):
+                await flight.land()  # the coroutine gives up after 0.5 s; MAVSDK's own call goes on
+            run.cancel()
+        executor, core = flight._executor, flight._mavsdk
+        assert executor is not None and core is not None
+        assert executor.in_flight > 0, "land() returned within 0.5 s: nothing to test"
+        flight.close()
+        assert mavsdk_release.pending() == 1
+        assert core._mavsdk._handle is not None, "destroyed under a running call"
+        # Polled, not executor.wait_settled in to_thread: that wait would be a call in flight itself.
+        await until(lambda: executor.in_flight == 0, 30.0, "land() returned")
+        await until(lambda: mavsdk_release.pending() == 0, 2.0, "released once the call ended")
+        assert core._mavsdk._handle is None
+    finally:
+        flight.close()

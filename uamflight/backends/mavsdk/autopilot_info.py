@@ -14,6 +14,9 @@ from typing import Any
 from mavsdk.asyncio.plugins.info import InfoAsync, InfoError
 from mavsdk.asyncio.plugins.param import ParamAsync, ParamError
 
+from uamflight.backends.mavsdk.executor import install_on_running_loop
+from uamflight.backends.mavsdk.release import release
+
 log = logging.getLogger(__name__)
 
 
@@ -33,7 +36,7 @@ async def read_params(
                     log.info("parameter %s: %s", name, exc)
                     out[name] = None
     finally:
-        param.destroy()
+        release(param, install_on_running_loop())  # a timed-out get may still be inside the plugin
     return out
 
 
@@ -47,5 +50,5 @@ async def firmware_version(system: Any, timeout_s: float) -> str | None:
         log.info("autopilot version: %s", exc)
         return None
     finally:
-        info.destroy()
+        release(info, install_on_running_loop())
     return f"{v.flight_sw_major}.{v.flight_sw_minor}.{v.flight_sw_patch}"

@@ -36,7 +36,9 @@ class DaemonExecutor(concurrent.futures.ThreadPoolExecutor):
         self._closed = False
         self._jobs: queue.SimpleQueue[_Job | None] = queue.SimpleQueue()
         self._lock = threading.Lock()
+        self._settled = threading.Condition(self._lock)  # notified when the last call in flight ends
         self._idle = 0
+        self._in_flight = 0  # submitted and not yet ended: queued or inside its call
         self.started_workers = 0
 
     def submit(self, fn: Callable[..., Any], /, *args: Any, **kwargs: Any) -> concurrent.futures.Future[Any]:
@@ -44,6 +46,7 @@ class DaemonExecutor(concurrent.futures.ThreadPoolExecutor):
             raise RuntimeError("executor is shut down")
         fut: concurrent.futures.Future[Any] = concurrent.futures.Future()
         with self._lock:
+            self._in_flight += 1
             spawn = self._idle == 0
             if not spawn:
                 self._idle -= 1  # this job is that worker's: a second submit must not count on it too
@@ -67,9 +70,23 @@ class DaemonExecutor(concurrent.futures.ThreadPoolExecutor):
                     fut.set_exception(exc)
             del job, fut, fn, args, kwargs  # a parked worker must not keep the last call's objects alive
             with self._lock:
+                self._in_flight -= 1
+                if self._in_flight == 0:
+                    self._settled.notify_all()
                 if self._closed or self._idle >= MAX_IDLE_WORKERS:
                     return
                 self._idle += 1
+
+    @property
+    def in_flight(self) -> int:
+        """Calls submitted and not yet ended (queued, or inside their blocking call)."""
+        with self._lock:
+            return self._in_flight
+
+    def wait_settled(self, timeout_s: float) -> bool:
+        """Block (a thread, never the loop) until no call is in flight; False if one still is at timeout_s."""
+        with self._settled:
+            return self._settled.wait_for(lambda: self._in_flight == 0, timeout=timeout_s)
 
     def shutdown(self, wait: bool = True, *, cancel_futures: bool = False) -> None:
         with self._lock:
@@ -79,9 +96,12 @@ class DaemonExecutor(concurrent.futures.ThreadPoolExecutor):
             self._jobs.put(None)
 
 
-def install_on_running_loop() -> None:
-    """Make the running loop's default executor a DaemonExecutor (once)."""
+def install_on_running_loop() -> DaemonExecutor:
+    """Make the running loop's default executor a DaemonExecutor (once); return it."""
     loop = asyncio.get_running_loop()
     current = getattr(loop, "_default_executor", None)
-    if not isinstance(current, DaemonExecutor):
-        loop.set_default_executor(DaemonExecutor())
+    if isinstance(current, DaemonExecutor):
+        return current
+    executor = DaemonExecutor()
+    loop.set_default_executor(executor)
+    return executor

@@ -52,8 +52,9 @@ from uamflight.backends.mavsdk.conversions import (
     AutopilotTime,
     MotorMapping,
 )
-from uamflight.backends.mavsdk.executor import install_on_running_loop
+from uamflight.backends.mavsdk.executor import DaemonExecutor, install_on_running_loop
 from uamflight.backends.mavsdk.inbox import Inbox
+from uamflight.backends.mavsdk.release import release
 from uamflight.backends.mavsdk.splitter import SampleSplitter
 from uamflight.backends.mavsdk.telemetry import READY_NEEDS, Rates, Stats, TelemetryStore, route_mavsdk_log
 from uamflight.backends.px4_modes import PX4_MAIN_OFFBOARD
@@ -101,6 +102,7 @@ class MavsdkFlight(TelemetryStore):
         self._gyro: FanOut[GyroSample] = FanOut()
         self._motors: FanOut[MotorSample] = FanOut()
         self._mavsdk: Mavsdk | None = None
+        self._executor: DaemonExecutor | None = None
         self._splitter: SampleSplitter | None = None
         self._system: Any = None  # the autopilot's mavsdk System once run() found it (preflight reads it)
         self._tel: TelemetryAsync | None = None
@@ -123,7 +125,8 @@ class MavsdkFlight(TelemetryStore):
     async def open(self) -> None:
         route_mavsdk_log()
         cfg = Configuration.create_with_component_type(ComponentType.COMPANION_COMPUTER)
-        install_on_running_loop()  # MAVSDK calls that never return must not hang the loop's shutdown
+        # MAVSDK calls that never return must not hang the loop's shutdown, nor be freed under (close()).
+        self._executor = install_on_running_loop()
         url = self.cfg.url
         address = udpin_address(url) if self.cfg.direct_samples else None
         if address is not None:
@@ -142,9 +145,9 @@ class MavsdkFlight(TelemetryStore):
             raise FlightError(f"cannot open the autopilot link {self.cfg.url}: {exc}") from exc
 
     def close(self) -> None:
-        if self._mavsdk is not None:
-            self._mavsdk.destroy()
-            self._mavsdk = None
+        instance, self._mavsdk = self._mavsdk, None
+        if instance is not None:
+            release(instance, self._executor)  # not destroy(): a call may still be inside MAVSDK
         if self._splitter is not None:
             self._splitter.close()
             self._splitter = None
