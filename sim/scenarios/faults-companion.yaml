@@ -4,7 +4,7 @@
 # a mission phase begins. The expected endings below were written before the first run (docs/reliability.md,
 # "Faults of the companion computer", has what each run did).
 #
-# Run: `uamflight campaign sim/scenarios/faults-companion.yaml` (11 runs, about 25 min: wire runs fly one at
+# Run: `uamflight campaign sim/scenarios/faults-companion.yaml` (12 runs, about 27 min: wire runs fly one at
 # a time, in real time; the machine should be otherwise idle). CI flies the two short ones:
 # `uamflight campaign sim/scenarios/faults-companion.yaml --sets loop-stall-1s,servo-unplug`.
 # Same summary fields as faults.yaml: runs, outcome_as_expected, crashes, unsafe_endings, logs_incomplete
@@ -20,11 +20,14 @@
 #   mavlink_outage  {phase, after_s, duration_s}  no MAVLink either way
 #   servo_unplug    {phase, after_s, duration_s}  the servo pty gone, then a new one behind the app's
 #                   port symlink (the servos keep power and registers)
+#   autopilot_reboot {phase, after_s, down_s}  the flight controller restarts: silent and without motor
+#                   outputs for down_s (the vehicle falls), then a new boot, disarmed, its clocks and
+#                   MAVLink sequence numbers from zero, its streams at their default rates
 #   command_flood   {phase, after_s, duration_s, rate_hz, oversized}  forged/unsigned/malformed (and
 #                   oversized) command queries from another process (uamflight_sim/wire/flood.py); the
 #                   run's telemetry is turned on, on a loopback endpoint
 name: faults-companion
-description: "companion-computer faults on the wire path: loop stalls, CPU hog, full log disk, MAVLink loss and outage, unplugged servo adapter, command flood"
+description: "companion-computer faults on the wire path: loop stalls, CPU hog, full log disk, MAVLink loss and outage, unplugged servo adapter, autopilot reboot, command flood"
 seed: 2121
 sets:
   - name: loop-stall-0.1s
@@ -106,6 +109,14 @@ sets:
     seed: 21900
     companion: [{kind: servo_unplug, phase: probe, after_s: 5.0, duration_s: 1.0}]
     expect: {outcome: aborted, reason: servo_lost, on_ground: true, action: abort-and-land}
+
+  - name: autopilot-reboot
+    description: "the flight controller reboots 5 s into probing (3 s down, motors off: the vehicle falls onto the roof), then boots again disarmed, its clocks and sequence numbers from zero: the mission ends on the link loss, its sample clock starts over (no sample stamped in the past), the stream rates are asked again, it never arms again"
+    base: *roof20
+    path: wire
+    seed: 22100
+    companion: [{kind: autopilot_reboot, phase: probe, after_s: 5.0, down_s: 3.0}]
+    expect: {outcome: aborted, reason: link_error, on_ground: true, action: abort-and-land}
 
   - name: command-flood
     description: "10 000 forged, unsigned, malformed and oversized command queries a second on Zenoh for 20 s of probing: all refused, the flight unchanged"

@@ -151,7 +151,7 @@ def test_cli_bad_file_exits_2_without_traceback(tmp_path: Path, capsys: pytest.C
 
 def test_the_companion_fault_campaign_is_wire_runs_with_one_fault_each() -> None:
     _, specs = load_and_expand(REPO / "sim" / "scenarios" / "faults-companion.yaml")
-    assert len(specs) == 11 and all(s.path == "wire" and len(s.companion) == 1 for s in specs)
+    assert len(specs) == 12 and all(s.path == "wire" and len(s.companion) == 1 for s in specs)
     kinds = {s.companion[0].kind for s in specs}
     assert kinds == {
         "loop_stall",
@@ -160,6 +160,7 @@ def test_the_companion_fault_campaign_is_wire_runs_with_one_fault_each() -> None
         "mavlink_loss",
         "mavlink_outage",
         "servo_unplug",
+        "autopilot_reboot",
         "command_flood",
     }
     assert all(s.expect is not None for s in specs)  # every case has its ending written down

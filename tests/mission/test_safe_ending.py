@@ -256,3 +256,69 @@ def test_a_dead_sample_stream_ends_through_the_safe_ending(
     assert (res.outcome, res.reason) == ("aborted", "servo_bus_error"), res.message
     assert not st.armed and st.landed and res.disarmed
     assert math.dist(st.pos_ned_m[:2], OVER_ROOF[:2]) < 0.1  # the failsafe's landing in place
+
+
+def _fly_through_a_reboot(
+    vehicle: VehicleConfig, mission: MissionConfig, boot_after_s: float | None
+) -> tuple[MissionResult, FakeWorld]:
+    """In the air in offboard; at 0.5 s the autopilot reboots: the link goes (the mission's view of the
+    vehicle is stale: armed, in the air), the motors stop and the vehicle drops to the ground; it comes
+    back `boot_after_s` later as a new boot, disarmed and landed (None: it never comes back). A landing
+    command to it waits for its answer while it boots, and is refused by the disarmed new boot."""
+    w = _world(vehicle)
+    m = Mission(w.flight, w.arms, w.clock, vehicle, _cfg(mission, "land_in_place"))
+    f = w.flight
+    t_down: list[float] = []
+    step = f.step
+
+    def step_through_reboot(t_s: float, dt_s: float) -> None:
+        if t_down and not f.healthy and boot_after_s is not None and t_s >= t_down[0] + boot_after_s:
+            f.healthy, f.armed, f.mode, f.landed = True, False, "disarmed", True
+            f.pos_ned_m = (f.pos_ned_m[0], f.pos_ned_m[1], f.ground_z_ned_m)
+        step(t_s, dt_s)
+
+    async def land() -> None:
+        f._call(w.clock.now(), "land")
+        async with w.clock.timeout(10.0):
+            while not f.healthy:
+                await w.clock.sleep(0.05)
+        raise FlightError("land refused: DENIED")  # the new boot is disarmed
+
+    f.step = step_through_reboot  # type: ignore[method-assign]
+    f.land = land  # type: ignore[method-assign]
+
+    async def sequence() -> None:
+        m.io.home_ned_m = HOME
+        await w.arms.enable()
+        f.put_in_air(OVER_ROOF)
+        m.io.guidance.hold_here()
+        m.io.checks.offboard_started()
+        await m.io.wait(0.5)
+        f.healthy = False
+        t_down.append(w.clock.now())
+        raise LinkError("autopilot link lost: nothing for 0.50 s")
+
+    m._sequence = sequence  # type: ignore[method-assign]
+    return w.run_until_complete(m.run, max_s=300.0), w
+
+
+@pytest.mark.parametrize("boot_after_s", [1.0, 5.0])
+def test_an_autopilot_back_from_a_reboot_disarmed_is_an_ending_on_the_ground(
+    vehicle: VehicleConfig, mission: MissionConfig, boot_after_s: float
+) -> None:
+    """Issue #21 (the wire campaign's autopilot-reboot case): back during the failsafe's hold (1 s), or
+    while the landing command waits for its answer (5 s). A disarmed vehicle is down: nothing to land,
+    the mission's ending is `aborted link_error` on the ground, not `failed`."""
+    res, w = _fly_through_a_reboot(vehicle, mission, boot_after_s)
+    assert (res.outcome, res.reason) == ("aborted", "link_error"), res.message
+    assert res.disarmed and not w.flight.state().armed
+    assert "nothing to land" in res.message
+    assert ("came back disarmed" in res.message) == (boot_after_s > mission.failsafe.hold_s)
+    assert not w.flight.called("arm")  # never armed again
+
+
+def test_an_autopilot_that_never_comes_back_is_a_failed_ending(
+    vehicle: VehicleConfig, mission: MissionConfig
+) -> None:
+    res, _ = _fly_through_a_reboot(vehicle, mission, None)
+    assert res.outcome == "failed" and "the safe ending failed too" in res.message, res.message

@@ -187,10 +187,11 @@ def _moment(ev: LoadEvent, force_n: float) -> tuple[float, float, float]:
         ("press", -0.8, True, False, "load_torque_disagrees"),  # the body turned the other way
         ("press", 0.1, True, False, "load_torque_disagrees"),
         ("knock", 0.8, True, False, "load_decayed"),
+        ("press", 0.0, "lost", False, "load_gyro_lost"),  # it streamed in this stroke: the autopilot went
     ],
 )
 def test_the_confirmation_wants_a_lasting_load_the_body_feels(
-    forces: str, torque_scale: float, live: bool, verdict: bool, why: str
+    forces: str, torque_scale: float, live: bool | str, verdict: bool, why: str
 ) -> None:
     cfg = LoadDetectorConfig()
     conf = LoadConfirmer(cfg)
@@ -205,7 +206,7 @@ def test_the_confirmation_wants_a_lasting_load_the_body_feels(
             else ev.force_n * math.exp(-(t - ev.t_s) / 0.03)
         )
         tau = tuple(torque_scale * v for v in _moment(ev, f))
-        conf.update(t, f, tau, live)  # type: ignore[arg-type]
+        conf.update(t, f, tau, live is True, gyro_lost=live == "lost")  # type: ignore[arg-type]
     assert conf.verdict is verdict and conf.why == why
     assert conf.decided_t_s == pytest.approx(ev.t_s + cfg.confirm_s, abs=0.011)
 
@@ -234,3 +235,26 @@ def test_the_pipeline_runs_the_channel_only_during_a_stroke_and_judges_its_event
     assert not pipe.load_armed
     off = MISSION.model_copy(update={"load_detector": LoadDetectorConfig(enabled=False)})
     assert ContactPipeline(VEHICLE, off).load is None
+
+
+def test_a_gyro_that_stops_during_the_stroke_leaves_no_load_contact() -> None:
+    """The wire campaign's autopilot reboot: the gyro and the motors stop at once, the falling vehicle's
+    arms lose their weight, and that reads as a load. A gyro that streamed during this stroke and then
+    fell silent is the autopilot gone, not a gyro fault: the load event is rejected."""
+    pipe = ContactPipeline(VEHICLE, MISSION)
+    field = _generalized(Q0, lambda p: np.array(G))
+    left_q, left_i = (-2.2, 0.0, -1.0), (0.0, 0.0, 0.0)
+    pipe.arm_load(0.0, "right", D)
+    pipe.set_pose(0.0, (0.0, 0.0, -1.0), (0.0, 0.0, 0.0), (1.0, 0.0, 0.0, 0.0))
+    ev_seen, verdicts = None, []
+    for n in range(1, 200):
+        t = 0.01 * n
+        if t < 0.95:
+            pipe.on_gyro(t, 0.0, 0.0, 0.0)
+        push = 0.0 if t < 1.0 else 2.0 * (t - 1.0)
+        ev, verdict = pipe.on_currents(t, Q0, _currents_for(Q0, -push * np.array(D), field), left_q, left_i)
+        ev_seen = ev_seen or ev
+        if verdict is not None:
+            verdicts.append(verdict)
+    assert ev_seen is not None and verdicts == [False]
+    assert pipe.load_confirmer.why == "load_gyro_lost"

@@ -10,7 +10,7 @@ import asyncio
 import math
 
 from uamflight.config import ARM_SIDES, ArmSide, MissionConfig, VehicleConfig
-from uamflight.errors import ArmsError, DegenerateGeometryError, LandingRefused, MissionAborted
+from uamflight.errors import ArmsError, DegenerateGeometryError, FlightError, LandingRefused, MissionAborted
 from uamflight.mission.arm_motion import ArmMotion
 from uamflight.mission.pipeline import DetectorMarker, Pipeline
 from uamflight.mission.record import MissionRecord
@@ -264,6 +264,12 @@ async def return_and_land(io: VehicleIO, arms: ArmMotion, record: MissionRecord,
     await descend_and_touch_down(io, record, cfg, (home[0], home[1], home[2]), None, t.land_s)
 
 
+def _motors_off(io: VehicleIO) -> bool:
+    """A live link says the vehicle is disarmed (after an autopilot reboot, its own failsafe's disarm)."""
+    st = io.flight.state()
+    return st.healthy and not st.armed
+
+
 async def land_in_place(io: VehicleIO, arms: ArmMotion, record: MissionRecord, cfg: MissionConfig) -> None:
     """Autopilot landing where the vehicle is (the configured failsafe), arms stowed first if possible."""
     t = cfg.timeouts
@@ -274,11 +280,27 @@ async def land_in_place(io: VehicleIO, arms: ArmMotion, record: MissionRecord, c
         record.result.message += f"; arms not stowed ({exc})"
     finally:
         io.checks.leaving_offboard()
+        await _autopilot_land(io, record, t.land_s)
+
+
+async def _autopilot_land(io: VehicleIO, record: MissionRecord, land_s: float) -> None:
+    if _motors_off(io):
+        record.result.message += "; the autopilot reports it disarmed: nothing to land"
+        record.result.disarmed = True
+        return
+    try:
         await io.flight.land()
-        async with io.clock.timeout(t.land_s):
-            while not io.flight.state().landed:
-                io.guidance.beat()
-                await io.clock.sleep(TICK_S)
-        if io.flight.state().armed:
-            await io.flight.disarm()
-        record.result.disarmed = not io.flight.state().armed
+    except FlightError:
+        # An autopilot back from a reboot during the landing command is disarmed: down, or falling.
+        if not _motors_off(io):
+            raise
+        record.result.message += "; the autopilot came back disarmed: nothing to land"
+        record.result.disarmed = True
+        return
+    async with io.clock.timeout(land_s):
+        while not io.flight.state().landed:
+            io.guidance.beat()
+            await io.clock.sleep(TICK_S)
+    if io.flight.state().armed:
+        await io.flight.disarm()
+    record.result.disarmed = not io.flight.state().armed

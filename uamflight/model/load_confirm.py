@@ -24,10 +24,12 @@ class LoadConfirmer:
     or a knock decays, a press stays). Then the body residual must point along the moment the force gives
     the vehicle, p_e x (-d) F: its component along it at least `torque_agreement` of that moment's size,
     unless the moment is too small to tell (`torque_agreement_min_nm`) or the gyro is silent (then the
-    load channel stands alone). A bump that turns the vehicle loads the arms' joints through their inertia
-    much as a press would, and the body residual agrees with it; such a load reverses when the vehicle
-    turns back, which is what the window's length is for. `why` says what failed: "load_decayed" or
-    "load_torque_disagrees".
+    load channel stands alone: a gyro fault). A gyro that fell silent during the stroke is no gyro fault
+    but the autopilot gone (a reboot cuts its samples and its motors at once: the falling vehicle's arms
+    lose their weight, which reads as a load): "load_gyro_lost", no contact. A bump that turns the
+    vehicle loads the arms' joints through their inertia much as a press would, and the body residual
+    agrees with it; such a load reverses when the vehicle turns back, which is what the window's length
+    is for. `why` says what failed: "load_decayed", "load_torque_disagrees" or "load_gyro_lost".
     """
 
     __slots__ = (
@@ -72,8 +74,11 @@ class LoadConfirmer:
             self.event = None
             self.pending = False
 
-    def update(self, t_s: float, force_n: float, tau_nm: Vec3f, torque_live: bool) -> None:
-        """One force sample of the event's arm after the event, with the latest body residual [N m]."""
+    def update(
+        self, t_s: float, force_n: float, tau_nm: Vec3f, torque_live: bool, gyro_lost: bool = False
+    ) -> None:
+        """One force sample of the event's arm after the event, with the latest body residual [N m];
+        `torque_live`: the gyro is streaming; `gyro_lost`: it streamed in this stroke and stopped."""
         if not math.isfinite(force_n):
             return
         self.peak_n = max(self.peak_n, force_n)
@@ -87,6 +92,9 @@ class LoadConfirmer:
         self.decided_t_s, self.pending = t_s, False
         if not (mean >= self._level and mean >= self._ratio * self.peak_n):
             self.verdict, self.why = False, "load_decayed"
+            return
+        if not torque_live and gyro_lost:
+            self.verdict, self.why = False, "load_gyro_lost"
             return
         ev = self.event
         assert ev is not None

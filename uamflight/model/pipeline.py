@@ -87,7 +87,7 @@ class ContactPipeline:
 
     __slots__ = (
         "_accel", "_accept", "_alpha", "_detect", "_joint_period_s", "_last_gyro_t", "_load_dirs",
-        "_max_gap", "_next_joint_s", "_observe", "alpha_body", "confirmer", "detector", "ewma",
+        "_load_t0", "_max_gap", "_next_joint_s", "_observe", "alpha_body", "confirmer", "detector", "ewma",
         "g_body", "gyro_filter", "inertia", "load", "load_armed", "load_confirmer", "observer", "pose",
         "samples", "tau_nm",
     )  # fmt: skip
@@ -128,6 +128,7 @@ class ContactPipeline:
         # The vehicle's (position, attitude) of the last gyro sample: where a load contact is placed.
         self.pose: tuple[Vec3f, Quat] | None = None
         self._last_gyro_t = -math.inf
+        self._load_t0 = math.inf  # when the load channel was last armed (a stroke's start)
         self._max_gap = cfg.observer.max_gap_s
         # The vehicle's own motion for the arms' load model (load_detector.inertia): the body's angular
         # acceleration from the gyro, its linear one from the estimate's velocity, each differentiated and
@@ -215,7 +216,8 @@ class ContactPipeline:
                 continue
             got = ch.update(t_s, q, i, self.g_body, self.alpha_body)
             if conf.pending and conf.event is not None and conf.event.side == side:
-                conf.update(t_s, ch.force_n, self.tau_nm, t_s - self._last_gyro_t <= self._max_gap)
+                live = t_s - self._last_gyro_t <= self._max_gap
+                conf.update(t_s, ch.force_n, self.tau_nm, live, gyro_lost=self._last_gyro_t >= self._load_t0)
                 if not conf.pending:
                     verdict = conf.verdict
             elif got is not None and not conf.pending:
@@ -246,6 +248,7 @@ class ContactPipeline:
         self.load[side].arm(t_s, d_body)
         self._load_dirs[side] = d_body
         if not self.load_armed:  # the derivatives start afresh: their last samples may be a stroke old
+            self._load_t0 = t_s
             self._alpha.reset()
             self._accel.reset()
             self.alpha_body = (0.0, 0.0, 0.0)

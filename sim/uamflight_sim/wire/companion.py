@@ -84,6 +84,15 @@ class ServoUnplug(_Timed):
     duration_s: float = Field(gt=0.0, le=60.0, description="time unplugged [s]")
 
 
+class AutopilotReboot(_Timed):
+    """The flight controller restarts (a brown-out, a watchdog reset, a `reboot` typed on its console):
+    silent and without outputs for `down_s` (the vehicle falls), then a new boot: disarmed, its clocks and
+    sequence numbers from zero, its streams at their default rates (uamflight_sim/wire/mavlink/boot.py)."""
+
+    kind: Literal["autopilot_reboot"] = "autopilot_reboot"
+    down_s: float = Field(default=3.0, gt=0.0, le=60.0, description="down to new boot [s]")
+
+
 class CommandFlood(_Timed):
     """Forged, unsigned and malformed command queries on Zenoh (`uamflight_sim.wire.flood`, its own
     process), paced at `rate_hz` for `duration_s`; the run's telemetry is on, on a loopback endpoint."""
@@ -94,9 +103,9 @@ class CommandFlood(_Timed):
     oversized: bool = Field(default=True, description="every fourth payload over the command size limit")
 
 
-_TimedFault = LoopStall | CpuHog | LogFull | MavlinkOutage | ServoUnplug | CommandFlood
+_TimedFault = LoopStall | CpuHog | LogFull | MavlinkOutage | ServoUnplug | AutopilotReboot | CommandFlood
 CompanionFault = Annotated[
-    LoopStall | CpuHog | LogFull | MavlinkLoss | MavlinkOutage | ServoUnplug | CommandFlood,
+    LoopStall | CpuHog | LogFull | MavlinkLoss | MavlinkOutage | ServoUnplug | AutopilotReboot | CommandFlood,
     Field(discriminator="kind"),
 ]
 
@@ -190,9 +199,7 @@ class Injector:
                 await self.world.request("loss", rate=f.rate)
                 self.done.append(Injected(f.kind, loop.time(), None, f"{f.rate:.0%} each way"))
 
-    async def _one(
-        self, f: LoopStall | CpuHog | LogFull | MavlinkOutage | ServoUnplug | CommandFlood
-    ) -> None:
+    async def _one(self, f: _TimedFault) -> None:
         await self._event(f.phase).wait()
         loop = asyncio.get_running_loop()
         await asyncio.sleep(max(0.0, self._phase_t[f.phase] + f.after_s - loop.time()))
@@ -206,6 +213,10 @@ class Injector:
             rec.note = _cap_log_writer()
         elif isinstance(f, CommandFlood):
             rec.note = await _flood(f, self.world.zenoh)
+        elif isinstance(f, AutopilotReboot):
+            await self.world.request("reboot", down_s=f.down_s)
+            await asyncio.sleep(f.down_s)
+            rec.note = f"back after {f.down_s:g} s"
         elif isinstance(f, MavlinkOutage):
             await self.world.request("link", up=False)
             try:

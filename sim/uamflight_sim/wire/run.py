@@ -214,7 +214,9 @@ def run_wire(
         )
     wall = wall_time_s() - t0
     result = flown.mission.result if flown.mission is not None else MissionResult()
-    offset_s = flown.offset_s
+    # The app's map is to the autopilot's boot clock; after a reboot that counts from the new boot, not
+    # from the world's start (sim time): add the boot's sim time back.
+    offset_s = flown.offset_s - float(truth["status"].get("boot_s", 0.0))
     # The mission's end on the app's clock: the flight log's last state is sampled after it (the world
     # runs on until it is stopped, so the summary's sim_time_s is later).
     end_app_s = max((p.end_s if p.end_s is not None else p.start_s for p in result.phases), default=None)
@@ -248,6 +250,7 @@ def run_wire(
         "setpoints_sent": stats.setpoints_sent,
         "setpoints_stale": stats.setpoints_stale,
         "link_losses": stats.link_losses,
+        "autopilot_reboots": stats.autopilot_reboots,
         "bridge_slip_s": truth["status"]["slip_s"],
         "bridge_max_lag_s": truth["status"]["max_lag_s"],
         "arm_force_commands": truth["status"]["arm_force_commands"],

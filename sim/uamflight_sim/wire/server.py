@@ -15,8 +15,9 @@ physics never bursts seconds at once. Sensor timestamps are sim time (the autopi
 
 Standalone: `python -m uamflight_sim.wire.server --slope 20.6 --port 14540` prints one JSON line
 {"event": "ready", "pty": ..., "port": ...}. With `--control`, JSON commands on stdin (one per line:
-status, link, truth, stop) get one JSON reply line each on stdout; `stop` (or stdin EOF) ends the run
-with the ground truth. Embedded: `MavlinkBridge(...)`, `start()`, `serve()` in a thread, `call(fn)`.
+status, link, loss, reboot, servo_unplug, servo_plug, truth, stop) get one JSON reply line each on
+stdout; `stop` (or stdin EOF) ends the run with the ground truth. Embedded: `MavlinkBridge(...)`,
+`start()`, `serve()` in a thread, `call(fn)`.
 """
 
 from __future__ import annotations
@@ -263,6 +264,8 @@ class MavlinkBridge:
             "landed": ap.landed,
             "failsafe_latched": self.link.failsafe_latched,
             "link_up": self.link.out.up,
+            "reboots": [list(r) for r in self.link.boots.reboots],
+            "boot_s": self.link.boots.boot_s,  # sim time of the last boot: its messages' zero
             "datagrams_lost": self.link.out.lost,
             "setpoints": rec.setpoints,
             "last_setpoint_s": rec.last_setpoint_s if math.isfinite(rec.last_setpoint_s) else None,
@@ -295,8 +298,13 @@ class MavlinkBridge:
         }
 
     def set_link(self, up: bool) -> dict[str, Any]:
-        self.link.out.up = up
-        return {"link_up": up}
+        self.link.out.up = up and not self.link.boots.down  # a rebooting autopilot stays silent
+        return {"link_up": self.link.out.up}
+
+    def reboot(self, down_s: float) -> dict[str, Any]:
+        """The autopilot restarts now, in flight too (wire/mavlink/boot.py), and is back after down_s."""
+        self.link.begin_reboot(down_s)
+        return {"back_at_s": self.link.boots.down_until_s}
 
     def set_loss(self, rate: float) -> dict[str, Any]:
         if not 0.0 <= rate < 1.0:
@@ -331,6 +339,7 @@ def _control(bridge: MavlinkBridge, out_lock: threading.Lock) -> None:
         "truth": lambda _: bridge.truth,
         "link": lambda req: lambda: bridge.set_link(bool(req.get("up", True))),
         "loss": lambda req: lambda: bridge.set_loss(float(req.get("rate", 0.0))),
+        "reboot": lambda req: lambda: bridge.reboot(float(req.get("down_s", 3.0))),
         "servo_unplug": lambda _: bridge.servo_unplug,
         "servo_plug": lambda _: bridge.servo_plug,
     }

@@ -295,3 +295,37 @@ async def test_close_while_a_call_is_inside_mavsdk_frees_the_instance_after_it(
         assert core._mavsdk._handle is None
     finally:
         flight.close()
+
+
+@pytest.mark.parametrize("flight", ["auto", "mavsdk"], indirect=True)
+async def test_an_autopilot_reboot_starts_the_sample_clock_over_and_asks_the_rates_again(
+    flight: MavsdkFlight, bridge: BridgeProcess
+) -> None:
+    """Issue #21: a new boot counts its clock from zero and has forgotten our message intervals."""
+    gyro: list[float] = []
+
+    async def read_gyro() -> None:
+        async for s in flight.gyro():
+            gyro.append(s.t_s)
+
+    reader = asyncio.create_task(read_gyro())
+    try:
+        await asyncio.sleep(1.0)
+        await bridge.request("reboot", down_s=1.5)
+        await until(lambda: not flight.state().healthy, 2.0, "the link lost while it boots")
+        t_down = asyncio.get_running_loop().time()
+        await until(lambda: flight.stats.autopilot_reboots == 1, 5.0, "the new boot seen")
+        await until(lambda: flight.state().healthy and flight.state().mode == "disarmed", 3.0, "back")
+        await asyncio.sleep(2.0)
+    finally:
+        reader.cancel()
+    after = [t for t in gyro if t > t_down + 2.0]
+    gyro_hz = (len(after) - 1) / (after[-1] - after[0])
+    assert gyro_hz == pytest.approx(flight.cfg.imu_rate_hz, rel=0.05)  # asked again: not PX4's 50 Hz
+    # On the app clock, in order, none in the future, and spaced as taken (not piled 1 us apart behind
+    # the last sample of the old boot).
+    now = asyncio.get_running_loop().time()
+    assert all(b > a for a, b in itertools.pairwise(gyro)) and gyro[-1] <= now
+    steps = [b - a for a, b in itertools.pairwise(after)]
+    assert min(steps) > 1e-3, min(steps)
+    assert after[-1] == pytest.approx(now, abs=0.1)

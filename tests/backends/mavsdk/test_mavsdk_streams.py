@@ -49,3 +49,18 @@ def test_autopilot_time_follows_drift() -> None:
         stamped = tm.to_app(t_ap, t_app)
         assert stamped <= t_app + 1e-12
     assert t_app - stamped < 0.003  # tracks within a few ms, not the 10 ms of accumulated drift
+
+
+def test_autopilot_time_starts_over_at_a_new_boot() -> None:
+    """An autopilot reboot: its clock starts from zero. The old offset would stamp every later sample
+    ~boot time in the past (and the store's in-order clamp would then pile them 1 us apart)."""
+    tm = AutopilotTime(drift_s_per_s=0.0)
+    for k in range(100):  # 1 s of 100 Hz samples, 2 ms late, at autopilot 60 s into its boot
+        assert tm.to_app(60.0 + k * 0.01, 1000.002 + k * 0.01) == pytest.approx(1000.002 + k * 0.01)
+    assert tm.boots == 0
+    assert tm.to_app(60.985, 1000.997) == pytest.approx(1000.987)  # the streams cross by ms: no boot
+    assert tm.boots == 0
+    # 3 s later the new boot's first sample, taken 0.5 s after it booted
+    assert tm.to_app(0.5, 1004.002) == pytest.approx(1004.002)
+    assert tm.boots == 1
+    assert tm.to_app(0.51, 1004.012) == pytest.approx(1004.012)

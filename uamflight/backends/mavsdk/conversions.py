@@ -77,15 +77,28 @@ class AutopilotTime:
     never in the future. The offset creeps up by `drift_s_per_s` between samples (and is pulled back
     by the next fast one), so crystal drift between the two clocks cannot make it stale. Gyro and
     motor samples share one map: the observer sees both on the same time base.
+
+    A sample time more than `REBOOT_BACKSTEP_S` behind the last one is a new boot of the autopilot (its
+    clock starts from zero again): the map starts over from that sample and `boots` counts it. Without
+    this, the old offset would put every later sample far in the past (samples of the two streams cross by
+    milliseconds, never by a second).
     """
+
+    REBOOT_BACKSTEP_S = 1.0
 
     def __init__(self, drift_s_per_s: float = 1e-4) -> None:
         self.offset_s: float | None = None
         self._drift = drift_s_per_s
         self._last_now: float | None = None
+        self._last_t = -math.inf
+        self.boots = 0  # new boots seen since the first sample
 
     def to_app(self, t_autopilot_s: float, now_s: float) -> float:
         d = now_s - t_autopilot_s
+        if t_autopilot_s < self._last_t - self.REBOOT_BACKSTEP_S:
+            self.boots += 1
+            self.offset_s = None
+        self._last_t = t_autopilot_s
         if self.offset_s is None or self._last_now is None:
             self.offset_s = d
         else:

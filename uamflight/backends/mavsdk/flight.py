@@ -109,6 +109,7 @@ class MavsdkFlight(TelemetryStore):
         self._action: ActionAsync | None = None
         self._direct: MavlinkDirectAsync | None = None
         self._ready = asyncio.Event()
+        self._new_boot = asyncio.Event()
         self._seen: set[str] = set()
         self._sp: tuple[int, Vec3, float, float] | None = None  # (type mask, vector, yaw, t set)
         self._sp_event = asyncio.Event()
@@ -179,7 +180,10 @@ class MavsdkFlight(TelemetryStore):
                 async with asyncio.TaskGroup() as tg:
                     tg.create_task(self._forward_setpoints(), name="mavsdk.setpoints")
                     tg.create_task(self._watch_link(inbox), name="mavsdk.link")
-                    await self._set_rates()
+                    while True:  # once, and again after each reboot of the autopilot
+                        await self._set_rates()
+                        await self._new_boot.wait()
+                        self._new_boot.clear()
             finally:
                 for unsubscribe, handle in handles:
                     unsubscribe(handle)

@@ -64,6 +64,7 @@ class Stats:
     bad_messages: int = 0
     link_losses: int = 0
     command_retries: int = 0  # commands sent again after no answer (a lossy link)
+    autopilot_reboots: int = 0  # new boots of the autopilot seen (its sample clock started again)
     rate_errors: list[str] = field(default_factory=list)
     streams_stopped: tuple[str, ...] = ()
 
@@ -102,6 +103,7 @@ class TelemetryStore:
     _gyro: FanOut[GyroSample]
     _motors: FanOut[MotorSample]
     _ready: asyncio.Event
+    _new_boot: asyncio.Event
     _seen: set[str]
     _state: VehicleState
     _local_ok: bool
@@ -271,6 +273,11 @@ class TelemetryStore:
                 raise inbox.error  # a handler's bug: the backend's task fails, as a subscriber's would
             if self._splitter is not None and self._splitter.error is not None:
                 raise self._splitter.error
+            if self.time_map.boots > self.stats.autopilot_reboots:
+                self.stats.autopilot_reboots = self.time_map.boots
+                # A new boot forgot our message intervals (they are per boot in PX4): ask again.
+                log.error("the autopilot rebooted (its clock started again); setting the stream rates again")
+                self._new_boot.set()
             lost = self._clock.now() - self._last_rx_s > self.link_timeout_s
             if lost and self._link_ok:
                 # After a stall of this loop the samples may be queued, not missing: let them in first.

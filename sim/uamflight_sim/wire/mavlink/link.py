@@ -43,6 +43,7 @@ from uamflight.backends.px4_modes import (
     PX4_SUB_TAKEOFF,
 )
 from uamflight_sim.system import SimulatedSystem
+from uamflight_sim.wire.mavlink.boot import Boots
 from uamflight_sim.wire.mavlink.streams import (
     ENCODERS,
     AutopilotSnapshot,
@@ -158,6 +159,31 @@ class Px4Link:
         self.failsafe_latched = False
         self.last_gyro: tuple[float, float, float] = (0.0, 0.0, 0.0)
         self.battery_v = 25.2
+        self.boots = Boots()
+
+    # --- reboot (boot.py) -----------------------------------------------------------------------------
+    def begin_reboot(self, down_s: float) -> None:
+        """The flight controller restarts now and is back `down_s` later (a new boot)."""
+        if not 0.0 < down_s <= 60.0:
+            raise ValueError(f"reboot time {down_s} s is not in (0, 60]")
+        t, ap = self.core.t_s, self.ap
+        self.boots.down_until_s = t + down_s
+        self.boots.reboots.append((t, t + down_s))
+        self.out.up = False  # nothing sent or read while it boots
+        ap.disarm()  # no outputs: the ESCs stop the motors
+        ap.sp_t = -math.inf  # the offboard setpoint went with the old boot
+        ap.pos_ctl.reset()
+        ap.rate_ctl.reset()
+
+    def _boot(self, t: float) -> None:
+        self.boots.boot_s, self.boots.down_until_s = t, math.nan
+        self.mav = mav.MAVLink(self.out, srcSystem=SYSID, srcComponent=COMPID)  # sequence numbers from 0
+        self.interval_s = dict(DEFAULT_INTERVAL_S)  # message intervals are per boot
+        self._next_s = dict.fromkeys(self.interval_s, t)
+        self._next_sample_s = dict.fromkeys(_SAMPLE_STREAMS, -math.inf)
+        self.failsafe_latched = False
+        self.ap.landed = True  # PX4's land detector starts landed
+        self.out.up = True
 
     # --- receive --------------------------------------------------------------------------------------
     def receive(self, data: bytes) -> None:
@@ -368,8 +394,8 @@ class Px4Link:
         ap, core = self.ap, self.core
         acc = ap.acc
         return AutopilotSnapshot(
-            t_s=core.t_s,
-            est_t_s=core.est_t_s,
+            t_s=self.boots.since(core.t_s),
+            est_t_s=self.boots.since(core.est_t_s),
             mode=ap.mode,
             armed=ap.armed,
             landed=ap.landed,
@@ -387,16 +413,16 @@ class Px4Link:
         """Each simulated gyro sample; a HIGHRES_IMU if the stream's interval has passed."""
         self.last_gyro = g
         if self._due_sample(mav.MAVLINK_MSG_ID_HIGHRES_IMU, t):
-            self.mav.send(highres_imu(t, self.snapshot(), self.mav))
+            self.mav.send(highres_imu(self.boots.since(t), self.snapshot(), self.mav))
             self._count(mav.MAVLINK_MSG_ID_HIGHRES_IMU)
 
     def on_motors(self, t: float, u: tuple[float, ...]) -> None:
         pwm = pwm_outputs_us(u, self.ap.armed)
         if self._due_sample(mav.MAVLINK_MSG_ID_ACTUATOR_OUTPUT_STATUS, t):
-            self.mav.send(actuator_output_status(t, pwm, self.mav))
+            self.mav.send(actuator_output_status(self.boots.since(t), pwm, self.mav))
             self._count(mav.MAVLINK_MSG_ID_ACTUATOR_OUTPUT_STATUS)
         if self._due_sample(mav.MAVLINK_MSG_ID_SERVO_OUTPUT_RAW, t):
-            self.mav.send(servo_output_raw(t, pwm, self.mav))
+            self.mav.send(servo_output_raw(self.boots.since(t), pwm, self.mav))
             self._count(mav.MAVLINK_MSG_ID_SERVO_OUTPUT_RAW)
 
     def _due_sample(self, msg_id: int, t: float) -> bool:
@@ -411,6 +437,10 @@ class Px4Link:
     def periodic(self) -> None:
         """Streams due at the current sim time (the sample-driven ones are sent by on_gyro/on_motors)."""
         t = self.core.t_s
+        if self.boots.down:
+            if t < self.boots.down_until_s:
+                return
+            self._boot(t)
         ap = self.ap
         if ap.mode == "failsafe":
             self.failsafe_latched = True
