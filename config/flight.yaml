@@ -21,3 +21,4 @@ telemetry:
   enabled: true
   listen: ["tcp/0.0.0.0:7447"]
 log_dir: /var/log/uamflight
+log_rotate_mb: 256.0       # a long flight's log goes on in flight.1.mcap, ... past this size (null: one file)

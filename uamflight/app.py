@@ -86,6 +86,7 @@ async def fly_config(
         vehicle_id=app.vehicle_id,
         telemetry=app.telemetry,
         log_path=flight_log_path(app, log_name),
+        log_rotate_mb=app.log_rotate_mb,
         true_roof=true_roof,
     )
     if on_outputs is not None:

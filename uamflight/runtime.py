@@ -67,6 +67,7 @@ async def open_outputs(
     log_queue_depth: int | None = None,
     log_drain_s: float = LOG_DRAIN_S,
     log_metadata: Mapping[str, str] | None = None,
+    log_rotate_mb: float | None = None,
     true_roof: TrueRoof | None = None,
     live: FoxgloveLive | None = None,
 ) -> Outputs:
@@ -95,7 +96,8 @@ async def open_outputs(
             depth = {} if log_queue_depth is None else {"queue_depth": log_queue_depth}
             meta = dict(log_metadata) if log_metadata is not None else {"vehicle": vehicle_id}
             scene = SceneBuilder(mission.vehicle, true_roof=true_roof)
-            log = FlightLog(log_path, metadata=meta, scene=scene, **depth)
+            rotate_bytes = 0 if log_rotate_mb is None else round(log_rotate_mb * 1e6)
+            log = FlightLog(log_path, metadata=meta, scene=scene, rotate_bytes=rotate_bytes, **depth)
             log.start()
             # Off the loop: the stop waits for the writer process to finish the file.
             stack.push_async_callback(asyncio.to_thread, log.stop, log_drain_s)

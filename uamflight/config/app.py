@@ -145,6 +145,13 @@ class AppConfig(Strict):
     arms: ArmsBackend = SimArmsConfig()
     telemetry: TelemetryConfig = TelemetryConfig()
     log_dir: str | None = Field(default=None, description="flight logs go here when set")
+    log_rotate_mb: float | None = Field(
+        default=256.0,
+        ge=1.0,
+        le=65536.0,
+        description="a flight log goes on in a new part file (flight.1.mcap, ...) past this size [MB]; "
+        "null: one file however long the flight (a mission's log is ~20 MB; an hour of hovering ~300 MB)",
+    )
     # Where this vehicle's roof is: the site, not the method. Set, it replaces mission_file's `approach`
     # (one mission file for the lab and the wire SITL, whose roof is elsewhere: config/sitl-wire.yaml).
     approach: ApproachConfig | None = Field(

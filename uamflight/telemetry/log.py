@@ -10,8 +10,9 @@ thread-based writer before it made a SITL run 2.2x slower. When the pipe is full
 
 A log survives its app: when this process dies, the writer reads EOF and finishes the file (summary and
 footer) with every frame it got; what is lost is the open batch (under `batch_records`). A SIGKILL of the
-writer itself leaves the file readable up to its last chunk; `read_log` reads it sequentially and stops
-at the first incomplete record.
+writer itself leaves the file readable up to its last chunk; `read_log` (log_read.py) reads it
+sequentially and stops at the first incomplete record. With `rotate_bytes` the log goes on in part
+files past that size (`flight.1.mcap`, ...), each a whole MCAP; `read_log` follows them.
 """
 
 from __future__ import annotations
@@ -21,7 +22,6 @@ import copyreg
 import dataclasses
 import fcntl
 import io
-import json
 import logging
 import operator
 import os
@@ -30,15 +30,15 @@ import select
 import subprocess
 import sys
 import threading
+import uuid
 from collections import deque
-from collections.abc import Callable, Iterator
-from dataclasses import dataclass, field
+from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from mcap.reader import NonSeekingReader
-
 from uamflight.ports import ArmsSample, GyroSample, JointState, MotorSample, VehicleState
+from uamflight.telemetry.log_read import LogContents, LoggedMessage, iter_log, read_log
 from uamflight.telemetry.log_writer import FRAME_HEADER, GYRO_AND_POSE, PROFILE, WriterSetup
 from uamflight.telemetry.messages import GyroMsg, MotorsMsg, Msg, PoseMsg, StreamsSample
 
@@ -92,6 +92,7 @@ class LogStats:
     writer_lost: int = 0  # records not handed over because the writer process had died
     unwritten: int = 0  # not in the file because it failed (a full disk): its open chunk's, and after
     write_error: str = ""  # why the file failed, as an errno name (ENOSPC, EFBIG, ...); "" while it works
+    parts: int = 1  # files the log is in (log_rotate_mb: log_read.py)
 
     @property
     def lost(self) -> int:
@@ -108,6 +109,7 @@ class LogStats:
             "writer_lost": self.writer_lost,
             "unwritten": self.unwritten,
             "write_error": self.write_error or None,
+            "parts": self.parts,
         }
 
 
@@ -132,16 +134,21 @@ class FlightLog:
         batch_records: int = 256,
         metadata: dict[str, str] | None = None,
         scene: SceneBuilder | None = None,
+        rotate_bytes: int = 0,
     ) -> None:
         """`scene`: also write the Foxglove 3-D scene (`/tf`, `/scene/*`), built in the writer process;
-        `batch_wait_s` and `flush_interval_s` pace the writer (its idle cycle, its open chunk's age)."""
+        `batch_wait_s` and `flush_interval_s` pace the writer (its idle cycle, its open chunk's age);
+        `rotate_bytes`: go on in a new part file past this size (log_read.py; 0: one file)."""
         self.path = Path(path)
         self._setup = WriterSetup(
             chunk_size_bytes=chunk_size_bytes,
             flush_interval_s=flush_interval_s,
             batch_wait_s=min(batch_wait_s, flush_interval_s),
-            metadata=dict(metadata or {}),
+            # The log's id ties its part files together (a reader never follows a stale part).
+            metadata={**(metadata or {}), "log_id": uuid.uuid4().hex},
             scene=scene,
+            rotate_bytes=max(0, rotate_bytes),
+            path=str(self.path),
         )
         self._depth = max(1, queue_depth)
         self._batch_records = max(1, min(batch_records, self._depth // 4 or 1))
@@ -338,53 +345,8 @@ class FlightLog:
         self._report_tail = lines[-1]
         for line in reversed(lines[:-1]):
             fields = line.split()
-            if len(fields) == 5 and all(f.isdigit() for f in fields[:4]):
+            if len(fields) == 6 and all(f.isdigit() for f in fields[:5]):
                 st = self._stats
-                st.written, st.flushed, st.errors, st.unwritten = (int(f) for f in fields[:4])
-                st.write_error = "" if fields[4] == b"-" else fields[4].decode(errors="replace")
+                st.written, st.flushed, st.errors, st.unwritten, st.parts = (int(f) for f in fields[:5])
+                st.write_error = "" if fields[5] == b"-" else fields[5].decode(errors="replace")
                 return
-
-
-@dataclass(frozen=True)
-class LoggedMessage:
-    topic: str
-    t_s: float
-    data: dict[str, Any]
-
-
-@dataclass
-class LogContents:
-    messages: list[LoggedMessage] = field(default_factory=list)
-    truncated: bool = False
-    error: str | None = None
-    profile: str = ""
-
-    def topic(self, name: str) -> list[LoggedMessage]:
-        return [m for m in self.messages if m.topic == name]
-
-
-def iter_log(path: str | Path, contents: LogContents | None = None) -> Iterator[LoggedMessage]:
-    """Messages in file order; a truncated file ends at its last complete record (`contents.truncated`)."""
-    out = contents if contents is not None else LogContents()
-    with open(path, "rb") as f:
-        with contextlib.suppress(Exception):
-            out.profile = NonSeekingReader(f).get_header().profile
-        f.seek(0)
-        reader = NonSeekingReader(f)  # one query per non-seeking reader
-        try:
-            for _schema, channel, message in reader.iter_messages(log_time_order=False):
-                yield LoggedMessage(channel.topic, message.log_time * 1e-9, json.loads(message.data))
-        except Exception as exc:  # any decoding error past the last good record means a cut file
-            out.truncated = True
-            out.error = f"{type(exc).__name__}: {exc}"
-    if not out.truncated:
-        # A complete file ends with the footer's magic; a file cut between chunks does not.
-        with contextlib.suppress(Exception), open(path, "rb") as f:
-            f.seek(-8, 2)
-            out.truncated = f.read(8) != b"\x89MCAP0\r\n"
-
-
-def read_log(path: str | Path) -> LogContents:
-    contents = LogContents()
-    contents.messages = list(iter_log(path, contents))
-    return contents

@@ -7,7 +7,9 @@ size, metadata, the scene builder). Why a process and not a thread: in a thread 
 records and the 3-D scene took the interpreter's lock from the control loop; the in-process simulator
 then ran 2.2x slower with a log than without. Here they run on another core.
 
-It reports `written flushed errors` on stdout after each cycle in which they changed. It ends at EOF on
+It reports `written flushed errors unwritten parts error` on stdout after each cycle in which they
+changed. With `rotate_bytes` a log is a series of files (log_read.py): past that size the current one
+is finished (each part a whole MCAP, with every schema and channel) and the next opened. It ends at EOF on
 stdin: the parent closed it at stop, or died; in both cases the file gets its summary and footer, so a
 log whose app was killed is complete up to the last record handed over. SIGINT and SIGTERM are ignored
 for that reason (a Ctrl-C in the terminal, systemd's stop signal to the whole unit). The file is made to
@@ -35,6 +37,7 @@ from mcap.writer import CompressionType, Writer
 
 from uamflight.osthread import name_this_thread
 from uamflight.telemetry.log_encode import encode
+from uamflight.telemetry.log_read import part_path
 from uamflight.telemetry.messages import RAW_TOPICS, TOPICS, Msg, StreamsSample, stream_messages
 
 if TYPE_CHECKING:
@@ -58,28 +61,40 @@ class WriterSetup:
     batch_wait_s: float
     metadata: dict[str, str] = field(default_factory=dict)
     scene: SceneBuilder | None = None
+    # A new part file (part_path) once the current one passes this size [bytes]; 0: one file. `path` is
+    # the first file's, which the parent opened; the writer opens the parts itself.
+    rotate_bytes: int = 0
+    path: str = ""
 
 
 class McapSink:
     """The MCAP file and its channels; `write` one record, `cycle` after each batch (or an idle wait)."""
 
     def __init__(self, f: IO[bytes], setup: WriterSetup) -> None:
-        self._f = f
+        self._setup = setup
         self._scene = setup.scene
         self.written = self.flushed = self.errors = 0
         self.unwritten = 0  # messages of the chunk that failed, then every record received after it
         self.error = ""  # why the file failed (a full disk: ENOSPC); the records are counted, not written
+        self.parts = 1  # files of this log: the first, then one more each time it passes rotate_bytes
         self._pending = 0  # written but not yet in a finished chunk
         # The open chunk is closed after this many cycles (each at most batch_wait_s): no clock read.
         self._close_after = max(1, math.ceil(setup.flush_interval_s / setup.batch_wait_s))
         self._cycles_open = 0
+        self._models: dict[str, type[Msg]] = {**TOPICS, **RAW_TOPICS}  # and raw topics met on the way
+        self._begin(f)
+
+    def _begin(self, f: IO[bytes]) -> None:
+        """A new file of this log: header, metadata (its part number), every schema and channel."""
+        self._f = f
         self._channels: dict[str, int] = {}
-        self._writer = Writer(f, chunk_size=setup.chunk_size_bytes, compression=CompressionType.ZSTD)
+        self._writer = Writer(f, chunk_size=self._setup.chunk_size_bytes, compression=CompressionType.ZSTD)
         try:
             self._writer.start(profile=PROFILE, library="uamflight")
-            if setup.metadata:
-                self._writer.add_metadata("uamflight", setup.metadata)
-            for topic, model in {**TOPICS, **RAW_TOPICS}.items():
+            meta = self._setup.metadata
+            if meta or self.parts > 1:
+                self._writer.add_metadata("uamflight", {**meta, "part": str(self.parts - 1)})
+            for topic, model in self._models.items():
                 self._channel(topic, model)
             if self._scene is not None:
                 self._scene_channels()
@@ -88,6 +103,22 @@ class McapSink:
             f.flush()
         except OSError as exc:
             self._fail(exc)
+
+    def _rotate(self) -> None:
+        """This file has passed rotate_bytes: finish it (summary and footer), go on in the next part."""
+        self._writer.finish()  # type: ignore[no-untyped-call]
+        self._f.flush()
+        self.flushed, self._pending = self.written, 0
+        with contextlib.suppress(OSError):
+            self._f.close()
+        nxt = part_path(self._setup.path, self.parts)
+        try:
+            f = open(nxt, "wb")  # noqa: SIM115 -- this sink owns it until the next part or finish()
+        except OSError as exc:
+            self._fail(exc)
+            return
+        self.parts += 1
+        self._begin(f)
 
     def _fail(self, exc: OSError) -> None:
         """The file cannot take more (a full disk, a quota, a file-size limit): stop writing, count.
@@ -104,6 +135,7 @@ class McapSink:
     def _channel(self, topic: str, model: type[Msg]) -> int:
         ch = self._channels.get(topic)
         if ch is None:
+            self._models.setdefault(topic, model)
             schema = json.dumps(model.model_json_schema()).encode()
             sid = self._writer.register_schema(name=model.__name__, encoding="jsonschema", data=schema)
             ch = self._writer.register_channel(topic=topic, message_encoding="json", schema_id=sid)
@@ -134,6 +166,9 @@ class McapSink:
             f.flush()
             self.flushed = self.written
             self._pending = 0
+            rotate = self._setup.rotate_bytes
+            if rotate and f.tell() >= rotate:
+                self._rotate()
 
     def _message(self, topic: str, msg: Any) -> None:
         channel = self._channels.get(topic)
@@ -189,10 +224,14 @@ class McapSink:
             self._fail(exc)
             return
         self.flushed = self.written
+        if self.parts > 1:  # a part this sink opened (the first is its caller's)
+            with contextlib.suppress(OSError):
+                self._f.close()
 
     def report(self) -> str:
-        """The line the parent reads: `written flushed errors unwritten error` (error `-`: none)."""
-        return f"{self.written} {self.flushed} {self.errors} {self.unwritten} {self.error or '-'}\n"
+        """The line the parent reads: `written flushed errors unwritten parts error` (error `-`: none)."""
+        counts = f"{self.written} {self.flushed} {self.errors} {self.unwritten} {self.parts}"
+        return f"{counts} {self.error or '-'}\n"
 
 
 def _read_exact(fd: int, n: int) -> bytes | None:
