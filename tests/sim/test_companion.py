@@ -239,3 +239,15 @@ async def test_the_sampler_reads_this_process() -> None:
     assert len(got) >= 2 and got == w.samples
     s = got[-1]
     assert s.rss_mb > 10.0 and s.fds > 3 and s.threads >= 1 and s.tasks >= 1
+
+
+def test_the_soak_world_outlives_the_soak() -> None:
+    """The first 2-hour soak: the world ended at its scenario's default 600 s of sim time, 10 minutes into
+    the hover, and took the servo port and the autopilot with it."""
+    from uamflight_sim.scenario import Scenario
+    from uamflight_sim.wire.soak import soak_sim_time_s
+
+    for minutes in (0.5, 6.0, 120.0, 240.0):
+        t = soak_sim_time_s(minutes)
+        assert t > minutes * 60.0 + 300.0  # the hover, plus a mission's take-off, probing and way home
+        assert Scenario.from_slope(20.6, 90.0, max_sim_time_s=t).max_sim_time_s == t  # within its bound

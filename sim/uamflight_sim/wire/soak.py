@@ -21,6 +21,13 @@ from pathlib import Path
 from uamflight_sim.wire.companion import Sample, Watch
 
 MAX_GROWTH_MB = 10.0
+#: sim time beyond the hover for the flight itself: take-off, probing, plan, the way home [s]
+FLIGHT_MARGIN_S = 900.0
+
+
+def soak_sim_time_s(minutes: float) -> float:
+    """The world's lifetime for a soak hovering `minutes` at the gate (it must outlive the mission)."""
+    return minutes * 60.0 + FLIGHT_MARGIN_S
 
 
 def verdict(samples: list[Sample], settle_s: float) -> dict[str, object]:
@@ -79,7 +86,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         log_dir.mkdir(parents=True, exist_ok=True)
         telemetry = TelemetryConfig(enabled=True, listen=(f"tcp/127.0.0.1:{free_tcp_port()}",))
         rep = run_wire(
-            scenario=Scenario.from_slope(20.6, 90.0),
+            # The world ends at its scenario's max_sim_time_s (600 s by default): the first 2-hour soak
+            # lost its world after 10 minutes, the app then saw its servo port and its autopilot gone.
+            scenario=Scenario.from_slope(20.6, 90.0, max_sim_time_s=soak_sim_time_s(args.minutes)),
             max_wall_s=args.minutes * 60.0 + 900.0,
             options=RunOptions(telemetry=telemetry, mcap_path=log_dir / "soak.mcap"),
             mission_overrides={"require_confirmation": True, "timeouts.confirmation_s": args.minutes * 60.0},
