@@ -39,6 +39,10 @@ probing:
 search:
   step_down_m: 0.1                    # seed: hover 0.1 m lower and probe again
   max_depth_m: 0.6
+  # One step lower, an arm's stroke that found nothing is free air but for its last part: the arm moves
+  # there at servo speed and strokes slowly from there (the seed strokes the whole way each time).
+  skip_free_air: true
+  free_air_margin_m: 0.06
 
 after_contact:
   climb_m: 0.4                        # seed: climb 0.4 m

@@ -293,6 +293,17 @@ class ProbingConfig(Strict):
 class SearchConfig(Strict):
     step_down_m: float = Field(default=0.1, gt=0.0, le=1.0, description="descend after an empty probe [m]")
     max_depth_m: float = Field(default=0.6, ge=0.0, le=10.0, description="give up below start - this [m]")
+    # An arm that stroked to its workspace end without a touch found free air all along it; one search
+    # step lower, all but the step's last part of the same stroke is free air too (a plane roof). The arm
+    # moves there at servo speed and strokes slowly only from there (the seed strokes the whole way).
+    skip_free_air: bool = Field(default=True, description="move fast through the stroke's known free air")
+    free_air_margin_m: float = Field(
+        default=0.06,
+        ge=0.0,
+        le=0.5,
+        description="slow stroke this much earlier than the free air ends [m]: the stroke's sideways "
+        "shift (0.02 m per 0.1 m step), the hover's position error, the end-effector's size",
+    )
 
 
 class AfterContactConfig(Strict):

@@ -36,6 +36,8 @@ from uamflight.reasons import Reason
 
 LATE_EVENT_WAIT_S = 0.3  # after the workspace end, a contact may still be on its way through the observer
 _LOWEST_CLEARANCE_M = 0.05  # a raised arm stays at least this high above the roof it touched
+# After the fast move through free air: the body's reaction to it dies out before the detector listens.
+FREE_AIR_SETTLE_S = 0.3
 
 
 def _add(a: Vec3, b: Vec3, k: float = 1.0) -> Vec3:
@@ -296,6 +298,8 @@ class Prober:
         tried: set[ArmSide] = set()  # arms whose stroke at this height found nothing
         clearance: dict[ArmSide, float] = {}
         depth_at_contact: dict[ArmSide, float] = {}
+        # Per arm, its last stroke without a touch: (search depth, how far along it it went [m]).
+        free_air: dict[ArmSide, tuple[float, float]] = {}
         shifted = False
         while len(self._record.result.contacts) < need:
             untried = [a for a in pending if a not in tried]
@@ -317,10 +321,16 @@ class Prober:
                 tried.clear()
                 continue
             arm = untried[0]
+            if arm in free_air:
+                await self._skip_free_air(arm, depth, *free_air[arm])
             rec = await self.stroke([arm])
             if rec is None:
+                start_b = self._cfg.probing.start_body_m[arm]
+                d = self._arms.probe_direction(arm)
+                end = self._arms.ee_body(arm)
+                free_air[arm] = (depth, sum((end[i] - start_b[i]) * d[i] for i in range(3)))
                 # The other arm may still reach the roof from here: the uphill side is higher.
-                await self._move_ee(arm, self._cfg.probing.start_body_m[arm], t.set_arms_s)
+                await self._move_ee(arm, start_b, t.set_arms_s)
                 tried.add(arm)
                 continue
             self._record.add_contact(rec)
@@ -347,6 +357,26 @@ class Prober:
                 tried.clear()
                 clearance.clear()
                 depth_at_contact.clear()
+                free_air.clear()  # another place: what was free air there says nothing here
+
+    async def _skip_free_air(self, arm: ArmSide, depth: float, depth_then: float, went_m: float) -> None:
+        """Move `arm` at servo speed through the part of its stroke known to be free air.
+
+        Its last stroke, `depth - depth_then` higher, went `went_m` along the probing direction d without
+        a touch. One step lower the same stroke's point at s is that stroke's point at s + step / d_z
+        (and 0.02 m aside per 0.1 m step), so for a plane roof s up to went_m - step / d_z is free air;
+        the slow stroke begins `free_air_margin_m` before that."""
+        search = self._cfg.search
+        d = self._arms.probe_direction(arm)
+        step = depth - depth_then
+        if not search.skip_free_air or step <= 0.0 or d[2] <= 0.1:
+            return
+        free_m = went_m - step / d[2] - search.free_air_margin_m
+        if free_m < 0.02:
+            return
+        start = self._cfg.probing.start_body_m[arm]
+        await self._move_ee(arm, _add(start, d, free_m), self._cfg.timeouts.set_arms_s)
+        await self._io.wait(FREE_AIR_SETTLE_S)
 
     async def _lift_all(self) -> None:
         """Both end-effectors back to their stroke start points (before moving sideways)."""
