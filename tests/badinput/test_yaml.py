@@ -97,6 +97,7 @@ NULLABLE = {
     ("scenario", "probe_start_ned_m"),
     ("mission", "landing.max_incline_ci95_deg"),
     ("mission", "probing.refine_to_ci95_deg"),
+    ("app", "log_rotate_mb"),  # null: one log file however long the flight
 }
 
 

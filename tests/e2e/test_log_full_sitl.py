@@ -24,6 +24,9 @@ def test_a_mission_logging_to_a_full_disk_lands_and_its_summary_says_so() -> Non
     assert [c["t_s"] for c in logged["contacts"]] == [c["t_s"] for c in bare["contacts"]]
     log = logged["flight_log"]
     assert log["complete"] is False and log["write_error"] == "ENOSPC"
-    assert log["messages_written"] == 0 and log["unwritten"] > 100_000 and log["writer_lost"] == 0
+    # Every record of the flight reached the writer and was counted, none written (the mission's length
+    # sets how many: 97k on the 20.6 deg roof since the search skips known free air, 147k before).
+    assert log["messages_written"] == 0 and log["writer_lost"] == 0 and log["dropped"] == 0
+    assert log["unwritten"] == log["records_queued"] > 50_000, log
     assert "flight_log" not in bare
     jsonschema.validate(logged, SCHEMA)
