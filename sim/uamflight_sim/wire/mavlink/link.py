@@ -25,12 +25,9 @@ thrust curve (THR_MDL_FAC 0): pwm = 1000 + 1000 u for u = actuator_motors 0..1.
 from __future__ import annotations
 
 import math
-import random
 import socket
 import struct
 import sys
-from collections import deque
-from dataclasses import dataclass, field
 from typing import Any
 
 from pymavlink.dialects.v20 import common as mav
@@ -52,6 +49,7 @@ from uamflight_sim.wire.mavlink.streams import (
     pwm_outputs_us,
     servo_output_raw,
 )
+from uamflight_sim.wire.mavlink.wire import LinkRecord, UdpOut
 
 SYSID, COMPID = 1, 1
 # MAV_RESULT (typed here: the generated dialect's constants are untyped)
@@ -80,63 +78,17 @@ _SAMPLE_STREAMS = (
 )
 
 
-class _UdpOut:
-    """pymavlink's `file`: datagrams to the companion's port (like PX4 SITL's onboard instance)."""
-
-    def __init__(self, sock: socket.socket, addr: tuple[str, int]) -> None:
-        self.sock, self.addr, self.up = sock, addr, True
-        self.sent = 0
-        # A flaky radio (the companion fault campaign): each datagram lost with this probability, each
-        # way; its own seeded generator, so the world's noise draws do not change with it.
-        self.loss_rate = 0.0
-        self.lost = 0
-        self._rng = random.Random(0x11A5)
-
-    def reseed(self, seed: int) -> None:
-        self._rng.seed(seed)
-
-    def drop(self) -> bool:
-        if self.loss_rate > 0.0 and self._rng.random() < self.loss_rate:
-            self.lost += 1
-            return True
-        return False
-
-    def write(self, buf: bytes) -> None:
-        if not self.up or self.drop():
-            return  # link cut or datagram lost: gone on the wire
-        try:
-            self.sock.sendto(buf, self.addr)
-            self.sent += 1
-        except OSError:
-            pass  # nobody listening yet (ECONNREFUSED on loopback): like a radio, keep going
-
-
 def _rx_parser() -> Any:
     p = mav.MAVLink(None)
     p.robust_parsing = True  # bad bytes come back as BAD_DATA messages instead of an exception
     return p
 
 
-@dataclass
-class LinkRecord:
-    """What arrived over the link, for tests (every COMMAND_LONG, setpoint counts and times)."""
-
-    commands: deque[tuple[float, int, tuple[float, ...]]] = field(default_factory=lambda: deque(maxlen=5000))
-    setpoints: int = 0
-    last_setpoint_s: float = -math.inf
-    received: int = 0
-    bad_data: int = 0  # garbage, bad CRC, truncated frames: dropped
-    intervals_us: dict[int, float] = field(default_factory=dict)
-    sent_count: dict[int, int] = field(default_factory=dict)
-    # Every offboard request: (time, MAV_RESULT, age of the last setpoint [s]) - why one was turned down.
-    offboard_requests: deque[tuple[float, int, float]] = field(default_factory=lambda: deque(maxlen=500))
-
-
 class Px4Link:
     def __init__(self, core: SimulatedSystem, sock: socket.socket, addr: tuple[str, int]) -> None:
         self.core = core
         self.ap = core.ap
-        self.out = _UdpOut(sock, addr)
+        self.out = UdpOut(sock, addr)
         self.mav = mav.MAVLink(self.out, srcSystem=SYSID, srcComponent=COMPID)
         self._rx = _rx_parser()
         self.rec = LinkRecord()
