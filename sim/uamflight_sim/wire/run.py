@@ -255,6 +255,8 @@ def run_wire(
         "bridge_max_lag_s": truth["status"]["max_lag_s"],
         "arm_force_commands": truth["status"]["arm_force_commands"],
         "datagrams_lost": truth["status"].get("datagrams_lost", 0),
+        # the world's servo thread: how promptly it answered (a silent bus is the servos' or the app's?)
+        "servo_bus": truth["status"].get("servo_bus"),
         # app clock - autopilot clock [s]: the flight log and telemetry are stamped on the app's clock
         "clock_offset_s": offset_s,
         "mission_end_app_s": end_app_s,

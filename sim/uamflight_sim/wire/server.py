@@ -280,6 +280,7 @@ class MavlinkBridge:
             "pos_ned_m": list(ap.pos),
             "slip_s": self.slip_s,
             "max_lag_s": self.max_lag_s,
+            "servo_bus": asdict(self.emu.timing) if self.emu is not None else None,
         }
 
     def truth(self) -> dict[str, Any]:

@@ -101,6 +101,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         "reason": s["reason"],
         "disarmed": s.get("disarmed"),
         "flight_log": s.get("flight_log"),
+        "wire": s.get("wire"),  # the link's counters and the world's servo-bus timing
         "verdict": verdict(samples, args.settle_min * 60.0),
         "samples": [asdict(x) for x in samples],
     }

@@ -241,3 +241,24 @@ async def test_the_same_servos_come_back_on_a_new_pty_after_stop_and_start(tmp_p
             assert (await bus.read(1, regs.GOAL_ADDRESS, 2)).params == bytes([0x34, 0x08])
     finally:
         emu.stop()
+
+
+async def test_the_emulator_times_its_own_thread(bus: FeetechBus, emulator: FeetechEmulator) -> None:
+    """Its timing tells a silent bus of the servos' side (their thread held up) from the driver's."""
+    await bus.ping(11)
+    t = emulator.timing
+    assert t.requests >= 1 and 0.0 < t.longest_turn_s < SCHEDULING_MARGIN_S
+    assert t.wakes_over_100ms == 0 or t.longest_wake_s > 0.1
+    # a reply delayed on purpose is not the thread's turn-around, nor a late wake-up
+    # (0.45 s: inside the bus's 0.5 s margin, and longer than any stall a loaded CI machine has shown)
+    emulator.faults(11).delay_s = 0.45
+    await bus.ping(11)
+    emulator.faults(11).delay_s = 0.0
+    assert t.longest_turn_s < 0.45 and t.longest_wake_s < 0.45
+    # the servos' lock held for 0.4 s: their thread cannot run, as when the world's main thread holds it
+    before = t.wakes_over_100ms
+    with emulator.lock:
+        await asyncio.sleep(0.6)
+    await bus.ping(11)
+    assert t.wakes_over_100ms >= before + 1 and t.longest_wake_s >= 0.5
+    assert t.longest_wake_end_s <= time.monotonic()

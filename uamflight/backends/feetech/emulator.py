@@ -46,6 +46,23 @@ _READ_ONLY = frozenset(range(0, 5)) | frozenset(range(56, 71))
 
 
 @dataclass
+class BusTiming:
+    """How promptly the emulator's thread ran (the world's side of a silent bus: was it the servos?).
+
+    `longest_wake_s` is the longest interval between two of its loop's wake-ups (an idle loop wakes every
+    20 ms; much more means the thread did not run: starved, or the lock held), `longest_turn_s` the
+    longest from a read to the end of its replies' writes, deliberate reply delays excluded; each with
+    the monotonic time it ended at (the same clock as the app's on one host)."""
+
+    longest_wake_s: float = 0.0
+    longest_wake_end_s: float = 0.0
+    longest_turn_s: float = 0.0
+    longest_turn_end_s: float = 0.0
+    wakes_over_100ms: int = 0
+    requests: int = 0
+
+
+@dataclass
 class ServoFaults:
     silent: bool = False
     corrupt_replies: int = 0  # the next N replies get a wrong checksum
@@ -157,6 +174,7 @@ class FeetechEmulator:
         self._stop = threading.Event()
         self._parser = codec.StreamParser()
         self._last_step = time.monotonic()
+        self.timing = BusTiming()
 
     # --- lifecycle ------------------------------------------------------------------------------------
 
@@ -236,12 +254,21 @@ class FeetechEmulator:
     # --- the bus side ---------------------------------------------------------------------------------
 
     def _run(self) -> None:
+        timing = self.timing
+        woke = time.monotonic()
         while not self._stop.is_set():
             try:
                 ready, _, _ = select.select([self._master], [], [], _IDLE_POLL_S)
                 data = os.read(self._master, 4096) if ready else b""
             except OSError:
                 return  # fd closed under us by stop()
+            t_read = time.monotonic()
+            gap = t_read - woke
+            woke = t_read
+            if gap > timing.longest_wake_s:
+                timing.longest_wake_s, timing.longest_wake_end_s = gap, t_read
+            if gap > 0.1:
+                timing.wakes_over_100ms += 1
             with self.lock:
                 # Wall time on purpose: this stands in for servos on a real bus (the bench, `servo emulate`,
                 # the wire-level world), which move in real time whatever clock the app runs on.
@@ -250,14 +277,23 @@ class FeetechEmulator:
                     s.step(now - self._last_step)
                 self._last_step = now
                 out = [self._execute(item) for item in self._parser.feed(data) if isinstance(item, Packet)]
+            delayed_s = 0.0
             for chunks in out:
                 for delay_s, chunk in chunks:
                     if delay_s > 0.0:
                         time.sleep(delay_s)
+                        delayed_s += delay_s
                     try:
                         os.write(self._master, chunk)
                     except OSError:
                         return
+            woke += delayed_s  # a deliberate delay is not the thread held up
+            if out:
+                timing.requests += len(out)
+                t_done = time.monotonic()
+                turn = t_done - t_read - delayed_s
+                if turn > timing.longest_turn_s:
+                    timing.longest_turn_s, timing.longest_turn_end_s = turn, t_done
 
     def _reply(self, s: VirtualServo, data: bytes = b"") -> tuple[float, bytes]:
         frame = bytearray(codec.status(s.servo_id, s.faults.error_bits, data))
