@@ -111,7 +111,9 @@ class MavlinkBridge:
     def start(self) -> str:
         """Open the servo pty and publish the resting state once; returns the pty path ('' without bus)."""
         if self.emu is not None:
-            self.pty = self.emu.start()
+            # Served from the world's own loop, not a thread: the physics loop holds the GIL most of the
+            # time and a thread beside it was starved for up to 0.84 s on a busy machine (emulator.py).
+            self.pty = self.emu.start(threaded=False)
         self._dispatch_step()  # step 0: present positions on the bus before the driver opens it
         return self.pty
 
@@ -153,11 +155,20 @@ class MavlinkBridge:
                 self._dispatch_step()
             self.link.periodic()
             self._receive()
+            due_s = self._pump_servos()
             self._run_calls()
             wait = t0 + (core.k + 1) * dt - time.perf_counter()
+            if due_s is not None:
+                wait = min(wait, due_s)
             if wait > 0:
-                select.select([self.sock], [], [], wait)
+                fds = [self.sock.fileno()]
+                if self.emu is not None and self.emu.fileno() >= 0:
+                    fds.append(self.emu.fileno())  # a servo request wakes the loop at once
+                select.select(fds, [], [], wait)
         self._run_calls()
+
+    def _pump_servos(self) -> float | None:
+        return self.emu.pump() if self.emu is not None else None
 
     def _dispatch_step(self) -> None:
         core, link = self.core, self.link
@@ -328,7 +339,7 @@ class MavlinkBridge:
         if self.emu is None:
             raise ValueError("no servo bus")
         if not self.pty:
-            self.pty = self.emu.start()
+            self.pty = self.emu.start(threaded=False)
         return self.pty
 
 

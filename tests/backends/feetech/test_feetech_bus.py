@@ -262,3 +262,41 @@ async def test_the_emulator_times_its_own_thread(bus: FeetechBus, emulator: Feet
     await bus.ping(11)
     assert t.wakes_over_100ms >= before + 1 and t.longest_wake_s >= 0.5
     assert t.longest_wake_end_s <= time.monotonic()
+
+
+async def test_an_unthreaded_emulator_is_served_from_its_callers_loop() -> None:
+    """`start(threaded=False)`: no thread; the owner's loop selects on `fileno()` and calls `pump()`
+    (the wire-level world does, from its physics loop); a reply delayed on purpose waits in its queue."""
+    import threading
+
+    emu = FeetechEmulator(SEED_IDS)
+    path = emu.start(threaded=False)
+    loop = asyncio.get_running_loop()
+    timer: asyncio.TimerHandle | None = None
+
+    def pump() -> None:
+        nonlocal timer
+        if timer is not None:
+            timer.cancel()
+            timer = None
+        due_s = emu.pump()
+        if due_s is not None:
+            timer = loop.call_later(due_s, pump)
+
+    loop.add_reader(emu.fileno(), pump)
+    try:
+        assert not any(t.name == "feetech-emulator" for t in threading.enumerate())
+        async with FeetechBus(path, retries=0, margin_s=0.5) as bus:
+            assert await bus.ping(11) == 0
+            goals = {i: codec.encode_goal(500 + i, 100) for i in SEED_IDS}
+            await bus.sync_write(regs.GOAL_ADDRESS, regs.GOAL_LENGTH, goals)
+            replies = await bus.sync_read(regs.GOAL_ADDRESS, regs.GOAL_LENGTH, SEED_IDS)
+            assert {i: r.params for i, r in replies.items()} == goals
+            emu.faults(2).delay_s = 0.15
+            t0 = time.monotonic()
+            assert await bus.ping(2) == 0
+            assert time.monotonic() - t0 >= 0.15
+    finally:
+        loop.remove_reader(emu.fileno())
+        emu.stop()
+    assert emu.timing.requests >= 4 and emu.fileno() == -1 and emu.pump() is None

@@ -12,7 +12,12 @@ Why a thread and not an asyncio task: tests and the CLI drive the emulator from 
 from event loops that come and go (one per pytest test); a thread that owns the master fd is
 independent of all of them, and select() releases the GIL so the driver's loop is not starved.
 The bench runs it in its own process (`python -m uamflight.backends.feetech.emulator`) to keep its
-cost out of the driver's CPU time.
+cost out of the driver's CPU time. A process with a busy thread of its own (the wire-level world, whose
+physics loop holds the GIL most of the time and lets go of it only for sub-millisecond waits) serves the
+bus from that thread instead: `start(threaded=False)`, `fileno()` in its select, `pump()` after it. A
+thread there was starved for up to 0.84 s at a time whenever the machine had other work (the GIL goes
+back to the thread that let go of it for a short wait before a woken waiter is scheduled, and that
+waiter then waits again): the soak's "servo bus silent" aborts.
 
 Fault injection per servo (`faults(id)`): silent, corrupt the next N replies' checksum, reply late,
 report error bits; bus-wide: echo every request (as some half-duplex adapters do), garbage before the
@@ -39,10 +44,11 @@ from typing import Self
 from uamflight.backends.feetech import codec
 from uamflight.backends.feetech import registers as regs
 from uamflight.backends.feetech.codec import BROADCAST_ID, Instruction, Packet
+from uamflight.backends.feetech.virtual_servo import MAX_SPEED_STEPS_S, ServoFaults, VirtualServo
 
-MAX_SPEED_STEPS_S = 3400.0  # what an STS reaches with Goal_Speed 0 ([LNX])
+__all__ = ["MAX_SPEED_STEPS_S", "BusTiming", "FeetechEmulator", "ServoFaults", "VirtualServo"]
+
 _IDLE_POLL_S = 0.02
-_READ_ONLY = frozenset(range(0, 5)) | frozenset(range(56, 71))
 
 
 @dataclass
@@ -50,7 +56,8 @@ class BusTiming:
     """How promptly the emulator's thread ran (the world's side of a silent bus: was it the servos?).
 
     `longest_wake_s` is the longest interval between two of its loop's wake-ups (an idle loop wakes every
-    20 ms; much more means the thread did not run: starved, or the lock held), `longest_turn_s` the
+    20 ms; much more means the thread did not run: starved, or the lock held), or between two `pump`
+    calls when unthreaded (the caller's loop did not come round), `longest_turn_s` the
     longest from a read to the end of its replies' writes, deliberate reply delays excluded; each with
     the monotonic time it ended at (the same clock as the app's on one host)."""
 
@@ -60,100 +67,6 @@ class BusTiming:
     longest_turn_end_s: float = 0.0
     wakes_over_100ms: int = 0
     requests: int = 0
-
-
-@dataclass
-class ServoFaults:
-    silent: bool = False
-    corrupt_replies: int = 0  # the next N replies get a wrong checksum
-    delay_s: float = 0.0  # extra delay before each reply
-    error_bits: int = 0  # reported in every status packet and in register 65
-
-
-class VirtualServo:
-    def __init__(self, servo_id: int, model_number: int = 777, firmware: tuple[int, int] = (3, 10)) -> None:
-        m = bytearray(256)
-        m[0], m[1] = firmware
-        m[3:5] = model_number.to_bytes(2, "little")
-        m[5] = servo_id
-        m[8] = 1  # reply to every instruction
-        m[11:13] = (4095).to_bytes(2, "little")
-        m[13], m[14], m[15] = 70, 140, 40
-        m[16:18] = (1000).to_bytes(2, "little")
-        m[48:50] = (1000).to_bytes(2, "little")
-        m[55] = 1  # locked
-        m[62], m[63] = 120, 30  # 12.0 V, 30 degC
-        self.mem = m
-        self.faults = ServoFaults()
-        self.external = False
-        self.position_steps = float(regs.CENTER_STEPS)
-        self.speed_steps_s = 0.0
-        self.load_permille = 0
-        self.current_counts = 0
-        self.eeprom_writes = 0  # writes below address 40 while Lock = 0 (what would persist)
-        self.pending_write: tuple[int, bytes] | None = None  # REG_WRITE buffer, applied by ACTION
-        self.eeprom = bytearray(m[: regs.EEPROM_END_ADDRESS])  # what survives a power cycle
-        self._store(self.mem)
-
-    @property
-    def servo_id(self) -> int:
-        return self.mem[5]
-
-    def goal(self) -> tuple[int, int]:
-        return (
-            codec.decode_register(regs.GOAL_POSITION, self.mem, regs.GOAL_POSITION.address),
-            codec.decode_register(regs.GOAL_SPEED, self.mem, regs.GOAL_SPEED.address),
-        )
-
-    def step(self, dt_s: float) -> None:
-        """The standalone model: approach the goal at the goal speed when torque is on."""
-        if self.external or dt_s <= 0.0:
-            return
-        if self.mem[40] == 0:
-            self.speed_steps_s = 0.0
-        else:
-            goal, speed = self.goal()
-            v = float(abs(speed)) or MAX_SPEED_STEPS_S
-            err = goal + self.homing_offset() - self.position_steps  # goals are in the reported frame
-            move = max(-v * dt_s, min(v * dt_s, err))
-            self.position_steps += move
-            self.speed_steps_s = move / dt_s
-            self.current_counts = int(abs(self.speed_steps_s) * 0.05)
-        self._store(self.mem)
-
-    def homing_offset(self) -> int:
-        return codec.decode_register(regs.HOMING_OFFSET, self.mem, regs.HOMING_OFFSET.address)
-
-    def power_cycle(self) -> None:
-        """EEPROM back to what persisted (the ID excepted: it keys the bus), SRAM to its power-on state."""
-        self.mem[6 : regs.EEPROM_END_ADDRESS] = self.eeprom[6:]
-        self.mem[40] = 0  # torque off
-        self.mem[48:50] = self.mem[16:18]  # Torque_Limit from Max_Torque
-        self.mem[55] = 1  # locked
-        self.pending_write = None
-        self._store(self.mem)
-
-    def _store(self, m: bytearray) -> None:
-        pos = max(-32767, min(32767, round(self.position_steps) - self.homing_offset()))
-        spd = max(-32767, min(32767, round(self.speed_steps_s)))
-        m[56:58] = codec.encode_register(regs.PRESENT_POSITION, pos)
-        m[58:60] = codec.encode_register(regs.PRESENT_SPEED, spd)
-        m[60:62] = codec.encode_register(regs.PRESENT_LOAD, max(-1023, min(1023, self.load_permille)))
-        m[65] = self.faults.error_bits
-        m[66] = 1 if abs(spd) > 0 else 0
-        m[69:71] = codec.encode_register(regs.PRESENT_CURRENT, max(-32767, min(32767, self.current_counts)))
-
-    def write(self, address: int, data: bytes) -> None:
-        for i, b in enumerate(data):
-            a = address + i
-            if a in _READ_ONLY or a > 255:
-                continue
-            if a < regs.EEPROM_END_ADDRESS and a != 5 and self.mem[55] == 0:
-                self.eeprom_writes += 1
-                self.eeprom[a] = b
-            if a != 5:  # the ID changes after the reply (see FeetechEmulator._execute)
-                self.mem[a] = b
-        self._store(self.mem)  # a new Homing_Offset shows in Present_Position at once
 
 
 class FeetechEmulator:
@@ -175,20 +88,74 @@ class FeetechEmulator:
         self._parser = codec.StreamParser()
         self._last_step = time.monotonic()
         self.timing = BusTiming()
+        self._due: deque[tuple[float, bytes]] = deque()  # unthreaded: (monotonic due time, bytes)
+        self._pumped = self._last_step
 
     # --- lifecycle ------------------------------------------------------------------------------------
 
-    def start(self) -> str:
-        """Open a new pty (again after `stop`: an adapter plugged back; the servos keep their memory)."""
+    def start(self, threaded: bool = True) -> str:
+        """Open a new pty (again after `stop`: an adapter plugged back; the servos keep their memory).
+
+        `threaded=False`: no thread; the caller selects on `fileno()` and calls `pump()`."""
         self._stop.clear()
         self._parser = codec.StreamParser()
         self._master, self._slave = os.openpty()
         tty.setraw(self._slave)  # no line discipline: 0x0D, 0x11, 0x13 must pass untouched
         tty.setraw(self._master)
         self.path = os.ttyname(self._slave)
-        self._thread = threading.Thread(target=self._run, name="feetech-emulator", daemon=True)
-        self._thread.start()
+        self._due.clear()
+        self._pumped = time.monotonic()
+        if threaded:
+            self._thread = threading.Thread(target=self._run, name="feetech-emulator", daemon=True)
+            self._thread.start()
+        else:
+            os.set_blocking(self._master, False)
         return self.path
+
+    def fileno(self) -> int:
+        """The bus side of the pty (-1 while unplugged)."""
+        return self._master
+
+    def pump(self) -> float | None:
+        """Unthreaded: answer what the driver sent since the last call, without blocking; the seconds
+        until a reply delayed on purpose is due (None: nothing waits)."""
+        if self._master < 0:
+            return None
+        now = time.monotonic()
+        self._note_wake(now - self._pumped, now)
+        self._pumped = now
+        try:
+            data = os.read(self._master, 4096)
+        except (BlockingIOError, InterruptedError):
+            data = b""
+        except OSError:
+            return None  # the driver's side closed: nothing to answer
+        if data:
+            at = now
+            served = self._serve(data)
+            for chunks in served:
+                for delay_s, chunk in chunks:
+                    at += delay_s
+                    self._due.append((at, chunk))
+            self.timing.requests += len(served)
+        while self._due and self._due[0][0] <= now:
+            _, chunk = self._due[0]
+            try:
+                n = os.write(self._master, chunk)
+            except BlockingIOError:
+                break  # the driver is not reading: the rest waits for the next pump
+            except OSError:
+                self._due.clear()
+                return None
+            if n < len(chunk):
+                self._due[0] = (now, chunk[n:])
+                break
+            self._due.popleft()
+        if data:
+            turn = time.monotonic() - now
+            if turn > self.timing.longest_turn_s:
+                self.timing.longest_turn_s, self.timing.longest_turn_end_s = turn, now + turn
+        return max(0.0, self._due[0][0] - now) if self._due else None
 
     def stop(self) -> None:
         self._stop.set()
@@ -263,20 +230,9 @@ class FeetechEmulator:
             except OSError:
                 return  # fd closed under us by stop()
             t_read = time.monotonic()
-            gap = t_read - woke
+            self._note_wake(t_read - woke, t_read)
             woke = t_read
-            if gap > timing.longest_wake_s:
-                timing.longest_wake_s, timing.longest_wake_end_s = gap, t_read
-            if gap > 0.1:
-                timing.wakes_over_100ms += 1
-            with self.lock:
-                # Wall time on purpose: this stands in for servos on a real bus (the bench, `servo emulate`,
-                # the wire-level world), which move in real time whatever clock the app runs on.
-                now = time.monotonic()
-                for s in self._servos.values():
-                    s.step(now - self._last_step)
-                self._last_step = now
-                out = [self._execute(item) for item in self._parser.feed(data) if isinstance(item, Packet)]
+            out = self._serve(data)
             delayed_s = 0.0
             for chunks in out:
                 for delay_s, chunk in chunks:
@@ -294,6 +250,24 @@ class FeetechEmulator:
                 turn = t_done - t_read - delayed_s
                 if turn > timing.longest_turn_s:
                     timing.longest_turn_s, timing.longest_turn_end_s = turn, t_done
+
+    def _note_wake(self, gap_s: float, now: float) -> None:
+        timing = self.timing
+        if gap_s > timing.longest_wake_s:
+            timing.longest_wake_s, timing.longest_wake_end_s = gap_s, now
+        if gap_s > 0.1:
+            timing.wakes_over_100ms += 1
+
+    def _serve(self, data: bytes) -> list[list[tuple[float, bytes]]]:
+        """The servos move on to now and answer the complete packets in `data`: per packet, its chunks."""
+        with self.lock:
+            # Wall time on purpose: this stands in for servos on a real bus (the bench, `servo emulate`,
+            # the wire-level world), which move in real time whatever clock the app runs on.
+            now = time.monotonic()
+            for s in self._servos.values():
+                s.step(now - self._last_step)
+            self._last_step = now
+            return [self._execute(item) for item in self._parser.feed(data) if isinstance(item, Packet)]
 
     def _reply(self, s: VirtualServo, data: bytes = b"") -> tuple[float, bytes]:
         frame = bytearray(codec.status(s.servo_id, s.faults.error_bits, data))
