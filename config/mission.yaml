@@ -50,6 +50,14 @@ after_contact:
   raised_q_rad:                       # arm up and to its side: clears a 45 deg roof on the uphill side
     right: [0.35, 0.0, 0.5]
     left: [-0.35, 0.0, -0.5]
+  # Not the seed's: the arm backs off 0.08 m along its stroke, and the vehicle climbs only as far as the
+  # swing to the raised pose needs to clear any roof up to 45 deg through the contact point by 0.05 m
+  # (plus the end-effector's radius): 0 to 0.14 m instead of 0.4 m, and no way back down when 0. The
+  # contact before the 3-D shift goes straight back along its stroke (the shift starts both arms there).
+  short_lift: true
+  retreat_m: 0.08
+  swing_max_incline_deg: 45.0
+  swing_margin_m: 0.05
 
 mode_3d:
   enabled: auto                       # a third contact when the roof is not heading-aligned

@@ -315,6 +315,25 @@ class AfterContactConfig(Strict):
         default={"right": (0.35, 0.0, 0.5), "left": (-0.35, 0.0, -0.5)},
         description="pose of a contacted arm while the other probes [rad]",
     )
+    # The seed climbed climb_m after every contact. Backed off along its stroke, the arm's swing to its
+    # raised pose often clears any roof through the contact point without a climb (model.swing).
+    short_lift: bool = Field(
+        default=True,
+        description="back off along the stroke and climb only as far as the swing needs (at most "
+        "climb_m); before the 3-D shift straight back to the stroke start. false: the seed's climb_m",
+    )
+    retreat_m: float = Field(
+        default=0.08, ge=0.0, le=0.3, description="back along the stroke before the swing [m]"
+    )
+    swing_max_incline_deg: float = Field(
+        default=45.0, gt=0.0, le=75.0, description="the steepest roof the swing keeps clear of [deg]"
+    )
+    swing_margin_m: float = Field(
+        default=0.05,
+        ge=0.0,
+        le=0.5,
+        description="the swing's clearance above that roof, besides the end-effector's radius [m]",
+    )
 
 
 DEFAULT_ABOVE_ROOF_M = 0.8

@@ -2,10 +2,10 @@
 
 A stroke advances one arm's end-effector along its probing direction with the detector armed; the
 first localized contact that the pressing arm confirms ends it. The contacted arm is lifted out of the
-way (climb, raise, return) and the other arm probes on. A stroke that reaches the workspace end without
-contact descends one search step and probes again, down to the configured depth. In 3-D mode a third
-contact is taken after shifting the vehicle along its body x axis, so the roof heading is measured, not
-assumed.
+way (`mission/lift.py`: back off, climb as far as its swing needs, raise) and the other arm probes on.
+A stroke that reaches the workspace end without contact descends one search step and probes again,
+down to the configured depth. In 3-D mode a third contact is taken after shifting the vehicle along its
+body x axis, so the roof heading is measured, not assumed.
 """
 
 from __future__ import annotations
@@ -17,6 +17,7 @@ import numpy as np
 from uamflight.config import ARM_SIDES, ArmSide, MissionConfig, VehicleConfig
 from uamflight.errors import MissionAborted
 from uamflight.mission.arm_motion import ArmMotion
+from uamflight.mission.lift import Lift
 from uamflight.mission.pipeline import DetectedContact, DetectedLoad, Pipeline, StrokeMarker
 from uamflight.mission.record import MissionRecord
 from uamflight.mission.refine import Refiner
@@ -65,6 +66,7 @@ class Prober:
     ) -> None:
         self._io, self._arms, self._pipeline, self._record = io, arms, pipeline, record
         self._vehicle, self._cfg = vehicle, cfg
+        self._lift = Lift(io, arms, vehicle, cfg)
 
     def contacts_needed(self) -> int:
         return 2 if self._cfg.mode_3d.enabled == "off" else 3
@@ -238,30 +240,6 @@ class Prober:
             )
         await self._arms.move_joints({side: q}, timeout_s)
 
-    async def _lift_clear(self, rec: ContactRecord, base: Vec3, yaw: float) -> float:
-        """Climb, raise the contacted arm, return to the probing location; return the raised clearance [m]."""
-        t = self._cfg.timeouts
-        ac = self._cfg.after_contact
-        tol = t.setpoint_tolerance_m
-        here = self._io.flight.state().pos_ned_m
-        await self._io.goto((here[0], here[1], here[2] - ac.climb_m), yaw, tol, t.probe_s)
-        # Straight up from the contact runs into the workspace's inner hole; the raised pose (arm up and
-        # to its side) is always reachable and clears the roof even on the uphill side of a steep roof.
-        q_up = self._cfg.after_contact.raised_q_rad[rec.arm]
-        other: ArmSide = "left" if rec.arm == "right" else "right"
-        other_q1 = self._arms.q_target(other)[0]
-        if abs(other_q1 - self._cfg.after_contact.raised_q_rad[other][0]) < 0.05:
-            # Both arms up would put the pivots closer than the ring gear allows; the probing pose (arm
-            # out to its side, end-effector near body level) still clears this arm's own contact.
-            q_up = self._cfg.probing.pose_q_rad[rec.arm]
-        await self._arms.move_joints({rec.arm: q_up}, t.set_arms_s)
-        raised_z = self._arms.ee_body(rec.arm)[2]
-        clearance = rec.p_e_body_m[2] - raised_z
-        if clearance < ac.raise_arm_m - 1e-3:
-            raise MissionAborted(Reason.RAISE_ARM_FAILED, f"{rec.arm} arm raised only {clearance:.2f} m")
-        await self._io.goto(base, yaw, tol, t.probe_s)
-        return clearance
-
     async def run(self) -> None:
         """Gather the contacts (2, or 3 in 3-D mode), then refine while the plane is unsure (`Refiner`)."""
         origin: Vec3 = self._io.guidance.goal
@@ -298,6 +276,8 @@ class Prober:
         tried: set[ArmSide] = set()  # arms whose stroke at this height found nothing
         clearance: dict[ArmSide, float] = {}
         depth_at_contact: dict[ArmSide, float] = {}
+        touched: dict[ArmSide, ContactRecord] = {}  # per arm, its contact (at this place)
+        parked: set[ArmSide] = set()  # touched arms back at their stroke start, not raised yet
         # Per arm, its last stroke without a touch: (search depth, how far along it it went [m]).
         free_air: dict[ArmSide, tuple[float, float]] = {}
         shifted = False
@@ -309,6 +289,16 @@ class Prober:
                 limit = search.max_depth_m
                 for s_, c in clearance.items():
                     limit = min(limit, depth_at_contact[s_] + c - _LOWEST_CLEARANCE_M)
+                raise_m = self._cfg.after_contact.raise_arm_m
+                low = [a for a in parked if depth_at_contact[a] + clearance[a] - raise_m
+                       < depth + search.step_down_m - 1e-9]  # fmt: skip
+                if low:
+                    # A parked arm would come closer than raise_arm_m to the roof it touched: raised now,
+                    # as the seed did at once.
+                    for a in low:
+                        parked.discard(a)
+                        clearance[a] = await self._lift.clear(touched[a], base, yaw)
+                    continue
                 if depth + search.step_down_m > limit + 1e-9:
                     if len(self._record.result.contacts) >= 2 and self._cfg.mode_3d.enabled == "auto":
                         return  # fall back to the paper's heading-aligned 2-point plane
@@ -329,15 +319,31 @@ class Prober:
                 d = self._arms.probe_direction(arm)
                 end = self._arms.ee_body(arm)
                 free_air[arm] = (depth, sum((end[i] - start_b[i]) * d[i] for i in range(3)))
-                # The other arm may still reach the roof from here: the uphill side is higher.
+                # The other arm may still reach the roof from here: the uphill side is higher. (Not parked
+                # where its stroke one step lower begins: tried, one such arm 6 cm above the explored line
+                # sat on a steep corrugated roof after the step down, another touched it in a gust.)
                 await self._move_ee(arm, start_b, t.set_arms_s)
                 tried.add(arm)
                 continue
             self._record.add_contact(rec)
             pending.remove(rec.arm)
-            clearance[rec.arm] = await self._lift_clear(rec, base, yaw)
+            done = len(self._record.result.contacts) >= need
             depth_at_contact[rec.arm] = depth
-            if len(self._record.result.contacts) >= need:
+            touched[rec.arm] = rec
+            if not done and self._cfg.after_contact.short_lift:
+                # Straight back along the stroke (free air) to its start: enough while the search stays
+                # within that height of the touch (raised when it must go lower, above); the 3-D shift
+                # next starts both arms there anyway.
+                start_b = self._cfg.probing.start_body_m[rec.arm]
+                await self._move_ee(rec.arm, start_b, t.set_arms_s)
+                clearance[rec.arm] = rec.p_e_body_m[2] - self._arms.ee_body(rec.arm)[2]
+                parked.add(rec.arm)
+            if rec.arm not in parked or (
+                pending and clearance[rec.arm] < self._cfg.after_contact.raise_arm_m - 1e-3
+            ):
+                parked.discard(rec.arm)
+                clearance[rec.arm] = await self._lift.clear(rec, base, yaw)
+            if done:
                 break
             if not pending and not shifted:
                 # 3-D mode: move along the body x axis and probe again with the arm that touched first
@@ -357,6 +363,8 @@ class Prober:
                 tried.clear()
                 clearance.clear()
                 depth_at_contact.clear()
+                touched.clear()
+                parked.clear()
                 free_air.clear()  # another place: what was free air there says nothing here
 
     async def _skip_free_air(self, arm: ArmSide, depth: float, depth_then: float, went_m: float) -> None:
