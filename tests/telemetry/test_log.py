@@ -265,3 +265,48 @@ def test_the_writer_finishes_the_file_when_its_reports_have_no_reader(tmp_path: 
     log.stop(timeout_s=20.0)
     xs, truncated = _gyro_xs(path)
     assert not truncated and xs == [float(k) for k in range(5_000)]
+
+
+def test_a_writer_slow_to_finish_is_left_to_finish_and_the_log_not_called_whole(tmp_path: Path) -> None:
+    """A soak on a loaded machine: the writer, given 5 s to finish an 80 MB log, was killed, the file left
+    without its end, and the summary said "complete". Now stop() waits `finish_s`, then leaves the
+    writer to finish on its own, and says the log is not known whole (ETIMEDOUT); the file then is."""
+    path = tmp_path / "slow.mcap"
+    log = FlightLog(path)
+    log.start()
+    for k in range(3000):
+        log.write_gyro(k * 0.004, (0.1, 0.2, 0.3))
+    assert log._proc is not None
+    pid = log._proc.pid
+    os.kill(pid, signal.SIGSTOP)  # busy elsewhere: it finishes nothing until it runs again
+    try:
+        log.stop(finish_s=0.5)
+        s = log.stats.summary()
+        assert s["complete"] is False and s["write_error"] == "ETIMEDOUT"
+    finally:
+        os.kill(pid, signal.SIGCONT)
+    deadline = time.monotonic() + 30.0
+    while time.monotonic() < deadline:
+        try:
+            os.kill(pid, 0)
+            with open(f"/proc/{pid}/stat") as f:
+                if f.read().split(")")[1].split()[0] == "Z":
+                    break
+        except (ProcessLookupError, FileNotFoundError):
+            break
+        time.sleep(0.05)
+    got = read_log(path)
+    assert not got.truncated and len(got.topic("raw/gyro")) == 3000
+
+
+def test_a_writer_that_died_before_finishing_is_counted(tmp_path: Path) -> None:
+    path = tmp_path / "died.mcap"
+    log = FlightLog(path)
+    log.start()
+    for k in range(200):
+        log.write_gyro(k * 0.004, (0.1, 0.2, 0.3))
+    assert log._proc is not None
+    os.kill(log._proc.pid, signal.SIGKILL)
+    log.stop()
+    s = log.stats.summary()
+    assert s["complete"] is False and s["write_error"] == "WRITER_DIED"

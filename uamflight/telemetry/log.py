@@ -58,6 +58,9 @@ Record = (
     | StreamsSample
     | tuple[GyroSample, VehicleState]
 )
+# How long stop() waits for the writer to finish the file (the last chunk, the summary and footer: seconds
+# for a long log on a busy machine); systemd gives the whole service 120 s to stop (TimeoutStopSec).
+FINISH_WAIT_S = 30.0
 _PIPE_BYTES = 1 << 20  # asked of the kernel for the pipe (Linux's default ceiling); 64 KiB if refused
 _F_SETPIPE_SZ = 1031
 
@@ -198,9 +201,11 @@ class FlightLog:
         self._queue_frame(self._setup, 0)
         self._pump()
 
-    def stop(self, timeout_s: float = 5.0) -> None:
-        """Hand over everything queued; wait for the writer to finish the file (it is given up on, and
-        killed, when it takes nothing or does not end for `timeout_s`)."""
+    def stop(self, timeout_s: float = 5.0, finish_s: float = FINISH_WAIT_S) -> None:
+        """Hand over everything queued (given up on when the writer takes nothing for `timeout_s`); wait
+        up to `finish_s` for it to finish the file. One that takes longer is not killed: it finishes on
+        its own (its own session: a log outlives its app), but this log is not called whole
+        (`write_error` ETIMEDOUT); one that ended before finishing it is WRITER_DIED."""
         proc = self._proc
         if proc is None:
             return
@@ -219,21 +224,28 @@ class FlightLog:
         assert proc.stdin is not None
         with contextlib.suppress(OSError):
             proc.stdin.close()  # EOF: the writer finishes the file
+        st = self._stats
         try:
-            proc.wait(timeout_s)
+            proc.wait(finish_s)
         except subprocess.TimeoutExpired:
-            logger.error("flight log: the writer did not finish %s in %.0f s; killed", self.path, timeout_s)  # noqa: TRY400
-            proc.kill()
-            proc.wait()
+            # Killing it would leave the file without its end (found by a soak on a loaded machine: an
+            # 80 MB log, the writer killed after 5 s, the summary still saying "complete").
+            logger.error(  # noqa: TRY400
+                "flight log: the writer has not finished %s in %.0f s; it goes on alone", self.path, finish_s
+            )
+            st.write_error = st.write_error or "ETIMEDOUT"
         for _ in range(1000):  # the writer has exited: its reports end at EOF
-            if self._report_fd < 0:
+            if self._report_fd < 0 or proc.returncode is None:
                 break
             self._read_reports()
         if proc.stdout is not None:
             proc.stdout.close()
         self._report_fd = -1
-        if proc.returncode != 0:
+        if proc.returncode not in (0, None):
             logger.error("flight log: the writer of %s ended with status %s", self.path, proc.returncode)
+            # What it had not flushed is not in the file, nor its summary and footer.
+            st.unwritten += max(0, st.written - st.flushed)
+            st.write_error = st.write_error or "WRITER_DIED"
         self._proc = None
 
     def __enter__(self) -> FlightLog:
