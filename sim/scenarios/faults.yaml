@@ -135,11 +135,11 @@ sets:
     expect: {outcome: landed, reason: "", on_ground: true, max_abs_incline_error_deg: 3.0, action: continue}
 
   - name: false-contact-inactive
-    # 5 s after the first touch the other arm strokes (3.3-7.0 s after it in these runs, with the short lift
-    # after a contact; 15 s was inside that stroke when the arm climbed 0.4 m after each contact).
-    description: "a +1 N m roll impulse (0.15 s) 5 s after the first touch: it points at the idle arm"
+    # 7 s after the first touch the other arm strokes (from 5.2-5.6 s to 8.7-9.2 s after it in these runs,
+    # with the short lift after a contact; 15 s was inside that stroke when the arm climbed 0.4 m first).
+    description: "a +1 N m roll impulse (0.15 s) 7 s after the first touch: it points at the idle arm"
     base: {roof: {incline_deg: 20.6, heading_deg: 90.0, center_ned_m: [2.0, 0.0, -0.8]},
-           faults: {false_contact: {after_first_contact_s: 5.0, torque_body_nm: [1.0, 0.0, 0.0], duration_s: 0.15}}}
+           faults: {false_contact: {after_first_contact_s: 7.0, torque_body_nm: [1.0, 0.0, 0.0], duration_s: 0.15}}}
     runs: 16
     seed: 18000
     random: *mismatch
@@ -148,9 +148,9 @@ sets:
   - name: false-contact-active
     # Localized to the probing arm; the contact confirmation (probing.confirm_s) rejects it: its residual
     # decays while the arm presses on ("unconfirmed"), and the stroke goes on probing.
-    description: "a -1 N m roll impulse 5 s after the first touch, while the other arm strokes: it points at the probing arm"
+    description: "a -1 N m roll impulse 7 s after the first touch, while the other arm strokes: it points at the probing arm"
     base: {roof: {incline_deg: 20.6, heading_deg: 90.0, center_ned_m: [2.0, 0.0, -0.8]},
-           faults: {false_contact: {after_first_contact_s: 5.0, torque_body_nm: [-1.0, 0.0, 0.0], duration_s: 0.15}}}
+           faults: {false_contact: {after_first_contact_s: 7.0, torque_body_nm: [-1.0, 0.0, 0.0], duration_s: 0.15}}}
     runs: 16
     seed: 19000
     random: *mismatch
