@@ -26,6 +26,12 @@ def add_parser(sub: Any) -> None:
     p.add_argument("--json", action="store_true", help="print one JSON object instead of a table")
     p.add_argument("--quick", action="store_true", help="shorter run (less precise)")
     p.add_argument("--scenario", help="sim: fly the cases with this scenario's hardware and roof profile")
+    p.add_argument(
+        "--link",
+        choices=("udp", "serial"),
+        default="udp",
+        help="app: the autopilot link, the world's UDP or a serial line (a pty relay, as TELEM2 on a UART)",
+    )
     p.set_defaults(func=run)
 
 

@@ -26,6 +26,15 @@ def udpin_address(url: str) -> tuple[str, int] | None:
     return m.group(1), int(m.group(2))
 
 
+def serial_address(url: str) -> tuple[str, int] | None:
+    """(device, baud) of a MAVSDK `serial://DEVICE:BAUD` url (`serial:///dev/ttyAMA0:921600`); None for any
+    other kind."""
+    m = re.fullmatch(r"serial://(/[^:]+):(\d{3,8})", url)
+    if m is None:
+        return None
+    return m.group(1), int(m.group(2))
+
+
 class MavsdkFlightConfig(Strict):
     """PX4 over MAVSDK 4.x."""
 
@@ -42,9 +51,10 @@ class MavsdkFlightConfig(Strict):
     sample_path: Literal["auto", "direct", "mavsdk"] = Field(
         default="auto",
         description="how HIGHRES_IMU and ACTUATOR_OUTPUT_STATUS reach the observer: `direct`, decoded by the"
-        " app, which owns the UDP link and forwards the rest to MAVSDK (backends/mavsdk/splitter.py; a"
-        " udpin:// url only; 0.66-0.82x the app's CPU, docs/cost.md); `mavsdk`, through MAVSDK's"
-        " callbacks (any url, serial included); `auto`, direct on a udpin:// url, else mavsdk",
+        " app, which owns the link and forwards the rest to MAVSDK (a udpin:// url: backends/mavsdk/"
+        "splitter.py, 0.66-0.82x the app's CPU, docs/cost.md; a serial:// url: serial_link.py, frames"
+        " checked by their CRC); `mavsdk`, through MAVSDK's callbacks (any url); `auto`, direct on a"
+        " udpin:// or serial:// url, else mavsdk",
     )
     stop_streams: tuple[str, ...] = Field(
         default=tuple(UNUSED_ONBOARD_STREAMS),
@@ -56,16 +66,19 @@ class MavsdkFlightConfig(Strict):
     @property
     def direct_samples(self) -> bool:
         """Whether the app decodes the samples itself (sample_path direct, or auto on a udpin url)."""
-        return self.sample_path == "direct" or (
-            self.sample_path == "auto" and udpin_address(self.url) is not None
-        )
+        ownable = udpin_address(self.url) is not None or serial_address(self.url) is not None
+        return self.sample_path == "direct" or (self.sample_path == "auto" and ownable)
 
     @model_validator(mode="after")
     def _direct_needs_udpin(self) -> MavsdkFlightConfig:
-        if self.sample_path == "direct" and udpin_address(self.url) is None:
+        if (
+            self.sample_path == "direct"
+            and udpin_address(self.url) is None
+            and serial_address(self.url) is None
+        ):
             raise ValueError(
-                f"sample_path direct needs a udpin://HOST:PORT url (got {self.url!r}); for a serial or"
-                " TCP link set sample_path: mavsdk"
+                f"sample_path direct needs a udpin://HOST:PORT or serial://DEVICE:BAUD url (got"
+                f" {self.url!r}); for a TCP link set sample_path: mavsdk"
             )
         return self
 

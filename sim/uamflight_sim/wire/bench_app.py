@@ -24,6 +24,8 @@ the samples through MAVSDK's callbacks (`flight.sample_path: mavsdk`) instead of
 `reference_loop_s` is this host's pure-Python speed (a 10-million-iteration `for` loop with an addition;
 about 2.5 s where the issue's "before" figure was measured), so that hosts can be compared.
 `--quick` stops each flight with SIGTERM 40 s after its start (it flies home): the same split, less precise.
+`--link serial` flies all three over a serial line (a pty relay in its own process, uamflight_sim.wire.
+serial_relay, standing for TELEM2 on a UART): `direct` is then serial_link.py's framer.
 The world itself runs in another process and is not counted. Nothing here is an assertion: exit 0
 when both flights ended with exit code 0.
 """
@@ -129,10 +131,24 @@ def _gap_on_host_stall(gyro: dict[str, int] | None, host: dict[str, Any] | None)
     return any(0.0 <= end_s - t_s <= HOST_STALL_MATCH_S for t_s, _ms in host["worst"])
 
 
-def fly_once(directory: Path, *, full: bool, quick: bool, sample_path: str = "direct") -> dict[str, Any]:
+def _start_relay(port: int) -> tuple[subprocess.Popen[str], str]:
+    """The serial relay in its own process (its cost not the app's); its pty."""
+    relay = subprocess.Popen(
+        [sys.executable, "-m", "uamflight_sim.wire.serial_relay", "--port", str(port)],
+        stdout=subprocess.PIPE,
+        text=True,
+    )
+    assert relay.stdout is not None
+    return relay, str(json.loads(relay.stdout.readline())["pty"])
+
+
+def fly_once(
+    directory: Path, *, full: bool, quick: bool, sample_path: str = "direct", link: str = "udp"
+) -> dict[str, Any]:
     """One mission of `uamflight run` against a fresh world; its cost and the world's verdict."""
     directory.mkdir(parents=True, exist_ok=True)
     world = start_served_world(directory)
+    relay: subprocess.Popen[str] | None = None
     proc: subprocess.Popen[bytes] | None = None
     meter = subprocess.Popen(
         [sys.executable, "-m", "uamflight_sim.wire.hiccup"], stdout=subprocess.PIPE, text=True
@@ -140,9 +156,11 @@ def fly_once(directory: Path, *, full: bool, quick: bool, sample_path: str = "di
     host = None
     try:
         logs = directory / "logs" if full else None
-        config = wire_app_config(
-            directory, world, log_dir=logs, telemetry=full, flight={"sample_path": sample_path}
-        )
+        flight: dict[str, object] = {"sample_path": sample_path}
+        if link == "serial":
+            relay, pty = _start_relay(world.port)
+            flight["url"] = f"serial://{pty}:921600"
+        config = wire_app_config(directory, world, log_dir=logs, telemetry=full, flight=flight)
         log_path = directory / "app.log"  # a file, not a pipe: nobody reads a pipe while it flies
         t0 = time.monotonic()
         with log_path.open("w") as app_log:
@@ -177,6 +195,13 @@ def fly_once(directory: Path, *, full: bool, quick: bool, sample_path: str = "di
         if proc is not None and proc.returncode is None:  # interrupted while it flew: not left behind
             proc.kill()
             proc.wait()
+        if relay is not None:
+            relay.send_signal(signal.SIGTERM)
+            try:
+                relay.communicate(timeout=10.0)
+            except subprocess.TimeoutExpired:
+                relay.kill()
+                relay.communicate()
         world.kill()
     cpu = usage.ru_utime + usage.ru_stime
     gyro = _gyro_path(err)
@@ -186,6 +211,7 @@ def fly_once(directory: Path, *, full: bool, quick: bool, sample_path: str = "di
     return {
         "log_and_telemetry": full,
         "sample_path": sample_path,
+        "link": link,
         "exit_code": proc.returncode,
         "landed": bool(truth["final"]["resting_on_roof"]),
         "stopped_by_bench": stopped,
@@ -205,14 +231,18 @@ def fly_once(directory: Path, *, full: bool, quick: bool, sample_path: str = "di
 
 def run_bench(args: argparse.Namespace) -> int:
     quick = bool(getattr(args, "quick", False))
+    link = str(getattr(args, "link", "udp"))
     ref = reference_loop_s()
     with tempfile.TemporaryDirectory(prefix="uamflight-bench-app-") as tmp:
-        bare = fly_once(Path(tmp) / "bare", full=False, quick=quick)
-        full = fly_once(Path(tmp) / "full", full=True, quick=quick)
-        via_mavsdk = fly_once(Path(tmp) / "bare-mavsdk", full=False, quick=quick, sample_path="mavsdk")
+        bare = fly_once(Path(tmp) / "bare", full=False, quick=quick, link=link)
+        full = fly_once(Path(tmp) / "full", full=True, quick=quick, link=link)
+        via_mavsdk = fly_once(
+            Path(tmp) / "bare-mavsdk", full=False, quick=quick, sample_path="mavsdk", link=link
+        )
     out = {
         "reference_loop_s": ref,
         "quick": quick,
+        "link": link,
         "cpu_fraction": full["cpu_fraction"],
         "cpu_fraction_bare": bare["cpu_fraction"],
         "log_telemetry_cpu_ratio": full["cpu_fraction"] / bare["cpu_fraction"],

@@ -81,8 +81,8 @@ def wire_app_config(
     """config/sitl-wire.yaml as shipped, on `world`'s port and link, a free Zenoh port, `log_dir` (None:
     no flight log), `flight` over its flight section, written into `directory`."""
     data = yaml.safe_load((CONFIG_DIR / "sitl-wire.yaml").read_text())
+    data["flight"]["url"] = f"udpin://127.0.0.1:{world.port}"  # unless `flight` names another (a relay's)
     data["flight"].update(flight or {})
-    data["flight"]["url"] = f"udpin://127.0.0.1:{world.port}"
     data["arms"]["port"] = str(world.link)
     data["telemetry"]["enabled"] = telemetry
     data["telemetry"]["listen"] = [f"tcp/127.0.0.1:{free_tcp_port()}"]

@@ -18,6 +18,7 @@ from uamflight.clock import RealClock
 from uamflight.config import VehicleConfig
 from uamflight.config.app import MavsdkFlightConfig
 from uamflight_sim.wire.process import BridgeProcess, free_udp_port
+from uamflight_sim.wire.serial_relay import SerialRelay
 
 COMMAND_TIMEOUT_S = 2.0
 
@@ -50,13 +51,19 @@ async def bridge() -> AsyncIterator[BridgeProcess]:
 async def flight(
     bridge: BridgeProcess, vehicle: VehicleConfig, request: pytest.FixtureRequest
 ) -> AsyncIterator[MavsdkFlight]:
+    path = getattr(request, "param", "auto")  # indirect parametrization picks the path
+    relay = SerialRelay(bridge.port) if path == "serial" else None  # the direct path on a serial line
+    url = f"udpin://127.0.0.1:{bridge.port}" if relay is None else f"serial://{relay.start()}:921600"
     cfg = MavsdkFlightConfig(
-        url=f"udpin://127.0.0.1:{bridge.port}",
+        url=url,
         command_timeout_s=COMMAND_TIMEOUT_S,
         connect_timeout_s=20.0,
-        sample_path=getattr(request, "param", "auto"),  # indirect parametrization picks the path
+        sample_path="auto" if relay is not None else path,
     )
-    async with MavsdkFlight(cfg, vehicle, RealClock()) as f:
+    async with contextlib.AsyncExitStack() as stack:
+        if relay is not None:
+            stack.callback(relay.stop)
+        f = await stack.enter_async_context(MavsdkFlight(cfg, vehicle, RealClock()))
         task = asyncio.create_task(f.run(), name="mavsdk.run")
         try:
             await f.connect()

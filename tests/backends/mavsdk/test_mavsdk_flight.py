@@ -79,7 +79,7 @@ async def airborne(flight: MavsdkFlight) -> tuple[float, float, float]:
     return home
 
 
-@pytest.mark.parametrize("flight", ["auto", "mavsdk"], indirect=True)
+@pytest.mark.parametrize("flight", ["auto", "mavsdk", "serial"], indirect=True)
 async def test_connect_health_and_sample_rates(flight: MavsdkFlight, bridge: BridgeProcess) -> None:
     st = flight.state()
     assert st.healthy and st.landed and not st.armed and st.mode == "disarmed"
@@ -100,7 +100,8 @@ async def test_connect_health_and_sample_rates(flight: MavsdkFlight, bridge: Bri
         t.cancel()
     gyro_hz = (len(gyro) - 1) / (gyro[-1] - gyro[0])
     motor_hz = (len(motors) - 1) / (motors[-1][0] - motors[0][0])
-    print(f"received through MAVSDK: body rates {gyro_hz:.1f} Hz, motor commands {motor_hz:.1f} Hz")
+    age_s = asyncio.get_running_loop().time() - gyro[-1]
+    print(f"received: body rates {gyro_hz:.1f} Hz, motor commands {motor_hz:.1f} Hz, last {age_s:.4f} s old")
     assert gyro_hz == pytest.approx(flight.cfg.imu_rate_hz, rel=0.05)
     assert motor_hz == pytest.approx(flight.cfg.motor_rate_hz, rel=0.05)
     assert all(b > a for a, b in itertools.pairwise(gyro))  # every sample, in order
@@ -123,6 +124,9 @@ async def test_connect_health_and_sample_rates(flight: MavsdkFlight, bridge: Bri
             splitter is not None and splitter.stats.imu >= len(gyro) and splitter.stats.motors >= len(motors)
         )
         assert splitter.stats.forwarded_to_mavsdk > 0 and splitter.stats.forwarded_to_autopilot > 0
+        if flight.cfg.url.startswith("serial://"):  # the frames came out of a byte stream, all good
+            framer = splitter.framer  # type: ignore[attr-defined]
+            assert framer.stats.frames > len(gyro) and framer.stats.crc_errors == 0
     else:
         assert splitter is None
 
@@ -297,7 +301,7 @@ async def test_close_while_a_call_is_inside_mavsdk_frees_the_instance_after_it(
         flight.close()
 
 
-@pytest.mark.parametrize("flight", ["auto", "mavsdk"], indirect=True)
+@pytest.mark.parametrize("flight", ["auto", "mavsdk", "serial"], indirect=True)
 async def test_an_autopilot_reboot_starts_the_sample_clock_over_and_asks_the_rates_again(
     flight: MavsdkFlight, bridge: BridgeProcess
 ) -> None:

@@ -18,8 +18,9 @@ own stream. Never `Action.arm_force()`: in MAVSDK 4.1 it sends the kill command 
 
 Samples. Body rates: HIGHRES_IMU at `imu_rate_hz`; motor commands: ACTUATOR_OUTPUT_STATUS at
 `motor_rate_hz` (one SET_MESSAGE_INTERVAL), normalized by `MotorMapping`. With `sample_path` direct
-(auto on a udpin:// url) the app owns the UDP link and decodes both itself (splitter.py), MAVSDK gets
-every other frame; with `mavsdk` they come through `Telemetry.subscribe_imu` and MavlinkDirect (which
+(auto on a udpin:// or serial:// url) the app owns the link and decodes both itself (splitter.py, on a
+serial line serial_link.py), MAVSDK gets every other frame; with `mavsdk` they come through
+`Telemetry.subscribe_imu` and MavlinkDirect (which
 keeps time_usec). Every other stream comes through MAVSDK's sync callbacks into one inbox (inbox.py).
 Both time_usec map onto the app Clock through one `AutopilotTime`. PX4's onboard streams that nothing
 reads are stopped after connecting (`stop_streams`). Commands wait for the ACK under
@@ -44,6 +45,7 @@ from mavsdk.asyncio import ComponentType, Configuration, Mavsdk, MavsdkConnectio
 from mavsdk.asyncio.plugins.action import ActionAsync
 from mavsdk.asyncio.plugins.mavlink_direct import MavlinkDirectAsync, MavlinkDirectError, MavlinkMessage
 from mavsdk.asyncio.plugins.telemetry import TelemetryAsync
+from serial import SerialException
 
 from uamflight.backends.mavsdk.commands import command_long, with_retries
 from uamflight.backends.mavsdk.conversions import (
@@ -55,10 +57,11 @@ from uamflight.backends.mavsdk.conversions import (
 from uamflight.backends.mavsdk.executor import DaemonExecutor, install_on_running_loop
 from uamflight.backends.mavsdk.inbox import Inbox
 from uamflight.backends.mavsdk.release import release
-from uamflight.backends.mavsdk.splitter import SampleSplitter
+from uamflight.backends.mavsdk.serial_link import sample_link
+from uamflight.backends.mavsdk.splitter import SampleLink
 from uamflight.backends.mavsdk.telemetry import READY_NEEDS, Rates, Stats, TelemetryStore, route_mavsdk_log
 from uamflight.backends.px4_modes import PX4_MAIN_OFFBOARD
-from uamflight.config.app import MavsdkFlightConfig, udpin_address
+from uamflight.config.app import MavsdkFlightConfig
 from uamflight.config.px4_streams import UNUSED_ONBOARD_STREAMS
 from uamflight.config.vehicle import VehicleConfig
 from uamflight.errors import FlightError
@@ -103,7 +106,7 @@ class MavsdkFlight(TelemetryStore):
         self._motors: FanOut[MotorSample] = FanOut()
         self._mavsdk: Mavsdk | None = None
         self._executor: DaemonExecutor | None = None
-        self._splitter: SampleSplitter | None = None
+        self._splitter: SampleLink | None = None
         self._system: Any = None  # the autopilot's mavsdk System once run() found it (preflight reads it)
         self._tel: TelemetryAsync | None = None
         self._action: ActionAsync | None = None
@@ -129,12 +132,12 @@ class MavsdkFlight(TelemetryStore):
         # MAVSDK calls that never return must not hang the loop's shutdown, nor be freed under (close()).
         self._executor = install_on_running_loop()
         url = self.cfg.url
-        address = udpin_address(url) if self.cfg.direct_samples else None
-        if address is not None:
-            self._splitter = SampleSplitter(*address, self._on_gyro_fields, self._on_motor_fields)
+        link = sample_link(url, self._on_gyro_fields, self._on_motor_fields)
+        if link is not None and self.cfg.direct_samples:
+            self._splitter = link
             try:
-                url = self._splitter.open(asyncio.get_running_loop())
-            except OSError as exc:
+                url = link.open(asyncio.get_running_loop())
+            except (OSError, SerialException, ValueError) as exc:
                 self._splitter = None
                 raise FlightError(f"cannot open the autopilot link {self.cfg.url}: {exc}") from exc
         self._mavsdk = Mavsdk(cfg)

@@ -22,6 +22,7 @@ import socket
 import struct
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
+from typing import Protocol
 
 STX_V2, STX_V1 = 0xFD, 0xFE
 MSG_HIGHRES_IMU, MSG_ACTUATOR_OUTPUT_STATUS = 105, 375
@@ -35,6 +36,17 @@ MAX_DATAGRAM = 65_535
 
 GyroHandler = Callable[[int, float, float, float], None]  # time_usec, x (forward), y (right), z (down)
 MotorHandler = Callable[[int, int, tuple[float, ...]], None]  # time_usec, active, actuator[32]
+
+
+class SampleLink(Protocol):
+    """A link the app owns for the direct sample path: this UDP one, or serial_link's."""
+
+    stats: SplitterStats
+    error: BaseException | None
+
+    def open(self, loop: asyncio.AbstractEventLoop) -> str: ...
+
+    def close(self) -> None: ...
 
 
 @dataclass
@@ -82,10 +94,34 @@ def split_datagram(data: bytes) -> tuple[list[tuple[int, memoryview]], bytes]:
     return samples, b"".join(keep)
 
 
-def _padded(payload: memoryview, full_len: int) -> bytes:
+def _padded(payload: bytes | memoryview, full_len: int) -> bytes:
     # MAVLink 2 drops a payload's trailing zero bytes on the wire
     b = bytes(payload)
     return b if len(b) >= full_len else b + bytes(full_len - len(b))
+
+
+def decode_sample(
+    msgid: int,
+    payload: bytes | memoryview,
+    on_gyro: GyroHandler,
+    on_motors: MotorHandler,
+    st: SplitterStats,
+) -> Exception | None:
+    """One sample message to its handler; a handler's exception returned (a bug, for the owner)."""
+    try:
+        if msgid == MSG_HIGHRES_IMU:
+            t_us, x, y, z = _IMU.unpack_from(_padded(payload, HIGHRES_IMU_LEN))
+            st.imu += 1
+            on_gyro(t_us, x, y, z)
+        else:
+            t_us, active, *actuator = _AOS.unpack(_padded(payload, ACTUATOR_OUTPUT_STATUS_LEN))
+            st.motors += 1
+            on_motors(t_us, active, tuple(actuator))
+    except (ValueError, TypeError, IndexError, struct.error):
+        st.bad_samples += 1  # MAVLink garbage: counted, never a crash of the loop
+    except Exception as exc:
+        return exc
+    return None
 
 
 class SampleSplitter:
@@ -130,38 +166,28 @@ class SampleSplitter:
     def _from_autopilot(self) -> None:
         px4, mav, st = self._px4, self._mavsdk, self.stats
         assert px4 is not None and mav is not None
-        for data, addr in _datagrams(px4):
+        for data, addr in receive_all(px4):
             st.datagrams_in += 1
             self._px4_addr = addr
             samples, rest = split_datagram(data)
             for msgid, payload in samples:
-                try:
-                    if msgid == MSG_HIGHRES_IMU:
-                        t_us, x, y, z = _IMU.unpack_from(_padded(payload, HIGHRES_IMU_LEN))
-                        st.imu += 1
-                        self._on_gyro(t_us, x, y, z)
-                    else:
-                        t_us, active, *actuator = _AOS.unpack(_padded(payload, ACTUATOR_OUTPUT_STATUS_LEN))
-                        st.motors += 1
-                        self._on_motors(t_us, active, tuple(actuator))
-                except (ValueError, TypeError, IndexError, struct.error):
-                    st.bad_samples += 1  # MAVLink garbage: counted, never a crash of the loop
-                except Exception as exc:
+                exc = decode_sample(msgid, payload, self._on_gyro, self._on_motors, st)
+                if exc is not None:
                     self.error = exc
                     return
-            if rest and _send(mav, rest, self._mavsdk_addr):
+            if rest and send_to(mav, rest, self._mavsdk_addr):
                 st.forwarded_to_mavsdk += 1
 
     def _from_mavsdk(self) -> None:
         px4, mav, st = self._px4, self._mavsdk, self.stats
         assert px4 is not None and mav is not None
-        for data, addr in _datagrams(mav):
+        for data, addr in receive_all(mav):
             self._mavsdk_addr = addr
-            if _send(px4, data, self._px4_addr):
+            if send_to(px4, data, self._px4_addr):
                 st.forwarded_to_autopilot += 1
 
 
-def _datagrams(sock: socket.socket) -> Iterator[tuple[bytes, tuple[str, int]]]:
+def receive_all(sock: socket.socket) -> Iterator[tuple[bytes, tuple[str, int]]]:
     """Every datagram waiting on a non-blocking socket (one wake-up reads them all)."""
     while True:
         try:
@@ -170,7 +196,7 @@ def _datagrams(sock: socket.socket) -> Iterator[tuple[bytes, tuple[str, int]]]:
             return
 
 
-def _send(sock: socket.socket, data: bytes, addr: tuple[str, int] | None) -> bool:
+def send_to(sock: socket.socket, data: bytes, addr: tuple[str, int] | None) -> bool:
     """Send if the peer is known; a full socket buffer (the peer stuck) loses it, as a real link would."""
     if addr is None:
         return False

@@ -28,7 +28,7 @@ from uamflight.backends.mavsdk.conversions import (
     px4_mode,
 )
 from uamflight.backends.mavsdk.inbox import Inbox
-from uamflight.backends.mavsdk.splitter import SampleSplitter
+from uamflight.backends.mavsdk.splitter import SampleLink
 from uamflight.errors import FlightError
 from uamflight.ports import Clock, FlightMode, GyroSample, MotorSample, VehicleState
 from uamflight.streams import FanOut
@@ -113,7 +113,7 @@ class TelemetryStore:
     _mode_ack_s: float
     _last_gyro_t: float
     _last_motor_t: float
-    _splitter: SampleSplitter | None
+    _splitter: SampleLink | None
 
     def _subscribe_all(
         self, inbox: Inbox, tel: TelemetryAsync, direct: MavlinkDirectAsync, samples: bool
