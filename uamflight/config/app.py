@@ -70,7 +70,7 @@ class MavsdkFlightConfig(Strict):
         return self.sample_path == "direct" or (self.sample_path == "auto" and ownable)
 
     @model_validator(mode="after")
-    def _direct_needs_udpin(self) -> MavsdkFlightConfig:
+    def _direct_needs_an_ownable_link(self) -> MavsdkFlightConfig:
         if (
             self.sample_path == "direct"
             and udpin_address(self.url) is None

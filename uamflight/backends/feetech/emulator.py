@@ -152,9 +152,8 @@ class FeetechEmulator:
                 break
             self._due.popleft()
         if data:
-            turn = time.monotonic() - now
-            if turn > self.timing.longest_turn_s:
-                self.timing.longest_turn_s, self.timing.longest_turn_end_s = turn, now + turn
+            done = time.monotonic()
+            self._note_turn(done - now, done)
         return max(0.0, self._due[0][0] - now) if self._due else None
 
     def stop(self) -> None:
@@ -247,9 +246,11 @@ class FeetechEmulator:
             if out:
                 timing.requests += len(out)
                 t_done = time.monotonic()
-                turn = t_done - t_read - delayed_s
-                if turn > timing.longest_turn_s:
-                    timing.longest_turn_s, timing.longest_turn_end_s = turn, t_done
+                self._note_turn(t_done - t_read - delayed_s, t_done)
+
+    def _note_turn(self, turn_s: float, now: float) -> None:
+        if turn_s > self.timing.longest_turn_s:
+            self.timing.longest_turn_s, self.timing.longest_turn_end_s = turn_s, now
 
     def _note_wake(self, gap_s: float, now: float) -> None:
         timing = self.timing

@@ -132,8 +132,9 @@ class MavsdkFlight(TelemetryStore):
         # MAVSDK calls that never return must not hang the loop's shutdown, nor be freed under (close()).
         self._executor = install_on_running_loop()
         url = self.cfg.url
-        link = sample_link(url, self._on_gyro_fields, self._on_motor_fields)
-        if link is not None and self.cfg.direct_samples:
+        direct = self.cfg.direct_samples  # only then a link of the app's own (built, not opened, here)
+        link = sample_link(url, self._on_gyro_fields, self._on_motor_fields) if direct else None
+        if link is not None:
             self._splitter = link
             try:
                 url = link.open(asyncio.get_running_loop())
