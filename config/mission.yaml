@@ -155,7 +155,13 @@ landing:
   # trapezoidal sheet (35 mm) keeps 2.9-3.3 deg after 6 contacts (randomized-hardware); its landing tilt is
   # set by the joint zero errors (3-6 deg), not by that. The seed landed on any plane (null).
   max_incline_ci95_deg: 3.5
-  descend_speed_m_s: 0.1              # seed
+  descend_speed_m_s: 0.1              # seed (the whole way down)
+  # Not the seed's: the planned landing knows the roof, so down to 0.3 m over the planned touchdown at
+  # 0.3 m/s (PX4's MPC_LAND_SPEED default is 0.7), then at the seed's 0.1; the arms swing to their
+  # landing pose during the align's last leg, 1 m over the contacts' centroid, not after it.
+  fast_descend_speed_m_s: 0.3
+  slow_above_touchdown_m: 0.3
+  set_arms_in_flight: true
   # x = 0.18 is out of reach on flat ground with q2 in +-0.6 rad: step back toward the stowed pose.
   ee_forward_min_m: 0.05
   ee_forward_step_m: 0.01

@@ -153,6 +153,40 @@ def test_touchdown_on_a_roof_lands_and_disarms(vehicle: VehicleConfig, mission: 
     assert w.flight.called("land")[0] >= reached_s + phases.TOUCHDOWN_HOLD_S - 0.05
 
 
+def test_a_planned_landing_comes_down_fast_to_the_slow_zone(
+    vehicle: VehicleConfig, mission: MissionConfig
+) -> None:
+    """The planned touchdown is known: fast down to slow_above_touchdown_m over it, then at the landing
+    speed; the same descent on unknown ground (planned=False) is slow the whole way (test above)."""
+    w, m = _setup(vehicle, mission)
+    roof_z = -0.6
+    _hover_over(w, m, roof_z)
+    ld = mission.landing
+    vz: list[tuple[float, float]] = []  # (height over the touchdown [m], setpoint speed down [m/s])
+    last: list[float] = []
+    set_position = w.flight.set_position_ned
+
+    def watch(pos_ned_m: tuple[float, float, float], yaw_rad: float) -> None:
+        t = w.clock.now()
+        if last and t > last[0]:
+            vz.append((roof_z - pos_ned_m[2], (pos_ned_m[2] - last[1]) / (t - last[0])))
+        last[:] = [t, pos_ned_m[2]]
+        set_position(pos_ned_m, yaw_rad)
+
+    w.flight.set_position_ned = watch  # type: ignore[method-assign]
+    target = (1.0, 0.0, roof_z)
+    _run(w, m, lambda: phases.descend_and_touch_down(m.io, m.record, mission, target, None, 30.0, True))
+    assert m.result.touched_down and m.result.disarmed
+    assert ld.fast_descend_speed_m_s > ld.descend_speed_m_s
+    high = [v for h, v in vz if h > ld.slow_above_touchdown_m + 0.05 and v > 0.0]
+    low = [v for h, v in vz if 0.0 < h < ld.slow_above_touchdown_m - 0.05]
+    assert high and max(high) == pytest.approx(ld.fast_descend_speed_m_s, rel=0.05)
+    assert low and max(low) == pytest.approx(ld.descend_speed_m_s, rel=0.05)
+    fast_s = (1.0 - ld.slow_above_touchdown_m) / ld.fast_descend_speed_m_s
+    slow_s = ld.slow_above_touchdown_m / ld.descend_speed_m_s
+    assert w.flight.called("land")[0] == pytest.approx(fast_s + slow_s + phases.TOUCHDOWN_HOLD_S, abs=0.3)
+
+
 def test_no_touchdown_while_the_vehicle_follows_its_setpoint(
     vehicle: VehicleConfig, mission: MissionConfig
 ) -> None:
@@ -249,3 +283,55 @@ def test_preflight_takes_the_level_bias_from_the_pad_when_configured(
         assert got == pytest.approx(true_q, abs=1e-9)
     else:
         assert m.io.level_q == (1.0, 0.0, 0.0, 0.0) and got == quat_mul(true_q, bias)
+
+
+def _align_and_set_arms(
+    vehicle: VehicleConfig, mission: MissionConfig, in_flight: bool
+) -> tuple[tuple[float, float, float], float]:
+    """Where the vehicle was when the landing pose was first commanded, and how long set_arms then took."""
+    from uamflight.model.landing import LandingPlan
+
+    cfg = mission.model_copy(
+        update={"landing": mission.landing.model_copy(update={"set_arms_in_flight": in_flight})}
+    )
+    w, m = _in_air(vehicle, cfg)
+    m.io.checks.offboard_started()
+    q_land = {s: tuple(cfg.probing.pose_q_rad[s]) for s in ("right", "left")}  # a valid pair of poses
+    lp = LandingPlan(
+        approach_ned_m=(2.0, 0.5, -1.6), touchdown_ned_m=(2.0, 0.5, -0.8), yaw_rad=0.5,
+        ee_body_m={"right": (0.18, 0.45, 0.3), "left": (0.18, -0.45, 0.3)}, q_rad=q_land,
+        incline_deg=20.0, heading_deg=30.0, ee_forward_used_m=0.18,
+    )  # fmt: skip
+    where: list[tuple[float, float, float]] = []
+    command = w.arms.command
+
+    def watch(side: str, q_rad: tuple[float, float, float], speed_rad_s: float) -> None:
+        if q_rad == q_land[side] and not where:
+            where.append(w.flight.pos_ned_m)
+        command(side, q_rad, speed_rad_s)  # type: ignore[arg-type]
+
+    w.arms.command = watch  # type: ignore[assignment, method-assign]
+    t0: list[float] = []
+
+    async def align_then_arms() -> None:
+        await w.arms.enable()
+        await phases.align(m.io, m.arms, cfg, lp)
+        t0.append(w.clock.now())
+        await phases.set_arms(m.arms, cfg, lp)
+
+    _run(w, m, align_then_arms)
+    for s in ("right", "left"):
+        assert m.arms.q_rad(s) == pytest.approx(q_land[s], abs=0.011)  # type: ignore[arg-type]
+    return where[0], w.clock.now() - t0[0]
+
+
+def test_the_arms_swing_to_the_landing_pose_on_the_align_s_last_leg(
+    vehicle: VehicleConfig, mission: MissionConfig
+) -> None:
+    """set_arms_in_flight: the landing pose is commanded once the vehicle is over the centroid at the
+    approach height (not while it climbs or crosses), and set_arms has less left to wait; off: after."""
+    (north, east, down), in_flight_s = _align_and_set_arms(vehicle, mission, True)
+    assert (north, east) == pytest.approx((2.0, 0.5), abs=0.06) and down == pytest.approx(-1.6, abs=0.06)
+    (north, east, down), after_s = _align_and_set_arms(vehicle, mission, False)
+    assert (north, east) == pytest.approx((2.0, 0.5), abs=0.02) and down == pytest.approx(-1.6, abs=0.02)
+    assert in_flight_s < after_s - 0.5

@@ -198,6 +198,20 @@ class LandingConfig(Strict):
         default=None, gt=0.0, le=30.0, description="refuse a wider incline interval [deg]"
     )
     descend_speed_m_s: float = Field(default=0.1, gt=0.0, le=1.0, description="final descent speed [m/s]")
+    # The planned landing knows where the roof is (the plane and its interval): the seed descended the
+    # whole approach height at descend_speed_m_s; faster down to slow_above_touchdown_m above the planned
+    # touchdown, then at descend_speed_m_s. A landing on unknown ground (home, in place) stays slow.
+    fast_descend_speed_m_s: float = Field(
+        default=0.3, gt=0.0, le=1.0, description="descent speed down to slow_above_touchdown_m [m/s]"
+    )
+    slow_above_touchdown_m: float = Field(
+        default=0.3, ge=0.1, le=5.0, description="descend slowly from this far above the touchdown [m]"
+    )
+    # The arms swing to their landing pose while the vehicle flies to the approach point (at or above
+    # approach_height_m over the roof from the align's first climb on); false: after it, as the seed did.
+    set_arms_in_flight: bool = Field(
+        default=True, description="move the arms to the landing pose during the align flight"
+    )
     ee_forward_min_m: float = Field(
         default=0.05, ge=-1.0, le=1.0, description="smallest end-effector x tried when IK fails [m]"
     )

@@ -107,6 +107,10 @@ class Guidance:
     def goal_yaw(self) -> float:
         return self._goal_yaw
 
+    def setpoint_at_goal(self) -> bool:
+        """The streamed setpoint has reached the goal (the vehicle may still be on its way)."""
+        return self._goal is not None and self._sp is not None and math.dist(self._sp, self._goal) < 1e-6
+
     def at_goal(self, tol_m: float, yaw_tol_rad: float = 0.05) -> bool:
         """True when the setpoint has reached the goal and the vehicle is within tol of it."""
         if self._goal is None or self._sp is None:

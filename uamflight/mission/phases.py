@@ -190,7 +190,13 @@ async def confirmation(io: VehicleIO, confirmed: asyncio.Event, cfg: MissionConf
             await io.tick()
 
 
-async def align(io: VehicleIO, cfg: MissionConfig, lp: LandingPlan) -> None:
+async def align(io: VehicleIO, arms: ArmMotion, cfg: MissionConfig, lp: LandingPlan) -> None:
+    """Climb to at least the approach height, fly across, turn and come down to the approach point.
+
+    The last leg is over the contacts' centroid, at or above landing.approach_height_m over it (more than
+    the arms reach below the body plus what a 40 deg roof rises under them), so the arms may swing to
+    their landing pose meanwhile (`set_arms_in_flight`; during the crossing they disturbed its settling
+    more than they saved)."""
     t = cfg.timeouts
     here = io.flight.state().pos_ned_m
     up = min(here[2], lp.approach_ned_m[2])
@@ -199,11 +205,20 @@ async def align(io: VehicleIO, cfg: MissionConfig, lp: LandingPlan) -> None:
         await io.goto(
             (lp.approach_ned_m[0], lp.approach_ned_m[1], up), None, t.setpoint_tolerance_m, t.align_s
         )
+        if cfg.landing.set_arms_in_flight:
+            for s in ARM_SIDES:
+                arms.command(s, _landing_q(lp, s))
         await io.goto(lp.approach_ned_m, lp.yaw_rad, t.setpoint_tolerance_m, t.align_s)
 
 
+def _landing_q(lp: LandingPlan, side: ArmSide) -> Vec3:
+    q = lp.q_rad[side]
+    return (float(q[0]), float(q[1]), float(q[2]))
+
+
 async def set_arms(arms: ArmMotion, cfg: MissionConfig, lp: LandingPlan) -> None:
-    targets: dict[ArmSide, Vec3] = {s: tuple(float(v) for v in lp.q_rad[s]) for s in ARM_SIDES}  # type: ignore[misc]
+    """The arms in their landing pose (already on their way there when set during the align)."""
+    targets: dict[ArmSide, Vec3] = {s: _landing_q(lp, s) for s in ARM_SIDES}
     await arms.move_joints(targets, timeout_s=cfg.timeouts.set_arms_s, tol_rad=0.01)
 
 
@@ -214,11 +229,23 @@ async def descend_and_touch_down(
     target_ned_m: Vec3,
     yaw_rad: float | None,
     timeout_s: float,
+    planned: bool = False,
 ) -> None:
-    """Descend at the landing speed to below `target`, detect touchdown, land and disarm."""
-    speed = cfg.landing.descend_speed_m_s
+    """Descend at the landing speed to below `target`, detect touchdown, land and disarm.
+
+    `planned`: the target comes from the estimated plane, so the way down to slow_above_touchdown_m over
+    it is known free and flown at fast_descend_speed_m_s (the setpoint does not stop there: it goes on
+    at the landing speed, and the vehicle slows as it follows)."""
+    ld = cfg.landing
+    speed = ld.descend_speed_m_s
     below: Vec3 = (target_ned_m[0], target_ned_m[1], target_ned_m[2] + 0.3)
     async with io.clock.timeout(timeout_s):
+        slow_z = target_ned_m[2] - ld.slow_above_touchdown_m
+        if planned and ld.fast_descend_speed_m_s > speed and io.flight.state().pos_ned_m[2] < slow_z:
+            fast_goal: Vec3 = (target_ned_m[0], target_ned_m[1], slow_z)
+            io.guidance.set_goal(fast_goal, yaw_rad, ld.fast_descend_speed_m_s)
+            while not io.guidance.setpoint_at_goal():
+                await io.tick()
         io.guidance.set_goal(below, yaw_rad, speed)
         supported_s = 0.0
         while supported_s < TOUCHDOWN_HOLD_S:
@@ -244,7 +271,9 @@ async def descend_and_touch_down(
 
 
 async def land(io: VehicleIO, record: MissionRecord, cfg: MissionConfig, lp: LandingPlan) -> None:
-    await descend_and_touch_down(io, record, cfg, lp.touchdown_ned_m, lp.yaw_rad, cfg.timeouts.land_s)
+    await descend_and_touch_down(
+        io, record, cfg, lp.touchdown_ned_m, lp.yaw_rad, cfg.timeouts.land_s, planned=True
+    )
 
 
 async def return_and_land(io: VehicleIO, arms: ArmMotion, record: MissionRecord, cfg: MissionConfig) -> None:

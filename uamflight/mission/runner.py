@@ -207,7 +207,7 @@ class Mission:
         lp = await self._phase("plan", phases.plan(io, rec, vehicle, cfg))
         if cfg.require_confirmation:
             await self._phase("confirm", phases.confirmation(io, self._confirmed, cfg))
-        await self._phase("align", phases.align(io, cfg, lp))  # type: ignore[arg-type]
+        await self._phase("align", phases.align(io, arms, cfg, lp))  # type: ignore[arg-type]
         await self._phase("set_arms", phases.set_arms(arms, cfg, lp))  # type: ignore[arg-type]
         await self._phase("land", phases.land(io, rec, cfg, lp))  # type: ignore[arg-type]
         self._begin("done")
