@@ -20,7 +20,7 @@ probing:
     left: [-1.0472, 0.0, -1.6]
   workspace_margin_m: 0.02
   first_arm: auto
-  max_contacts: 6                     # the probing budget
+  max_contacts: 7                     # the probing budget (6 left 2 of 100 randomized-hardware roofs unsure)
   refine_spots: designed              # the spot that narrows the incline most (or: ordered)
   refine_to_ci95_deg: 2.5             # probe more while the incline's 95 % half-width is wider
   refine_margin_m: 0.06               # a refining stroke starts this far before the predicted touch

@@ -39,7 +39,7 @@ probing:
   workspace_margin_m: 0.02
   blocked_lag_m: 0.0                  # SEED: no blocked channel (torque contacts only)
   first_arm: auto
-  max_contacts: 6                     # the probing budget
+  max_contacts: 7                     # the probing budget (6 left 2 of 100 randomized-hardware roofs unsure)
   refine_spots: designed              # the spot that narrows the incline most (or: ordered)
   refine_to_ci95_deg: null            # SEED: no refining
   refine_margin_m: 0.06               # a refining stroke starts this far before the predicted touch

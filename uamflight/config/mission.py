@@ -248,7 +248,7 @@ class ProbingConfig(Strict):
     # that the stroke starts refine_margin_m before the predicted touch (wider where the plane is less
     # sure), instead of searching down from above. refine_spots "designed": the spot whose contact would
     # narrow the incline most (model.spot_design); "ordered": steps 0, +1, -1, +2, -2 in turn.
-    max_contacts: int = Field(default=6, ge=2, le=10, description="probing budget: contacts at most")
+    max_contacts: int = Field(default=7, ge=2, le=10, description="probing budget: contacts at most")
     refine_spots: Literal["designed", "ordered"] = Field(
         default="designed", description="how the next refining spot is chosen"
     )
