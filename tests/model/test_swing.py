@@ -115,3 +115,41 @@ def test_a_steeper_bound_or_a_wider_margin_never_needs_less() -> None:
     assert c == sorted(c)
     m = [climb_to_clear_m(q_from, Q_UP, ARM, contact, 45.0, mm) for mm in (0.0, 0.05, 0.1)]
     assert m == sorted(m)
+
+
+def test_the_swing_to_the_landing_pose_at_the_approach_point_clears_any_plannable_roof() -> None:
+    """landing.set_arms_in_flight swings the arms on the align's last leg, at the approach point (or above
+    it): from any pose the probing leaves them in, every chain point stays well clear of the roof, for
+    every incline the planner accepts and every heading."""
+    import numpy as np
+
+    from uamflight.errors import LandingRefused
+    from uamflight.model.frames import euler_to_matrix
+    from uamflight.model.landing import plan_landing
+    from uamflight.model.surface import Plane
+
+    worst = math.inf
+    planned = 0
+    for inc_deg, heading_deg in itertools.product(range(0, 39, 4), range(0, 360, 45)):
+        a, h = math.radians(inc_deg), math.radians(heading_deg)
+        n_up = (math.sin(a) * math.cos(h), math.sin(a) * math.sin(h), -math.cos(a))  # NED
+        up, centroid = np.array(n_up), np.array([2.0, 0.0, -0.8])
+        plane = Plane(n_up, (2.0, 0.0, -0.8), float(inc_deg), float(heading_deg), 0.0, 4, 2.0, 10.0)
+        try:
+            lp = plan_landing(plane, VEHICLE, MISSION.landing, MISSION.surface, 4)
+        except LandingRefused:
+            continue
+        planned += 1
+        R = euler_to_matrix(0.0, 0.0, lp.yaw_rad)
+        at = np.array(lp.approach_ned_m)
+        for side in ("right", "left"):
+            arm = VEHICLE.arms[side]
+            q_start = kin.inverse_kinematics(MISSION.probing.start_body_m[side], arm)
+            froms = (tuple(float(v) for v in q_start), MISSION.after_contact.raised_q_rad[side],
+                     MISSION.probing.pose_q_rad[side])  # fmt: skip
+            for q0 in froms:
+                for q in swing_poses(q0, tuple(lp.q_rad[side])):  # type: ignore[arg-type]
+                    for p in chain_points(q, arm):
+                        worst = min(worst, float(up @ (at + R @ np.asarray(p) - centroid)))
+    assert planned >= 80
+    assert worst > 0.4, worst

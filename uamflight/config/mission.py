@@ -207,8 +207,9 @@ class LandingConfig(Strict):
     slow_above_touchdown_m: float = Field(
         default=0.3, ge=0.1, le=5.0, description="descend slowly from this far above the touchdown [m]"
     )
-    # The arms swing to their landing pose while the vehicle flies to the approach point (at or above
-    # approach_height_m over the roof from the align's first climb on); false: after it, as the seed did.
+    # The arms swing to their landing pose on the align's last leg, over the centroid at or above the
+    # approach point (every chain point >= 0.55 m over any roof the planner accepts: tests/model/
+    # test_swing.py); false: once the vehicle holds the approach point, as the seed did.
     set_arms_in_flight: bool = Field(
         default=True, description="move the arms to the landing pose during the align flight"
     )

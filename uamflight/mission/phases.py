@@ -193,10 +193,10 @@ async def confirmation(io: VehicleIO, confirmed: asyncio.Event, cfg: MissionConf
 async def align(io: VehicleIO, arms: ArmMotion, cfg: MissionConfig, lp: LandingPlan) -> None:
     """Climb to at least the approach height, fly across, turn and come down to the approach point.
 
-    The last leg is over the contacts' centroid, at or above landing.approach_height_m over it (more than
-    the arms reach below the body plus what a 40 deg roof rises under them), so the arms may swing to
-    their landing pose meanwhile (`set_arms_in_flight`; during the crossing they disturbed its settling
-    more than they saved)."""
+    The last leg is over the contacts' centroid, at or above landing.approach_height_m over it, where no
+    swing of the arms comes within 0.55 m of a roof the planner accepts (tests/model/test_swing.py), so
+    they may swing to their landing pose meanwhile (`set_arms_in_flight`; during the crossing they
+    disturbed its settling more than they saved)."""
     t = cfg.timeouts
     here = io.flight.state().pos_ned_m
     up = min(here[2], lp.approach_ned_m[2])
