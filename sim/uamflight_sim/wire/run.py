@@ -255,6 +255,14 @@ def run_wire(
         "bridge_max_lag_s": truth["status"]["max_lag_s"],
         "arm_force_commands": truth["status"]["arm_force_commands"],
         "datagrams_lost": truth["status"].get("datagrams_lost", 0),
+        # the longest wait between two setpoints at the world while armed, and its end on the app's clock
+        # (a failsafe for an old setpoint: the stream's gap, not the autopilot's lag)
+        "setpoint_gap_max_s": truth["status"].get("setpoint_gap_max_s", 0.0),
+        "setpoint_gap_max_end_app_s": (
+            None
+            if truth["status"].get("setpoint_gap_max_end_s") is None
+            else truth["status"]["setpoint_gap_max_end_s"] + offset_s
+        ),
         # the world's servo thread: how promptly it answered (a silent bus is the servos' or the app's?)
         "servo_bus": truth["status"].get("servo_bus"),
         # app clock - autopilot clock [s]: the flight log and telemetry are stamped on the app's clock

@@ -280,6 +280,8 @@ class MavlinkBridge:
             "datagrams_lost": self.link.out.lost,
             "setpoints": rec.setpoints,
             "last_setpoint_s": rec.last_setpoint_s if math.isfinite(rec.last_setpoint_s) else None,
+            "setpoint_gap_max_s": rec.setpoint_gap_max_s,
+            "setpoint_gap_max_end_s": rec.setpoint_gap_max_end_s,
             "commands": [[t, c, list(p)] for t, c, p in rec.commands],
             "offboard_requests": [list(r) for r in rec.offboard_requests],
             "arm_force_commands": sum(

@@ -296,8 +296,12 @@ class Px4Link:
             return
         yaw = m.yaw if not mask & 0x400 and math.isfinite(m.yaw) else self.ap.sp_yaw
         self.ap.set_setpoint(t, kind, (float(vec[0]), float(vec[1]), float(vec[2])), float(yaw))
-        self.rec.setpoints += 1
-        self.rec.last_setpoint_s = t
+        rec = self.rec
+        gap = t - rec.last_setpoint_s
+        if self.ap.armed and math.isfinite(gap) and gap > rec.setpoint_gap_max_s:
+            rec.setpoint_gap_max_s, rec.setpoint_gap_max_end_s = gap, t
+        rec.setpoints += 1
+        rec.last_setpoint_s = t
 
     def _param_value(self, name: str) -> None:
         names = sorted(self.params)

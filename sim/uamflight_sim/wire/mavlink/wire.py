@@ -49,6 +49,10 @@ class LinkRecord:
     commands: deque[tuple[float, int, tuple[float, ...]]] = field(default_factory=lambda: deque(maxlen=5000))
     setpoints: int = 0
     last_setpoint_s: float = -math.inf
+    # The longest wait between two setpoints while armed [s] and when it ended (sim time): a failsafe
+    # for an old setpoint then says whether the stream stopped arriving or the autopilot lagged.
+    setpoint_gap_max_s: float = 0.0
+    setpoint_gap_max_end_s: float | None = None
     received: int = 0
     bad_data: int = 0  # garbage, bad CRC, truncated frames: dropped
     intervals_us: dict[int, float] = field(default_factory=dict)
