@@ -113,17 +113,16 @@ class Guidance:
 
     def at_goal(self, tol_m: float, yaw_tol_rad: float = 0.05) -> bool:
         """True when the setpoint has reached the goal and the vehicle is within tol of it."""
-        if self._goal is None or self._sp is None:
+        if self._goal is None or not self.setpoint_at_goal():
             return False
         st = self._flight.state()
-        d_sp = math.dist(self._sp, self._goal)
         d_vehicle = math.dist(st.pos_ned_m, self._goal)
         speed = math.hypot(*st.vel_ned_m_s)
         from uamflight.model.frames import matrix_to_euler, quat_to_matrix
 
         yaw = matrix_to_euler(quat_to_matrix(st.q_wxyz))[2]
         yaw_err = abs(wrap_pi(yaw - self._goal_yaw))
-        return d_sp < 1e-6 and d_vehicle < tol_m and speed < 0.1 and yaw_err < yaw_tol_rad
+        return d_vehicle < tol_m and speed < 0.1 and yaw_err < yaw_tol_rad
 
     # --- the streaming task ------------------------------------------------------------------------
     def _step(self, dt_s: float) -> None:
