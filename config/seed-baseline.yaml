@@ -25,7 +25,8 @@ approach:
 probing:
   direction_body: [0.0, -0.2, 1.0]   # down, slightly toward body -y
   mirror_left: false                  # SEED: both arms advance along the same body direction
-  speed_m_s: 0.05                     # seed: 0.05 (0.01 in another version)
+  speed_m_s: 0.05                     # SEED: 0.05 (0.01 in another version)
+  arm_move_speed_rad_s: 0.5           # SEED: 0.1-0.5 rad/s
   # Stroke start points: where the seed's arms really start. Its nominal (0, +-0.35, 0.1), turned
   # about x by the probing direction's 11.3 deg, lies inside the workspace's inner hole (0.456 m from
   # the pivot); its IK solution there needs |q3| = 2.19 rad, the controller clips q3 to 1.85, and the

@@ -76,7 +76,11 @@ arms:
       - {id: 11, gear_ratio: 4.0, direction: -1, offset_rad: 1.75, model: STS3215, torque_per_amp_nm_a: 0.70}
       - {id: 32, gear_ratio: 1.0, direction: -1, offset_rad: 0.0, model: STS3250, torque_per_amp_nm_a: 1.63}
       - {id: 13, gear_ratio: 2.0, direction: -1, offset_rad: -1.82, model: STS3235, torque_per_amp_nm_a: 1.16}
-    max_joint_speed_rad_s: 0.5      # seed: 0.1-0.5 rad/s
+    # Seed: 0.1-0.5 rad/s. What the servos can do: the pivot (ST3025 / STS3215 at 12 V, 4.4-4.7 rad/s
+    # unloaded, through 4:1) 1.1-1.17 rad/s unloaded, ~0.97 holding the whole arm level (0.33 N m of a
+    # 1.9-2.9 N m stall at the servo), ~0.89 on a 3S pack at 11.1 V; the elbow (STS3235, 2:1) 2.6 and the
+    # shoulder (STS3250, 1:1) 5.2. 0.8 keeps every joint below what its servo reaches loaded.
+    max_joint_speed_rad_s: 0.8
     end_effector_radius_m: 0.02
     # Stowed = the flat-ground landing pose: end-effector at body (0.15, +-0.45, 0.11), level with the feet
     # (x 0.18 of the seed planner needs q2 < -0.6 on flat ground).
@@ -93,6 +97,6 @@ arms:
       - {id: 1, gear_ratio: 4.0, direction: 1, offset_rad: -1.75, model: STS3215, torque_per_amp_nm_a: 0.70}
       - {id: 2, gear_ratio: 1.0, direction: 1, offset_rad: 0.0, model: STS3250, torque_per_amp_nm_a: 1.63}
       - {id: 3, gear_ratio: 2.0, direction: -1, offset_rad: 1.82, model: STS3235, torque_per_amp_nm_a: 1.16}
-    max_joint_speed_rad_s: 0.5
+    max_joint_speed_rad_s: 0.8
     end_effector_radius_m: 0.02
     stowed_q_rad: [-1.1853, -0.5273, -1.6879]

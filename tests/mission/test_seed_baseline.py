@@ -19,6 +19,8 @@ SEED_KEYS: dict[str, Any] = {
     "approach.above_roof_m": 0.35,
     "approach.arms_out": "before_crossing",
     "probing.mirror_left": False,
+    "probing.speed_m_s": 0.05,
+    "probing.arm_move_speed_rad_s": 0.5,
     "probing.start_body_m": {"right": (0.0, 0.415, 0.193), "left": (0.0, -0.457, 0.018)},
     "probing.confirm_s": 0.0,
     "after_contact.raise_arm_m": 0.05,

@@ -231,6 +231,12 @@ class ProbingConfig(Strict):
         "along the same body direction)",
     )
     speed_m_s: float = Field(default=0.05, gt=0.0, le=1.0, description="end-effector speed [m/s]")
+    # The joint speed every arm move is commanded at (to the probing pose, back along a stroke, raised,
+    # to the landing pose; a stroke's goal advances at speed_m_s and the servos follow it at up to
+    # this), capped by the vehicle's max_joint_speed_rad_s.
+    arm_move_speed_rad_s: float = Field(
+        default=0.8, gt=0.0, le=2.0, description="joint speed of the arms' moves [rad/s]"
+    )
     start_body_m: dict[Literal["right", "left"], Vec3] = Field(
         # The seed's (0, +-0.35, 0.1) lies inside the workspace's inner hole (0.455 m from the pivot).
         default={"right": (0.0, 0.40, 0.25), "left": (0.0, -0.40, 0.25)},

@@ -59,7 +59,7 @@ class ArmConfig(Strict):
     q3: JointLimit
     servos: tuple[ServoConfig, ServoConfig, ServoConfig] = Field(description="servos of q1, q2, q3")
     max_joint_speed_rad_s: float = Field(
-        default=0.5, gt=0.0, le=10.0, description="joint speed limit [rad/s]"
+        default=0.8, gt=0.0, le=10.0, description="joint speed limit: what its servos reach loaded [rad/s]"
     )
     end_effector_radius_m: float = Field(default=0.02, gt=0.0, le=0.2, description="contact sphere [m]")
     stowed_q_rad: tuple[float, float, float] = Field(description="pose on the ground and in transit [rad]")

@@ -57,7 +57,8 @@ class ArmMotion:
     def command(self, side: ArmSide, q: Vec3, speed_rad_s: float | None = None) -> None:
         self.check_joints(side, q)
         a = self._vehicle.arms[side]
-        speed = a.max_joint_speed_rad_s if speed_rad_s is None else min(speed_rad_s, a.max_joint_speed_rad_s)
+        wanted = self._probing.arm_move_speed_rad_s if speed_rad_s is None else speed_rad_s
+        speed = min(wanted, a.max_joint_speed_rad_s)
         self.arms.command(side, q, speed)
         self.q_cmd[side] = q
 
