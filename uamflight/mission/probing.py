@@ -307,6 +307,10 @@ class Prober:
                         f"no contact within the search depth ({depth:.2f} of {search.max_depth_m} m)",
                     )
                 base = (base[0], base[1], base[2] + search.step_down_m)
+                # The next arm on its way through its known free air while the vehicle steps down: that
+                # point is on the stroke it just went without a touch until the step, and one step lower
+                # only at its end.
+                self._command_skip(pending[0], depth + search.step_down_m, free_air)
                 await self._io.goto(base, yaw, tol, t.probe_s)
                 tried.clear()
                 continue
@@ -322,8 +326,13 @@ class Prober:
                 # The other arm may still reach the roof from here: the uphill side is higher. (Not parked
                 # where its stroke one step lower begins: tried, one such arm 6 cm above the explored line
                 # sat on a steep corrugated roof after the step down, another touched it in a gust.)
-                await self._move_ee(arm, start_b, t.set_arms_s)
                 tried.add(arm)
+                # Back to its start while the next arm moves through its known free air (the detector is
+                # off: no stroke is on).
+                nxt = [a for a in pending if a not in tried]
+                if nxt:
+                    self._command_skip(nxt[0], depth, free_air)
+                await self._move_ee(arm, start_b, t.set_arms_s)
                 continue
             self._record.add_contact(rec)
             pending.remove(rec.arm)
@@ -367,23 +376,38 @@ class Prober:
                 parked.clear()
                 free_air.clear()  # another place: what was free air there says nothing here
 
-    async def _skip_free_air(self, arm: ArmSide, depth: float, depth_then: float, went_m: float) -> None:
-        """Move `arm` at servo speed through the part of its stroke known to be free air.
+    def _free_air_end(self, arm: ArmSide, depth: float, depth_then: float, went_m: float) -> Vec3 | None:
+        """Where `arm`'s slow stroke at `depth` begins, past the part of it known to be free air.
 
         Its last stroke, `depth - depth_then` higher, went `went_m` along the probing direction d without
         a touch. One step lower the same stroke's point at s is that stroke's point at s + step / d_z
         (and 0.02 m aside per 0.1 m step), so for a plane roof s up to went_m - step / d_z is free air;
-        the slow stroke begins `free_air_margin_m` before that."""
+        the slow stroke begins `free_air_margin_m` before that. None: no part worth skipping."""
         search = self._cfg.search
         d = self._arms.probe_direction(arm)
         step = depth - depth_then
         if not search.skip_free_air or step <= 0.0 or d[2] <= 0.1:
-            return
+            return None
         free_m = went_m - step / d[2] - search.free_air_margin_m
         if free_m < 0.02:
+            return None
+        return _add(self._cfg.probing.start_body_m[arm], d, free_m)
+
+    def _command_skip(self, arm: ArmSide, depth: float, free_air: dict[ArmSide, tuple[float, float]]) -> None:
+        """Send `arm` on its way to where its stroke at `depth` begins (`_skip_free_air` waits for it)."""
+        if arm not in free_air:
             return
-        start = self._cfg.probing.start_body_m[arm]
-        await self._move_ee(arm, _add(start, d, free_m), self._cfg.timeouts.set_arms_s)
+        p = self._free_air_end(arm, depth, *free_air[arm])
+        q = None if p is None else self._arms.ik(arm, p)
+        if q is not None:
+            self._arms.command(arm, q)
+
+    async def _skip_free_air(self, arm: ArmSide, depth: float, depth_then: float, went_m: float) -> None:
+        """Move `arm` at servo speed through the part of its stroke known to be free air."""
+        p = self._free_air_end(arm, depth, depth_then, went_m)
+        if p is None:
+            return
+        await self._move_ee(arm, p, self._cfg.timeouts.set_arms_s)
         await self._io.wait(FREE_AIR_SETTLE_S)
 
     async def _lift_all(self) -> None:
