@@ -211,12 +211,12 @@ def test_approach_unfolds_the_arms_where_configured(
     observer = mission.observer.model_copy(update={"bias_calibration": bias})
     cfg = mission.model_copy(update={"approach": approach, "observer": observer})
     w, m = _in_air(vehicle, cfg)
-    first_command: list[tuple[float, float]] = []  # vehicle north [m] when the arms got their first goal
+    # (vehicle north, down [m], the goal) of every arm command
+    commands: list[tuple[float, float, tuple[float, float, float]]] = []
     command = w.arms.command
 
     def watch(side: str, q_rad: tuple[float, float, float], speed_rad_s: float) -> None:
-        if not first_command:
-            first_command.append((w.flight.pos_ned_m[0], w.flight.pos_ned_m[2]))
+        commands.append((w.flight.pos_ned_m[0], w.flight.pos_ned_m[2], q_rad))
         command(side, q_rad, speed_rad_s)  # type: ignore[arg-type]
 
     w.arms.command = watch  # type: ignore[assignment, method-assign]
@@ -226,11 +226,17 @@ def test_approach_unfolds_the_arms_where_configured(
         await phases.approach(m.io, m.arms, m.pipeline, m.record, cfg)
 
     _run(w, m, enabled_then_approach)
-    north_m, down_m = first_command[0]
-    if arms_out == "at_start":
-        assert north_m == pytest.approx(2.0, abs=0.06)
-    else:  # above the take-off point, at the crossing height (the higher of here and the start)
-        assert north_m == pytest.approx(0.0, abs=0.06) and down_m == pytest.approx(-1.2, abs=0.06)
+    # The probing pose first, above the take-off point at the crossing height (the higher of here and
+    # the start): on the way across, or (before_crossing) before it.
+    north_m, down_m, q = commands[0]
+    assert north_m == pytest.approx(0.0, abs=0.06) and down_m == pytest.approx(-1.2, abs=0.06)
+    assert q == pytest.approx(cfg.probing.pose_q_rad["right"])
+    stroke_start = [c for c in commands if c[2] != pytest.approx(cfg.probing.pose_q_rad["right"])]
+    stroke_start = [c for c in stroke_start if c[2] != pytest.approx(cfg.probing.pose_q_rad["left"])]
+    if arms_out == "at_start":  # the stroke start (lower than the pose) only at the probing start
+        assert min(c[0] for c in stroke_start) == pytest.approx(2.0, abs=0.06)
+    else:
+        assert max(c[0] for c in stroke_start) == pytest.approx(0.0, abs=0.06)
     for s in ("right", "left"):
         assert m.arms.ee_body(s) == pytest.approx(cfg.probing.start_body_m[s], abs=0.01)  # type: ignore[arg-type]
 

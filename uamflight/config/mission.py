@@ -374,8 +374,9 @@ class ApproachConfig(Strict):
     )
     arms_out: Literal["at_start", "before_crossing"] = Field(
         default="at_start",
-        description="where the arms unfold: at the probing start, or above the take-off point before "
-        "flying across to it (the seed's order)",
+        description="where the arms go to their stroke starts: at the probing start (unfolded to the "
+        "probing pose on the way across), or above the take-off point before flying across to it (the "
+        "seed's order)",
     )
 
 

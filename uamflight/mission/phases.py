@@ -86,8 +86,9 @@ async def approach(
 ) -> None:
     """Fly to the probing start (climb first, then across), arms to the probing pose, zero the bias.
 
-    The arms unfold at the probing start, or (approach.arms_out "before_crossing", as the seed did)
-    above the take-off point: a probing start low over the roof then never has the stowed arms there.
+    The arms unfold to the probing pose on the way across and go down to their stroke starts at the
+    probing start, or (approach.arms_out "before_crossing", as the seed did) do both above the take-off
+    point: a probing start low over the roof then never has the stowed arms there.
     """
     t = cfg.timeouts
     start = cfg.approach.probe_start_ned_m
@@ -99,6 +100,12 @@ async def approach(
         await io.goto((here[0], here[1], cruise_z), yaw, tol, t.approach_s)
         if cfg.approach.arms_out == "before_crossing":
             await _arms_to_probing_start(arms, cfg)
+        else:
+            # Unfolded on the way: every point of the probing pose's chain is above the stowed
+            # end-effectors and the feet (body z 0.016 m at most against 0.11 m), so the vehicle's
+            # lowest point over the roof does not change; the move to the stroke start waits for the start.
+            for s in ARM_SIDES:
+                arms.command(s, cfg.probing.pose_q_rad[s])
         await io.goto((start[0], start[1], cruise_z), yaw, tol, t.approach_s)
         await io.goto(start, yaw, tol, t.approach_s)
         if cfg.approach.arms_out == "at_start":
