@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from uamflight.config import ARM_SIDES, ArmSide, ProbingConfig, VehicleConfig
-from uamflight.errors import JointLimitError, UnreachableError
+from uamflight.errors import JointLimitError, MissionAborted, UnreachableError
 from uamflight.mission.vehicle_io import VehicleIO
 from uamflight.model import arm as kin
 from uamflight.model.contact import contact_point_world
@@ -11,6 +11,7 @@ from uamflight.model.frames import quat_to_matrix
 from uamflight.model.joint_trim import JointTrim
 from uamflight.model.pipeline import probe_direction
 from uamflight.ports import Arms, Vec3
+from uamflight.reasons import Reason
 
 
 class ArmMotion:
@@ -97,6 +98,15 @@ class ArmMotion:
         except JointLimitError:
             return  # the trim would break the pivot separation rule: the goal stays as sent
         self.q_cmd[side] = goal
+
+    async def move_ee(self, side: ArmSide, p_body_m: Vec3, timeout_s: float) -> None:
+        """Move one end-effector to a body point (joint space, `move_joints`); unreachable: abort."""
+        q = self.ik(side, p_body_m)
+        if q is None:
+            raise MissionAborted(
+                Reason.ARM_UNREACHABLE, f"{side} end-effector target {p_body_m} is unreachable"
+            )
+        await self.move_joints({side: q}, timeout_s)
 
     def ik(self, side: ArmSide, p_body_m: Vec3) -> Vec3 | None:
         a = self._vehicle.arms[side]

@@ -17,6 +17,7 @@ import numpy as np
 from uamflight.config import ARM_SIDES, ArmSide, MissionConfig, VehicleConfig
 from uamflight.errors import MissionAborted
 from uamflight.mission.arm_motion import ArmMotion
+from uamflight.mission.free_air import HELD_UP_S, FreeAir, FreeAirMoves
 from uamflight.mission.lift import Lift
 from uamflight.mission.pipeline import DetectedContact, DetectedLoad, Pipeline, StrokeMarker
 from uamflight.mission.record import MissionRecord
@@ -37,8 +38,6 @@ from uamflight.reasons import Reason
 
 LATE_EVENT_WAIT_S = 0.3  # after the workspace end, a contact may still be on its way through the observer
 _LOWEST_CLEARANCE_M = 0.05  # a raised arm stays at least this high above the roof it touched
-# After the fast move through free air: the body's reaction to it dies out before the detector listens.
-FREE_AIR_SETTLE_S = 0.3
 
 
 def _add(a: Vec3, b: Vec3, k: float = 1.0) -> Vec3:
@@ -67,6 +66,7 @@ class Prober:
         self._io, self._arms, self._pipeline, self._record = io, arms, pipeline, record
         self._vehicle, self._cfg = vehicle, cfg
         self._lift = Lift(io, arms, vehicle, cfg)
+        self._free = FreeAirMoves(io, arms, cfg)
 
     def contacts_needed(self) -> int:
         return 2 if self._cfg.mode_3d.enabled == "off" else 3
@@ -232,14 +232,6 @@ class Prober:
         )  # fmt: skip
         return None if got is None else _record(got)
 
-    async def _move_ee(self, side: ArmSide, p_body_m: Vec3, timeout_s: float) -> None:
-        q = self._arms.ik(side, p_body_m)
-        if q is None:
-            raise MissionAborted(
-                Reason.ARM_UNREACHABLE, f"{side} end-effector target {p_body_m} is unreachable"
-            )
-        await self._arms.move_joints({side: q}, timeout_s)
-
     async def run(self) -> None:
         """Gather the contacts (2, or 3 in 3-D mode), then refine while the plane is unsure (`Refiner`)."""
         origin: Vec3 = self._io.guidance.goal
@@ -279,7 +271,7 @@ class Prober:
         touched: dict[ArmSide, ContactRecord] = {}  # per arm, its contact (at this place)
         parked: set[ArmSide] = set()  # touched arms back at their stroke start, not raised yet
         # Per arm, its last stroke without a touch: (search depth, how far along it it went [m]).
-        free_air: dict[ArmSide, tuple[float, float]] = {}
+        free_air: FreeAir = {}
         shifted = False
         while len(self._record.result.contacts) < need:
             untried = [a for a in pending if a not in tried]
@@ -310,13 +302,21 @@ class Prober:
                 # The next arm on its way through its known free air while the vehicle steps down: that
                 # point is on the stroke it just went without a touch until the step, and one step lower
                 # only at its end.
-                self._command_skip(pending[0], depth + search.step_down_m, free_air)
-                await self._io.goto(base, yaw, tol, t.probe_s)
+                self._free.send(pending[0], depth + search.step_down_m, free_air)
+                try:
+                    await self._io.goto(base, yaw, tol, HELD_UP_S)
+                except TimeoutError:
+                    # Held up on the way down: the searching arms back to their stroke starts, nothing
+                    # taken as free air any more (they stroke the whole way from there), then down.
+                    for a in list(free_air):
+                        await self._arms.move_ee(a, self._cfg.probing.start_body_m[a], t.set_arms_s)
+                    free_air.clear()
+                    await self._io.goto(base, yaw, tol, t.probe_s)
                 tried.clear()
                 continue
             arm = untried[0]
             if arm in free_air:
-                await self._skip_free_air(arm, depth, *free_air[arm])
+                await self._free.skip(arm, depth, free_air)
             rec = await self.stroke([arm])
             if rec is None:
                 start_b = self._cfg.probing.start_body_m[arm]
@@ -331,8 +331,8 @@ class Prober:
                 # off: no stroke is on).
                 nxt = [a for a in pending if a not in tried]
                 if nxt:
-                    self._command_skip(nxt[0], depth, free_air)
-                await self._move_ee(arm, start_b, t.set_arms_s)
+                    self._free.send(nxt[0], depth, free_air)
+                await self._arms.move_ee(arm, start_b, t.set_arms_s)
                 continue
             self._record.add_contact(rec)
             pending.remove(rec.arm)
@@ -344,7 +344,7 @@ class Prober:
                 # within that height of the touch (raised when it must go lower, above); the 3-D shift
                 # next starts both arms there anyway.
                 start_b = self._cfg.probing.start_body_m[rec.arm]
-                await self._move_ee(rec.arm, start_b, t.set_arms_s)
+                await self._arms.move_ee(rec.arm, start_b, t.set_arms_s)
                 clearance[rec.arm] = rec.p_e_body_m[2] - self._arms.ee_body(rec.arm)[2]
                 parked.add(rec.arm)
             if rec.arm not in parked or (
@@ -376,42 +376,8 @@ class Prober:
                 parked.clear()
                 free_air.clear()  # another place: what was free air there says nothing here
 
-    def _free_air_end(self, arm: ArmSide, depth: float, depth_then: float, went_m: float) -> Vec3 | None:
-        """Where `arm`'s slow stroke at `depth` begins, past the part of it known to be free air.
-
-        Its last stroke, `depth - depth_then` higher, went `went_m` along the probing direction d without
-        a touch. One step lower the same stroke's point at s is that stroke's point at s + step / d_z
-        (and 0.02 m aside per 0.1 m step), so for a plane roof s up to went_m - step / d_z is free air;
-        the slow stroke begins `free_air_margin_m` before that. None: no part worth skipping."""
-        search = self._cfg.search
-        d = self._arms.probe_direction(arm)
-        step = depth - depth_then
-        if not search.skip_free_air or step <= 0.0 or d[2] <= 0.1:
-            return None
-        free_m = went_m - step / d[2] - search.free_air_margin_m
-        if free_m < 0.02:
-            return None
-        return _add(self._cfg.probing.start_body_m[arm], d, free_m)
-
-    def _command_skip(self, arm: ArmSide, depth: float, free_air: dict[ArmSide, tuple[float, float]]) -> None:
-        """Send `arm` on its way to where its stroke at `depth` begins (`_skip_free_air` waits for it)."""
-        if arm not in free_air:
-            return
-        p = self._free_air_end(arm, depth, *free_air[arm])
-        q = None if p is None else self._arms.ik(arm, p)
-        if q is not None:
-            self._arms.command(arm, q)
-
-    async def _skip_free_air(self, arm: ArmSide, depth: float, depth_then: float, went_m: float) -> None:
-        """Move `arm` at servo speed through the part of its stroke known to be free air."""
-        p = self._free_air_end(arm, depth, depth_then, went_m)
-        if p is None:
-            return
-        await self._move_ee(arm, p, self._cfg.timeouts.set_arms_s)
-        await self._io.wait(FREE_AIR_SETTLE_S)
-
     async def _lift_all(self) -> None:
         """Both end-effectors back to their stroke start points (before moving sideways)."""
         t = self._cfg.timeouts
         for s in ARM_SIDES:
-            await self._move_ee(s, self._cfg.probing.start_body_m[s], t.set_arms_s)
+            await self._arms.move_ee(s, self._cfg.probing.start_body_m[s], t.set_arms_s)
