@@ -9,7 +9,7 @@ approach:
 
 probing:
   direction_body: [0.0, -0.2, 1.0]   # down, slightly inward; mirrored in y for the left arm
-  speed_m_s: 0.05                     # seed: 0.05 (0.01 in another version)
+  speed_m_s: 0.1                      # seed: 0.05 (0.01 in another version); docs/sensing.md
   arm_move_speed_rad_s: 0.8           # every arm move (seed: 0.1-0.5 rad/s), capped by vehicle.yaml
   # Stroke start points. The seed's (0, +-0.35, 0.1) lies inside the inner hole of the workspace
   # (0.455 m from the pivot in the pivot plane), so we start further out and lower.
