@@ -187,12 +187,14 @@ sets:
     expect: {outcome: landed, reason: "", on_ground: true, max_abs_incline_error_deg: 3.0, action: continue}
 
   - name: low-battery
-    description: "the battery drains 1 %/s from 30 s: below 20 % at 110 s, during probing"
+    description: "the battery drains 1.6 %/s from the start: below 20 % at 50 s, during probing"
     base: *roof20
     runs: 16
     seed: 23000
     set:
-      faults.battery.drain_start_s: 30.0
-      faults.battery.drain_per_s: 0.01
+      # (1 %/s from 30 s crossed 20 % at 110 s: during probing when the mission took 150 s; since e735cd6
+      # the mission has landed by 90 s.)
+      faults.battery.drain_start_s: 0.0
+      faults.battery.drain_per_s: 0.016
     random: *mismatch
     expect: {outcome: aborted, reason: low_battery, on_ground: true, action: abort-and-fly-home}
