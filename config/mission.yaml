@@ -95,7 +95,9 @@ load_detector:
   hysteresis_n: 0.15
   average_samples: 4
   min_samples: 3
-  inertia: angular                    # full adds the estimate's linear acceleration (noisier, no gain measured)
+  # full: the body's linear acceleration too (from the estimate's velocity): an 8 N gust's acceleration
+  # loads the stroking arm like a push (faults.yaml gust-005 at 0.1 m/s: a false contact, 15.6 deg off)
+  inertia: full
   accel_time_constant_s: 0.03
   settle_s: 0.1                       # a stroke's start-up transient is not free-air load
   bias_window_s: 0.2                  # its median is the free-air load (a current spike does not set it)

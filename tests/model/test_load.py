@@ -258,3 +258,29 @@ def test_a_gyro_that_stops_during_the_stroke_leaves_no_load_contact() -> None:
             verdicts.append(verdict)
     assert ev_seen is not None and verdicts == [False]
     assert pipe.load_confirmer.why == "load_gyro_lost"
+
+
+@pytest.mark.parametrize("inertia", ["full", "angular"])
+def test_a_gust_that_accelerates_the_vehicle_is_no_push_with_the_linear_inertia(inertia: str) -> None:
+    """A gust during a stroke in free air: 8 N for 2 s, ~2.7 m/s^2 on this vehicle, here downward (along
+    the stroke: the case that looks most like a touch). The stroking arm's joints feel gravity less that
+    acceleration, lighter, as if the end-effector were pushed up. With `inertia: full` the model expects
+    it; with `angular` alone it reads as a push (faults.yaml gust-005 at 0.1 m/s, sideways: a false
+    contact, the plane 15.6 deg off)."""
+    lc = MISSION.load_detector.model_copy(update={"inertia": inertia})
+    pipe = ContactPipeline(VEHICLE, MISSION.model_copy(update={"load_detector": lc}))
+    left_q, left_i = (-2.2, 0.0, -1.0), (0.0, 0.0, 0.0)
+    level = (1.0, 0.0, 0.0, 0.0)
+    pipe.arm_load(0.0, "right", D)
+    events = []
+    for n in range(1, 400):
+        t = 0.01 * n
+        a_down = 2.7 if 1.0 <= t < 3.0 else 0.0
+        v_down = 2.7 * min(max(t - 1.0, 0.0), 2.0)
+        pipe.set_pose(t, (0.0, 0.0, -1.0), (0.0, 0.0, v_down), level)
+        pipe.on_gyro(t, 0.0, 0.0, 0.0)
+        field = _generalized(Q0, lambda p, a=a_down: np.array((0.0, 0.0, GRAVITY_M_S2 - a)))  # type: ignore[misc]
+        ev, _ = pipe.on_currents(t, Q0, _currents_for(Q0, np.zeros(3), field), left_q, left_i)
+        if ev is not None:
+            events.append(ev)
+    assert (events == []) is (inertia == "full"), events
