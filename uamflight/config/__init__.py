@@ -26,9 +26,9 @@ from uamflight.config.mission import (
     LocalizationConfig,
     MissionConfig,
     ObserverConfig,
-    ProbingConfig,
     SurfaceConfig,
 )
+from uamflight.config.probing import ProbingConfig
 from uamflight.config.vehicle import (
     ARM_SIDES,
     ArmConfig,

@@ -22,7 +22,7 @@ import math
 from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:
-    from uamflight.config.mission import ProbingConfig
+    from uamflight.config.probing import ProbingConfig
 
 Vec3f = tuple[float, float, float]
 

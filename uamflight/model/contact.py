@@ -22,7 +22,8 @@ from uamflight.model.frames import FloatArray
 if TYPE_CHECKING:
     from collections.abc import Mapping
 
-    from uamflight.config.mission import DetectorConfig, LocalizationConfig, ProbingConfig
+    from uamflight.config.mission import DetectorConfig, LocalizationConfig
+    from uamflight.config.probing import ProbingConfig
     from uamflight.config.vehicle import ArmSide, VehicleConfig
 
 Vec3f = tuple[float, float, float]

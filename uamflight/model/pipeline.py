@@ -17,7 +17,8 @@ from uamflight.model.load_confirm import LoadConfirmer
 from uamflight.model.observer import MomentumObserver
 
 if TYPE_CHECKING:
-    from uamflight.config.mission import MissionConfig, ProbingConfig
+    from uamflight.config.mission import MissionConfig
+    from uamflight.config.probing import ProbingConfig
     from uamflight.config.vehicle import ArmSide, VehicleConfig
 
 Vec3f = tuple[float, float, float]
