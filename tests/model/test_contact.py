@@ -318,3 +318,22 @@ def test_norm_mode_confirms_on_the_norm(tail: tuple[float, float, float], expect
     for k in range(1, 101):  # the sign does not matter, z is not watched: |(-0.2, 0.2)| = 0.28
         c.update(k * DT, tail if k > 75 else (0.3, 0.3, 0.0))
     assert c.verdict is expect
+
+
+def test_a_residual_already_high_at_a_strokes_start_is_not_its_contact() -> None:
+    """The other arm resting on a steep roof (or a manoeuvre's transient) holds the residual above the
+    threshold when a stroke begins: armed with `quiet_start`, the detector waits for its release, then a
+    new rise counts. Armed without (after a rejected impulse) it fires on the same level."""
+    cfg = DetectorConfig(threshold_nm=0.4, hysteresis_nm=0.1, min_duration_s=0.0, refractory_s=1.2)
+    d = ContactDetector(cfg)
+    d.arm(0.0, quiet_start=True)
+    n = int(0.5 / DT)
+    assert _feed(d, 0.0, [0.6] * n) == []  # pressing since before the stroke: nothing
+    ev = _feed(d, 0.5, [0.2] * 5 + [0.7] * 5)  # released, then this stroke's touch
+    assert [i for i, _ in ev] == [5]
+    d = ContactDetector(cfg)
+    d.arm(0.0)
+    assert len(_feed(d, 0.0, [0.6] * n)) == 1
+    d = ContactDetector(cfg)
+    d.arm(0.0, quiet_start=True)
+    assert len(_feed(d, 0.0, [0.0] + [0.6] * n)) == 1  # quiet at the start: the rise counts

@@ -169,12 +169,12 @@ class Pipeline:
     def gyro_samples(self) -> int:
         return self.model.samples
 
-    def arm_detector(self) -> None:
+    def arm_detector(self, quiet_start: bool = False) -> None:
         # Events from before arming belong to a manoeuvre, not to a probe.
         while not self.events.empty():
             self.events.get_nowait()
         t = self._clock.now()
-        self.model.arm(t)
+        self.model.arm(t, quiet_start)
         self.mark(DetectorMarker(t, "arm"))
 
     def disarm_detector(self) -> None:

@@ -150,7 +150,7 @@ class Prober:
             self._pipeline.begin_stroke(s, self._arms.ee_body(s), dirs[s])
         pending: tuple[ContactRecord, DetectedContact] | None = None
         pending_load: tuple[ContactRecord, DetectedLoad] | None = None
-        self._pipeline.arm_detector()
+        self._pipeline.arm_detector(quiet_start=True)
         try:
             while True:
                 # The load channel first: its confirmation is the shorter (0.25 against 0.4 s).

@@ -75,8 +75,8 @@ class ContactDetector:
     """Threshold with hysteresis, minimum duration and refractory time on the configured axes."""
 
     __slots__ = (
-        "_above", "_armed", "_axes", "_deaf_until", "_latched", "_min_dur", "_norm", "_onset", "_refractory",
-        "_release", "_threshold",
+        "_above", "_armed", "_axes", "_deaf_until", "_latched", "_min_dur", "_norm", "_onset", "_quiet_start",
+        "_refractory", "_release", "_threshold",
     )  # fmt: skip
 
     def __init__(self, cfg: DetectorConfig) -> None:
@@ -91,17 +91,21 @@ class ContactDetector:
         self._above = False
         self._latched = False
         self._onset = 0.0
+        self._quiet_start = False
 
     @property
     def armed(self) -> bool:
         return self._armed
 
-    def arm(self, t_s: float) -> None:
-        """Listen from t_s on (earlier samples are ignored)."""
+    def arm(self, t_s: float, quiet_start: bool = False) -> None:
+        """Listen from t_s on (earlier samples are ignored). `quiet_start` (a stroke's start): a residual
+        already above the threshold on the first sample is not this stroke's contact, it rose before the
+        arm moved (the other arm resting on a steep roof, a manoeuvre's transient): wait for its release."""
         self._armed = True
         self._deaf_until = t_s
         self._above = False
         self._latched = False
+        self._quiet_start = quiet_start
 
     def disarm(self) -> None:
         self._armed = False
@@ -127,6 +131,11 @@ class ContactDetector:
                     level, axis_i = v, i
         if not math.isfinite(level):
             return None
+        if self._quiet_start:
+            self._quiet_start = False
+            if level > self._threshold:
+                self._latched = True
+                return None
         if self._latched:
             # After a contact: wait for the release level before a new onset can count.
             if level < self._release:

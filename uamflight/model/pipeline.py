@@ -229,9 +229,10 @@ class ContactPipeline:
         return (ev, verdict)
 
     # --- the mission's markers ---------------------------------------------------------------------
-    def arm(self, t_s: float) -> None:
-        """Listen for contacts from t_s on; a verdict still pending is never given."""
-        self.detector.arm(t_s)
+    def arm(self, t_s: float, quiet_start: bool = False) -> None:
+        """Listen for contacts from t_s on; a verdict still pending is never given. `quiet_start`: at a
+        stroke's start (`ContactDetector.arm`)."""
+        self.detector.arm(t_s, quiet_start)
         self.confirmer.cancel()
 
     def disarm(self) -> None:

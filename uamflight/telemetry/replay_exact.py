@@ -79,6 +79,7 @@ class _Replay:
         )
         self.awaiting_load: tuple[Contact, LoadEvent] | None = None  # a load contact waiting for its verdict
         self.done = False  # the stroke took its contact: nothing counts until the detector is re-armed
+        self.stroke_begun = False  # the next arming is a stroke's start (ContactDetector.arm's quiet start)
         self.contacts: list[dict[str, Any]] = []
         self.rejected: list[dict[str, Any]] = []
         self.points: list[Vec3] = []
@@ -186,6 +187,7 @@ class _Replay:
             self.active.append(side)
             self.channels[side] = BlockedChannel(self.cfg.probing, _v(d["p_ee_body_m"]), _v(d["dir_body"]))
             self.pipe.arm_load(d["t_s"], side, _v(d["dir_body"]))
+            self.stroke_begun = True
             return
         if d["event"] == "end":
             self.pipe.end_load(side)
@@ -219,7 +221,8 @@ class _Replay:
     def detector(self, d: dict[str, Any]) -> None:
         kind = d["event"]
         if kind == "arm":
-            self.pipe.arm(d["t_s"])
+            self.pipe.arm(d["t_s"], self.stroke_begun)
+            self.stroke_begun = False
             self.detected = self.awaiting = None
             self.done = False
         elif kind == "disarm":
