@@ -284,3 +284,29 @@ def test_a_gust_that_accelerates_the_vehicle_is_no_push_with_the_linear_inertia(
         if ev is not None:
             events.append(ev)
     assert (events == []) is (inertia == "full"), events
+
+
+def test_a_confirmed_event_is_kept_for_the_mission_when_the_press_fires_again_at_once() -> None:
+    """The bus samples at 100 Hz, the mission reads verdicts at 50 Hz. A press that dipped near the end of
+    its window (still confirmed) fires again 30 ms after the verdict: that event must not replace the
+    confirmed one before the mission has read it (faults.yaml false-contact-active lost its contact so,
+    and its exact replay, which takes a verdict on the sample, did not)."""
+    pipe = ContactPipeline(VEHICLE, MISSION)
+    field = _generalized(Q0, lambda p: np.array(G))
+    left_q, left_i = (-2.2, 0.0, -1.0), (0.0, 0.0, 0.0)
+    pipe.arm_load(0.0, "right", D)
+    pipe.set_pose(0.0, (0.0, 0.0, -1.0), (0.0, 0.0, 0.0), (1.0, 0.0, 0.0, 0.0))
+    events, verdicts = [], []
+    for n in range(1, 140):
+        t = 0.01 * n
+        push = 1.5 if t >= 1.0 and not 1.23 <= t < 1.28 else 0.0
+        ev, verdict = pipe.on_currents(t, Q0, _currents_for(Q0, -push * np.array(D), field), left_q, left_i)
+        if ev is not None:
+            events.append(ev)
+        if verdict is not None:
+            verdicts.append((round(t, 2), verdict))
+    assert verdicts == [(1.3, True)] and len(events) == 1
+    assert pipe.load_verdict(events[0]) is True  # read 90 ms after the verdict
+    # The next stroke starts afresh.
+    pipe.arm_load(1.5, "right", D)
+    assert pipe.load_verdict(events[0]) is False

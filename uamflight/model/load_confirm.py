@@ -14,6 +14,7 @@ if TYPE_CHECKING:
     from uamflight.config.load_detector import LoadDetectorConfig
 
 Vec3f = tuple[float, float, float]
+HOLD_S = 0.1  # a confirmed event is kept this long for the mission to read (five of its ticks)
 
 
 class LoadConfirmer:
@@ -73,6 +74,20 @@ class LoadConfirmer:
         if self.pending:
             self.event = None
             self.pending = False
+
+    def holds(self, t_s: float) -> bool:
+        """A confirmed event waits for the mission, which reads verdicts once a control tick (50 Hz) while
+        the bus samples come at 100 Hz: a new event of the same press 10 ms later must not replace it
+        (it did: a confirmed contact lost, the flight and its replay apart). Held `HOLD_S`, not until
+        the mission reads it: an event the mission did not register (another arm's, too close to a
+        contact) must not keep the next one out for the rest of the stroke."""
+        t = self.decided_t_s
+        return self.verdict is True and t is not None and t_s < t + HOLD_S
+
+    def release(self) -> None:
+        """A new stroke: a confirmed event from the last one is spent."""
+        if not self.pending:
+            self.event, self.verdict, self.decided_t_s = None, None, None
 
     def update(
         self, t_s: float, force_n: float, tau_nm: Vec3f, torque_live: bool, gyro_lost: bool = False

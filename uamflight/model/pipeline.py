@@ -221,7 +221,7 @@ class ContactPipeline:
                 conf.update(t_s, ch.force_n, self.tau_nm, live, gyro_lost=self._last_gyro_t >= self._load_t0)
                 if not conf.pending:
                     verdict = conf.verdict
-            elif got is not None and not conf.pending:
+            elif got is not None and not conf.pending and not conf.holds(t_s):
                 conf.start(got, self._load_dirs[side])
                 ev = got
                 if not conf.pending:
@@ -248,6 +248,7 @@ class ContactPipeline:
         if self.load is None:
             return
         self.load[side].arm(t_s, d_body)
+        self.load_confirmer.release()
         self._load_dirs[side] = d_body
         if not self.load_armed:  # the derivatives start afresh: their last samples may be a stroke old
             self._load_t0 = t_s
