@@ -9,8 +9,8 @@ approach:
 
 probing:
   direction_body: [0.0, -0.2, 1.0]   # down, slightly inward; mirrored in y for the left arm
-  speed_m_s: 0.05                     # seed: 0.05 (0.01 in another version); 0.1 with the faster arms: docs/sensing.md
-  arm_move_speed_rad_s: 0.5           # every arm move (seed: 0.1-0.5 rad/s; 0.8 measured: docs/sensing.md)
+  speed_m_s: 0.1                      # seed: 0.05 (0.01 in another version); docs/sensing.md
+  arm_move_speed_rad_s: 0.8           # every arm move (seed: 0.1-0.5 rad/s), capped by vehicle.yaml
   # Stroke start points. The seed's (0, +-0.35, 0.1) lies inside the inner hole of the workspace
   # (0.455 m from the pivot in the pivot plane), so we start further out and lower.
   start_body_m:
@@ -96,9 +96,9 @@ load_detector:
   average_samples: 4
   min_samples: 3
   # full: the body's linear acceleration too (from the estimate's velocity): an 8 N gust's acceleration
-  # loads the stroking arm like a push (faults.yaml gust-005 at 0.1 m/s strokes: a false contact, 15.6
-  # deg off; full lands it). Not the default yet: docs/sensing.md, "A mission under 90 s".
-  inertia: angular
+  # loads the stroking arm like a push (faults.yaml gust-005 at 0.1 m/s strokes with angular: a false
+  # contact, 15.6 deg off; full lands it)
+  inertia: full
   accel_time_constant_s: 0.03
   settle_s: 0.1                       # a stroke's start-up transient is not free-air load
   bias_window_s: 0.2                  # its median is the free-air load (a current spike does not set it)

@@ -113,7 +113,7 @@ sets:
     expect: {outcome: landed, reason: "", on_ground: true, max_abs_incline_error_deg: 3.0, action: continue}
 
   - name: gyro-bias-jump
-    description: "a 1 rad/s roll-rate bias step during the second stroke (68 s)"
+    description: "a 1 rad/s roll-rate bias step at 68 s, late in probing"
     base: *roof20
     runs: 16
     seed: 16000
@@ -124,7 +124,7 @@ sets:
     expect: {outcome: landed, reason: "", on_ground: true, max_abs_incline_error_deg: 3.0, action: continue}
 
   - name: gust
-    description: "an 8 N eastward gust for 2 s during the first stroke, at 35..45 s"
+    description: "an 8 N eastward gust for 2 s during probing, at 35..45 s"
     base: {roof: {incline_deg: 20.6, heading_deg: 90.0, center_ned_m: [2.0, 0.0, -0.8]},
            faults: {gusts: [{at_s: 40.0, force_ned_n: [0.0, 8.0, 0.0], duration_s: 2.0}]}}
     runs: 16
@@ -135,11 +135,12 @@ sets:
     expect: {outcome: landed, reason: "", on_ground: true, max_abs_incline_error_deg: 3.0, action: continue}
 
   - name: false-contact-inactive
-    # 7 s after the first touch the other arm strokes (from 5.2-5.6 s to 8.7-9.2 s after it in these runs,
-    # with the short lift after a contact; 15 s was inside that stroke when the arm climbed 0.4 m first).
-    description: "a +1 N m roll impulse (0.15 s) 7 s after the first touch: it points at the idle arm"
+    # 4.3 s after the first touch the other arm strokes (from 3.5-3.6 s to 5.1-5.3 s after it in these runs,
+    # at 0.1 m/s with the arms at 0.8 rad/s; 7 s was inside that stroke at 0.05 m/s and 0.5 rad/s, 15 s when
+    # the arm climbed 0.4 m first).
+    description: "a +1 N m roll impulse (0.15 s) 4.3 s after the first touch: it points at the idle arm"
     base: {roof: {incline_deg: 20.6, heading_deg: 90.0, center_ned_m: [2.0, 0.0, -0.8]},
-           faults: {false_contact: {after_first_contact_s: 7.0, torque_body_nm: [1.0, 0.0, 0.0], duration_s: 0.15}}}
+           faults: {false_contact: {after_first_contact_s: 4.3, torque_body_nm: [1.0, 0.0, 0.0], duration_s: 0.15}}}
     runs: 16
     seed: 18000
     random: *mismatch
@@ -148,9 +149,9 @@ sets:
   - name: false-contact-active
     # Localized to the probing arm; the contact confirmation (probing.confirm_s) rejects it: its residual
     # decays while the arm presses on ("unconfirmed"), and the stroke goes on probing.
-    description: "a -1 N m roll impulse 7 s after the first touch, while the other arm strokes: it points at the probing arm"
+    description: "a -1 N m roll impulse 4.3 s after the first touch, while the other arm strokes: it points at the probing arm"
     base: {roof: {incline_deg: 20.6, heading_deg: 90.0, center_ned_m: [2.0, 0.0, -0.8]},
-           faults: {false_contact: {after_first_contact_s: 7.0, torque_body_nm: [-1.0, 0.0, 0.0], duration_s: 0.15}}}
+           faults: {false_contact: {after_first_contact_s: 4.3, torque_body_nm: [-1.0, 0.0, 0.0], duration_s: 0.15}}}
     runs: 16
     seed: 19000
     random: *mismatch

@@ -76,7 +76,10 @@ def test_replay_reproduces_the_confirmation_and_the_spike_filter(fault_set: str,
             "unconfirmed"
         ]
     else:
-        assert s["pipeline"]["gyro_dropped"] > 500
+        # Nearly every spike is dropped: they come at spike_rate_hz for as long as the app listens (a
+        # little longer than the flight).
+        rate_hz = spec.scenario.faults.gyro.spike_rate_hz
+        assert s["pipeline"]["gyro_dropped"] > 0.8 * rate_hz * s["flight_time_s"], s["pipeline"]
     assert out["surface"]["incline_deg"] == pytest.approx(s["estimated_incline_deg"], abs=1e-9)
 
 

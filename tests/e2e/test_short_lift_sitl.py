@@ -44,5 +44,7 @@ def test_the_short_lift_climbs_less_and_the_mission_is_shorter_with_the_same_pla
     assert seed_rise > 0.3, seed_rise  # the seed's 0.4 m climb
     assert short_rise < 0.2, short_rise
     times = (short["flight_time_s"], seed["flight_time_s"])
-    assert times[0] < times[1] - 10.0, times
+    # The seed's climbs (0.4 m up and back at the 0.5 m/s setpoint slew, each with its settle): 10.9 s saved
+    # with the arms at 0.5 rad/s, 9.8 s at the 0.8 rad/s default (the lifted arm's swing is faster too).
+    assert times[0] < times[1] - 8.0, times
     assert short["false_contacts"] == 0 and abs(short["incline_error_deg"]) < 1.0

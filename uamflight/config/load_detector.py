@@ -50,7 +50,7 @@ class LoadDetectorConfig(Strict):
         description="exactly 0 A where the model expects more than this is a dead reading [A]",
     )
     inertia: Literal["off", "angular", "full"] = Field(
-        default="angular",
+        default="full",
         description="the vehicle's motion in the arm's load model: off, its angular acceleration (from the "
         "gyro), or that and its linear acceleration (from the estimate's velocity)",
     )

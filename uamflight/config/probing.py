@@ -24,12 +24,12 @@ class ProbingConfig(Strict):
         description="the left arm advances along direction_body mirrored in y (the seed drove both arms "
         "along the same body direction)",
     )
-    speed_m_s: float = Field(default=0.05, gt=0.0, le=1.0, description="end-effector speed [m/s]")
+    speed_m_s: float = Field(default=0.1, gt=0.0, le=1.0, description="end-effector speed [m/s]")
     # The joint speed every arm move is commanded at (to the probing pose, back along a stroke, raised,
     # to the landing pose; a stroke's goal advances at speed_m_s and the servos follow it at up to
     # this), capped by the vehicle's max_joint_speed_rad_s.
     arm_move_speed_rad_s: float = Field(
-        default=0.5, gt=0.0, le=2.0, description="joint speed of the arms' moves [rad/s]"
+        default=0.8, gt=0.0, le=2.0, description="joint speed of the arms' moves [rad/s]"
     )
     start_body_m: dict[Literal["right", "left"], Vec3] = Field(
         # The seed's (0, +-0.35, 0.1) lies inside the workspace's inner hole (0.455 m from the pivot).
