@@ -75,3 +75,50 @@ def test_at_exit_an_instance_still_in_use_is_pinned_not_freed(monkeypatch: pytes
     assert sys.getrefcount(inst) == sys.getrefcount(held_by_a_local_only) + 1  # pinned: never dropped
     gate.set()
     ex.shutdown()
+
+
+class SlowPlugin:
+    """Like mavsdk's plugins: the handle taken under a lock, the C destroy (GIL released) outside it."""
+
+    def __init__(self) -> None:
+        self._lock = threading.Lock()
+        self._handle: int | None = 1
+        self.inside = False
+
+    def destroy(self) -> None:
+        with self._lock:
+            handle, self._handle = self._handle, None
+        if handle:
+            self.inside = True
+            time.sleep(0.2)
+            self.inside = False
+
+
+class OwnerInstance(FakeInstance):
+    """A Mavsdk whose destroy() frees its System's plugins (a no-op for one already taken), then itself."""
+
+    def __init__(self, plugin: SlowPlugin) -> None:
+        super().__init__()
+        self.plugin = plugin
+        self.plugin_half_freed: bool | None = None
+
+    def destroy(self) -> None:
+        self.plugin.destroy()
+        time.sleep(0.05)
+        self.plugin_half_freed = self.plugin.inside  # libcmavsdk aborts here when True
+        super().destroy()
+
+
+def test_a_deferred_plugin_and_its_instance_are_never_destroyed_side_by_side() -> None:
+    """CI once aborted in libcmavsdk ("System(s) still referenced by a plugin"): read_params' Param and the
+    flight's instance were both deferred behind one timed-out call, and both releasers woke when it ended."""
+    ex = DaemonExecutor()
+    gate = threading.Event()
+    ex.submit(gate.wait, 10.0)
+    plugin = SlowPlugin()
+    inst = OwnerInstance(plugin)
+    assert rel.release(plugin, ex) is False and rel.release(inst, ex) is False
+    gate.set()
+    assert inst.destroyed.wait(3.0)
+    assert inst.plugin_half_freed is False
+    ex.shutdown()

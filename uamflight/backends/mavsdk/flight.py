@@ -56,7 +56,7 @@ from uamflight.backends.mavsdk.conversions import (
 )
 from uamflight.backends.mavsdk.executor import DaemonExecutor, install_on_running_loop
 from uamflight.backends.mavsdk.inbox import Inbox
-from uamflight.backends.mavsdk.release import release
+from uamflight.backends.mavsdk.release import Together, release
 from uamflight.backends.mavsdk.serial_link import sample_link
 from uamflight.backends.mavsdk.splitter import SampleLink
 from uamflight.backends.mavsdk.telemetry import READY_NEEDS, Rates, Stats, TelemetryStore, route_mavsdk_log
@@ -152,7 +152,12 @@ class MavsdkFlight(TelemetryStore):
     def close(self) -> None:
         instance, self._mavsdk = self._mavsdk, None
         if instance is not None:
-            release(instance, self._executor)  # not destroy(): a call may still be inside MAVSDK
+            # Not destroy(): a call may still be inside MAVSDK. Our plugins and System go with the instance,
+            # freed in order in one thread (release.py), not by whichever thread drops their last reference.
+            plugins = [p for p in (self._tel, self._action, self._direct) if p is not None]
+            system = getattr(self._system, "_system", None)  # the sync System under mavsdk.asyncio's
+            parts = [*plugins, *([system] if system is not None else []), instance]
+            release(Together(*parts), self._executor)
         if self._splitter is not None:
             self._splitter.close()
             self._splitter = None

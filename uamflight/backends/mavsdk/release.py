@@ -9,6 +9,14 @@ releaser thread once the calls have ended. A call stuck for longer than `RELEASE
 instance alive for the rest of the process (its memory and threads are the process's to free) rather
 than risk the crash. Plugins made for one read (Param, Info in autopilot_info.py) are released the same way.
 
+One destroy at a time, in this module. The wrapper's destroy() is idempotent but does not wait: a second
+caller finds the handle taken and returns while the first is still inside the C call. A Param released
+by one releaser thread and its Mavsdk by another (both wake when the last call ends) then reach
+mavsdk_destroy with the plugin half freed, and libcmavsdk aborts ("System(s) still referenced by a
+plugin"). The flight hands its System and plugins in with the instance (`Together`): freed in order, in
+one thread, and pinned until then, so no thread that drops a last reference (a worker, the GC) frees one
+beside mavsdk_destroy.
+
 mavsdk's own atexit hook destroys every live instance at exit. This module registers its hook after
 importing mavsdk, so (atexit runs hooks last-in first-out) it runs first: it gives pending releases up to
 `EXIT_WAIT_S`, and takes an instance still in use out of mavsdk's set of live instances and pins it, so
@@ -41,7 +49,19 @@ class Destroyable(Protocol):
 
 
 _lock = threading.Lock()
+_destroying = threading.RLock()  # held for a whole destroy(): never two beside each other (module doc)
 _pending: dict[int, tuple[Destroyable, DaemonExecutor]] = {}  # id -> instance waiting for its calls to end
+
+
+class Together:
+    """Destroyables freed in this order in one destroy(): a System's plugins, the System, its Mavsdk."""
+
+    def __init__(self, *parts: Destroyable) -> None:
+        self.parts = parts
+
+    def destroy(self) -> None:
+        for part in self.parts:
+            part.destroy()
 
 
 def release(instance: Destroyable, executor: DaemonExecutor | None) -> bool:
@@ -82,13 +102,18 @@ def _release_later(key: int) -> None:
     _destroy(instance)
 
 
-def _destroy(instance: Destroyable) -> None:
+def _destroy(instance: Destroyable, timeout_s: float = -1) -> bool:
+    if not _destroying.acquire(timeout=timeout_s):
+        return False
     try:
         instance.destroy()
     except RuntimeError:
         # The C++ instance is freed first; then the wrapper ends first_autopilot() waits on their loop,
         # which a late release may find closed: nothing is waiting there any more.
         log.debug("MAVSDK instance freed after its event loop closed")
+    finally:
+        _destroying.release()
+    return True
 
 
 def _settle_at_exit() -> None:
@@ -97,15 +122,18 @@ def _settle_at_exit() -> None:
         entries = list(_pending.items())
         _pending.clear()
     for _key, (instance, executor) in entries:
-        if executor.wait_settled(max(0.0, deadline - time.monotonic())):
-            _destroy(instance)
+        if executor.wait_settled(max(0.0, deadline - time.monotonic())) and _destroy(
+            instance, max(0.0, deadline - time.monotonic())
+        ):
             continue
         # Still inside a call: out of mavsdk's exit hook's reach, and one reference that is never dropped
         # (so no __del__ during the interpreter's teardown). The process's exit frees it.
-        for obj in (instance, getattr(instance, "_mavsdk", None)):  # the asyncio wrapper and its core
-            if obj is not None:
-                _mavsdk_core._live_instances.discard(obj)
-                ctypes.pythonapi.Py_IncRef(ctypes.py_object(obj))
+        parts = instance.parts if isinstance(instance, Together) else (instance,)
+        for part in parts:
+            for obj in (part, getattr(part, "_mavsdk", None)):  # the asyncio wrapper and its core
+                if obj is not None:
+                    _mavsdk_core._live_instances.discard(obj)
+                    ctypes.pythonapi.Py_IncRef(ctypes.py_object(obj))
 
 
 atexit.register(_settle_at_exit)
