@@ -30,13 +30,15 @@ def test_replay_of_a_sitl_log_reproduces_contacts_and_plane(tmp_path: Path) -> N
     assert out["surface"]["incline_deg"] == pytest.approx(s["estimated_incline_deg"], abs=1e-9)
     assert out["surface"]["heading_deg"] == pytest.approx(s["estimated_roof_heading_deg"], abs=1e-9)
     # A changed parameter changes the outcome: the replay is not a recording being played back.
-    # The flight's contacts came from both channels; deaf thresholds on both find none.
+    # The flight's contacts came from both channels; deaf thresholds on both find none (and the blocked
+    # channel off: in the replay the deaf strokes press on past the flight's contacts, which it would catch).
     assert {c["method"] for c in s["contacts"]} <= {"torque", "load"}
     m = load_mission()
     stiff = m.model_copy(
         update={
             "detector": m.detector.model_copy(update={"threshold_nm": 5.0}),
             "load_detector": m.load_detector.model_copy(update={"threshold_n": 20.0}),
+            "probing": m.probing.model_copy(update={"blocked_lag_m": 0.0, "max_press_torque_nm": 0.0}),
         }
     )
     assert replay_exact(mcap, load_vehicle(), stiff)["contacts"] == []
