@@ -85,8 +85,8 @@ detector:
 
 # The servo-load contact channel (issue #18, uamflight/model/load.py): the probing arm's servo currents,
 # less its own weight (link masses at their midpoints, gravity from the attitude), the load of the body's
-# angular acceleration (inertia: angular; a bump turns the vehicle and the arm's inertia loads its
-# joints) and the free-air load it learns at each stroke's start, give the force pushing back along the
+# angular and linear acceleration (inertia: full; a bump turns the vehicle, a gust pushes it, and the
+# arm's inertia loads its joints) and the free-air load it learns at each stroke's start, give the force pushing back along the
 # stroke, each joint weighed by its current noise. A contact: that force above threshold_n for
 # min_samples bus samples; confirmed when it stays confirm_s and the body torque residual agrees.
 load_detector:
