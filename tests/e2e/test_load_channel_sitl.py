@@ -17,7 +17,9 @@ SCHEMA = json.loads((Path(__file__).parents[2] / "docs" / "sim-summary.schema.js
 
 
 def test_the_load_channel_finds_contacts_and_reports_latency_and_force() -> None:
-    s = run_sim(scenario="hardware", seed=3).summary
+    # At 0.1 m/s strokes: at 0.15 m/s the torque residual builds faster and takes all four touches of this
+    # seed first (the load channel's share over paper-hardware: docs/sensing.md).
+    s = run_sim(scenario="hardware", seed=3, mission_overrides={"probing.speed_m_s": 0.1}).summary
     jsonschema.validate(s, SCHEMA)
     assert s["landed"] and s["false_contacts"] == 0, s
     assert abs(s["incline_error_deg"]) < 1.5

@@ -100,6 +100,9 @@ def test_replay_reproduces_blocked_contacts_and_the_blocked_confirmation(tmp_pat
     data["surface"]["level_from_ground"] = False
     data["search"]["skip_free_air"] = False  # nor the fast move through known free air (another search)
     data["after_contact"]["short_lift"] = False  # nor the short lift after a contact (another flight)
+    data["probing"]["speed_m_s"] = (
+        0.1  # nor faster strokes (at 0.15 m/s no touch waits for the blocked channel)
+    )
     mission_path = tmp_path / "mission.yaml"
     mission_path.write_text(yaml.safe_dump(data))
     mcap = tmp_path / "flight.mcap"
