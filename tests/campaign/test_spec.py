@@ -131,6 +131,20 @@ def test_a_sets_mission_overrides_reach_its_runs_and_their_identity() -> None:
     cfg = override_mission(load_mission(CONFIG_DIR / "mission.yaml"), changed.mission)
     assert cfg.landing.max_incline_ci95_deg is None and cfg.probing.max_contacts == 4
     assert override_mission(cfg, {}) is cfg
+    # A section as a mapping changes what it names and keeps the rest (it replaced the section once: every
+    # other key fell back to its pydantic default, refine_to_ci95_deg to None among them).
+    base = load_mission(CONFIG_DIR / "mission.yaml")
+    nested = override_mission(
+        base, {"probing": {"speed_m_s": 0.15, "start_body_m": {"left": [0.0, -0.41, 0.25]}}}
+    )
+    assert (
+        nested.probing.speed_m_s == 0.15
+        and nested.probing.refine_to_ci95_deg == base.probing.refine_to_ci95_deg
+    )
+    assert nested.probing.start_body_m["left"] == (0.0, -0.41, 0.25)
+    assert nested.probing.start_body_m["right"] == base.probing.start_body_m["right"]
+    with pytest.raises(ValueError, match=r"probing\.speed_ms"):
+        override_mission(base, {"probing": {"speed_ms": 0.15}})
 
 
 def test_duplicate_set_names_are_refused() -> None:

@@ -61,10 +61,25 @@ def override_mission(cfg: MissionConfig, overrides: Mapping[str, Any]) -> Missio
             else:
                 raise ValueError(f"mission key '{key}': '{'.'.join(parts[: i + 1])}' is not in the config")
             if i == len(parts) - 1:
-                node[idx] = value
+                if isinstance(value, Mapping) and isinstance(node[idx], dict):
+                    # A section given as a mapping changes the keys it names, as dotted keys would; a
+                    # replaced section silently took every other key's pydantic default.
+                    _merge(node[idx], value, key)
+                else:
+                    node[idx] = value
             else:
                 node = node[idx]
     return MissionConfig.model_validate(data)
+
+
+def _merge(node: dict[str, Any], changes: Mapping[str, Any], where: str) -> None:
+    for k, v in changes.items():
+        if k not in node:
+            raise ValueError(f"mission key '{where}.{k}' is not in the config")
+        if isinstance(v, Mapping) and isinstance(node[k], dict):
+            _merge(node[k], v, f"{where}.{k}")
+        else:
+            node[k] = v
 
 
 def open_sim(vehicle: VehicleConfig, stack: contextlib.AsyncExitStack) -> Backends:
