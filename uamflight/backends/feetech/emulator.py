@@ -232,6 +232,12 @@ class FeetechEmulator:
             self._note_wake(t_read - woke, t_read)
             woke = t_read
             out = self._serve(data)
+            if out:
+                # Counted before the replies go out: a driver that has its reply reads these already (they
+                # were updated after the write, and a test on a loaded host read 0 requests after a ping).
+                timing.requests += len(out)
+                t_done = time.monotonic()
+                self._note_turn(t_done - t_read, t_done)
             delayed_s = 0.0
             for chunks in out:
                 for delay_s, chunk in chunks:
@@ -243,10 +249,6 @@ class FeetechEmulator:
                     except OSError:
                         return
             woke += delayed_s  # a deliberate delay is not the thread held up
-            if out:
-                timing.requests += len(out)
-                t_done = time.monotonic()
-                self._note_turn(t_done - t_read - delayed_s, t_done)
 
     def _note_turn(self, turn_s: float, now: float) -> None:
         if turn_s > self.timing.longest_turn_s:
