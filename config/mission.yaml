@@ -9,7 +9,7 @@ approach:
 
 probing:
   direction_body: [0.0, -0.2, 1.0]   # down, slightly inward; mirrored in y for the left arm
-  speed_m_s: 0.1                      # seed: 0.05 (0.01 in another version); docs/sensing.md
+  speed_m_s: 0.15                     # seed: 0.05 (0.01 in another version); docs/sensing.md
   arm_move_speed_rad_s: 0.8           # every arm move (seed: 0.1-0.5 rad/s), capped by vehicle.yaml
   # Stroke start points. The seed's (0, +-0.35, 0.1) lies inside the inner hole of the workspace
   # (0.455 m from the pivot in the pivot plane), so we start further out and lower.
@@ -86,8 +86,8 @@ detector:
 # The servo-load contact channel (issue #18, uamflight/model/load.py): the probing arm's servo currents,
 # less its own weight (link masses at their midpoints, gravity from the attitude), the load of the body's
 # angular and linear acceleration (inertia: full; a bump turns the vehicle, a gust pushes it, and the
-# arm's inertia loads its joints) and the free-air load it learns at each stroke's start, give the force pushing back along the
-# stroke, each joint weighed by its current noise. A contact: that force above threshold_n for
+# arm's inertia loads its joints) and the free-air load it learns at each stroke's start, give the force
+# pushing back along the stroke, each joint weighed by its current noise. A contact: that force above threshold_n for
 # min_samples bus samples; confirmed when it stays confirm_s and the body torque residual agrees.
 load_detector:
   enabled: true

@@ -24,7 +24,7 @@ class ProbingConfig(Strict):
         description="the left arm advances along direction_body mirrored in y (the seed drove both arms "
         "along the same body direction)",
     )
-    speed_m_s: float = Field(default=0.1, gt=0.0, le=1.0, description="end-effector speed [m/s]")
+    speed_m_s: float = Field(default=0.15, gt=0.0, le=1.0, description="end-effector speed [m/s]")
     # The joint speed every arm move is commanded at (to the probing pose, back along a stroke, raised,
     # to the landing pose; a stroke's goal advances at speed_m_s and the servos follow it at up to
     # this), capped by the vehicle's max_joint_speed_rad_s.
