@@ -190,9 +190,11 @@ class SimulatedSystem:
                 self._wrench = self.rotors.step(ap.rate_step(self.ap_gyro.sample(wx, wy, wz)))
             if do_gyro:
                 gx, gy, gz = self.gyro.sample(wx, wy, wz)
-                if self.faults is not None:
+                if self.faults is None:
+                    self.out_gyro.append((t, gx, gy, gz))
+                elif not self.faults.gyro_silent(t):
                     gx, gy, gz = self.faults.gyro(t, gx, gy, gz)
-                self.out_gyro.append((t, gx, gy, gz))
+                    self.out_gyro.append((t, gx, gy, gz))
             self._update_wrench()
         if do_motor:
             self.out_motors.append((t, tuple(ap.u)))

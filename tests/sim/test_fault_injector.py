@@ -115,3 +115,23 @@ def test_a_dead_current_sense_reads_zero_from_its_time() -> None:
     assert inj.currents(29.99, cur, 0.01) == cur
     assert inj.currents(30.0, cur, 0.01) == [0.1, -0.2, 0.3, 0.0, -0.5, 0.6]
     assert cur[3] == 0.4  # the caller's list is not changed
+
+
+def test_the_companions_gyro_stream_falls_silent_from_its_time() -> None:
+    inj = _injector({"gyro": {"silent_from_s": 20.0}})
+    assert not inj.gyro_silent(19.996) and inj.gyro_silent(20.0) and inj.gyro_silent(100.0)
+    assert not _injector({}).gyro_silent(100.0)
+    assert injector_for(Scenario.model_validate({"faults": {"gyro": {"silent_from_s": 20.0}}}), IDS, 1)
+
+
+@pytest.mark.sitl
+def test_a_silent_gyro_stream_publishes_no_samples_while_the_autopilot_flies_on() -> None:
+    """The world stops the companion's gyro samples (HIGHRES_IMU) at `silent_from_s`; the autopilot's own
+    rate loop keeps its IMU (the vehicle stays in the air)."""
+    from uamflight_sim.inprocess.run import run_sim
+
+    sc = Scenario.model_validate({"faults": {"gyro": {"silent_from_s": 20.0}}})
+    rep = run_sim(scenario=sc, seed=3)
+    s = rep.summary
+    assert s["disarmed"] and s["sim_time_s"] > 60.0, s
+    assert s["pipeline"]["gyro_samples"] < 21.0 * sc.gyro_rate_hz

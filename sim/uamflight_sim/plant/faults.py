@@ -81,6 +81,11 @@ class FaultInjector:
         self._effects = NO_EFFECTS
 
     # --- per published gyro sample ------------------------------------------------------------------
+    def gyro_silent(self, t_s: float) -> bool:
+        """The companion's gyro stream has stopped (the autopilot's own IMU flies on)."""
+        t = self.cfg.gyro.silent_from_s
+        return t is not None and t_s >= t
+
     def gyro(self, t_s: float, x: float, y: float, z: float) -> tuple[float, float, float]:
         g = self.cfg.gyro
         if g.bias_jump_at_s is not None and t_s >= g.bias_jump_at_s:

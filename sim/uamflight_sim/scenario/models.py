@@ -161,6 +161,10 @@ class GyroFaults(Strict):
     )
     bias_jump_at_s: SimTime | None = Field(default=None, description="a bias step at this time")
     bias_jump_rad_s: tuple[RadPerS, RadPerS, RadPerS] = (0.0, 0.0, 0.0)
+    silent_from_s: SimTime | None = Field(
+        default=None,
+        description="the companion's gyro stream (HIGHRES_IMU) stops at this time; the autopilot flies on",
+    )
 
 
 class Gust(Strict):
