@@ -38,3 +38,20 @@ def test_the_torque_channel_alone_still_lands() -> None:
     assert s["landed"] and s["false_contacts"] == 0, s
     assert {c["method"] for c in s["contacts"]} <= {"torque", "blocked"}
     assert all(c["force_estimate_n"] is None for c in s["contacts"])
+
+
+def test_a_silent_gyro_leaves_the_load_and_blocked_channels_to_land() -> None:
+    """The companion's gyro stream stops at 20 s, before the first touch (a gyro fault; the autopilot flies
+    on its own IMU): no torque channel. The load channel's pose came with the gyro samples; frozen at 20 s,
+    it placed a contact with that pose and the plane came out 85 deg (refused, flown home). Now the pose
+    comes with each bus sample while the gyro is silent."""
+    from uamflight_sim.inprocess.run import build_scenario
+    from uamflight_sim.scenario import Scenario
+
+    sc = build_scenario("hardware", None, None, 3)
+    faults = {**sc.faults.model_dump(), "gyro": {"silent_from_s": 20.0}}
+    s = run_sim(scenario=Scenario.model_validate({**sc.model_dump(), "faults": faults})).summary
+    assert s["landed"] and s["false_contacts"] == 0, s
+    assert abs(s["incline_error_deg"]) < 3.0, s
+    assert s["contacts"] and all(c["method"] in ("load", "blocked") for c in s["contacts"]), s["contacts"]
+    assert any(c["method"] == "load" for c in s["contacts"]), s["contacts"]

@@ -280,6 +280,7 @@ class Pipeline:
     async def run_arms(self) -> None:
         model = self.model
         set_arms, on_currents, events = model.set_arms, model.on_currents, self.load_events
+        state = self._flight.state
         async for a in self._arms.samples():
             for tap in self.taps:
                 tap(a)  # every sample is logged: the replay decimates it again as here
@@ -287,6 +288,13 @@ class Pipeline:
             if set_arms(a.t_s, r.q_rad, r.qdot_rad_s, le.q_rad, le.qdot_rad_s):
                 self.last_arms = a
                 if model.load_armed:
+                    if model.gyro_silent(a.t_s):
+                        # The gyro stream is gone (a gyro fault; the autopilot flies on): the pose comes
+                        # with the gyro samples, so without them a load contact would be placed, and the
+                        # arms' weight turned, with the last one. NOT in the log: the exact replay of such
+                        # a flight places its load contacts with the logged poses (docs/sensing.md).
+                        st = state()
+                        model.set_pose(st.t_s, st.pos_ned_m, st.vel_ned_m_s, st.q_wxyz)
                     ev, _ = on_currents(a.t_s, r.q_rad, r.current_a, le.q_rad, le.current_a)
                     if ev is not None and model.pose is not None:
                         if events.full():

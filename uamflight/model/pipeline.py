@@ -198,6 +198,11 @@ class ContactPipeline:
         self.g_body = g
         self.pose = (pos_ned_m, q_wxyz)
 
+    def gyro_silent(self, t_s: float) -> bool:
+        """No gyro sample for longer than the observer's gap: the load channel's pose must come from
+        elsewhere (`set_pose` with each bus sample), and the vehicle's angular acceleration is unknown."""
+        return t_s - self._last_gyro_t > self._max_gap
+
     def on_currents(
         self, t_s: float, q_right: Vec3f, i_right: Vec3f, q_left: Vec3f, i_left: Vec3f
     ) -> LoadStep:
@@ -207,6 +212,8 @@ class ContactPipeline:
         conf = self.load_confirmer
         ev: LoadEvent | None = None
         verdict: bool | None = None
+        if self.gyro_silent(t_s):
+            self.alpha_body = (0.0, 0.0, 0.0)  # the last gyro's, stale
         sides: tuple[tuple[ArmSide, Vec3f, Vec3f], ...] = (
             ("right", q_right, i_right),
             ("left", q_left, i_left),
