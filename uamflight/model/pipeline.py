@@ -224,7 +224,7 @@ class ContactPipeline:
                 continue
             got = ch.update(t_s, q, i, self.g_body, self.alpha_body)
             if conf.pending and conf.event is not None and conf.event.side == side:
-                live = t_s - self._last_gyro_t <= self._max_gap
+                live = not self.gyro_silent(t_s)
                 conf.update(t_s, ch.force_n, self.tau_nm, live, gyro_lost=self._last_gyro_t >= self._load_t0)
                 if not conf.pending:
                     verdict = conf.verdict
