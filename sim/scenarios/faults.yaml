@@ -22,7 +22,7 @@
 # attempt; with 2 retries a cycle fails with rate^3, and one failed cycle latches the servo as lost (as
 # FeetechArms does): 0.005 gives P(loss in a 140 s mission) ~ 0.2 %, 0.3 loses a servo within a second.
 name: faults
-description: "fault injection: servo bus, dead servo, servo currents, gyro spikes and bias, gusts, false contacts, roof, battery"
+description: "fault injection: servo bus, dead servo, servo currents, gyro spikes, bias and silence, gusts, false contacts, roof, battery"
 seed: 1111
 sets:
   - name: servo-bus-low
@@ -121,6 +121,20 @@ sets:
       faults.gyro.bias_jump_at_s: 68.0
       faults.gyro.bias_jump_rad_s: [1.0, 0.0, 0.0]
     random: *mismatch
+    expect: {outcome: landed, reason: "", on_ground: true, max_abs_incline_error_deg: 3.0, action: continue}
+
+  - name: gyro-silent
+    # Issue #18: the companion's gyro stream (HIGHRES_IMU) stops for good, before the first touch or during
+    # probing, while the autopilot flies on its own IMU. The torque channel is deaf; the servo channels
+    # (load, blocked) find the contacts; a load event of a stroke whose gyro went silent in it is rejected
+    # (load_gyro_lost: it may be the fall of a vehicle whose autopilot stopped), the blocked channel then.
+    description: "the gyro stream stops for good at a time in 15..60 s (take-off to late probing)"
+    base: *roof20
+    runs: 16
+    seed: 24000
+    random:
+      <<: *mismatch
+      faults.gyro.silent_from_s: {uniform: [15.0, 60.0]}
     expect: {outcome: landed, reason: "", on_ground: true, max_abs_incline_error_deg: 3.0, action: continue}
 
   - name: gust

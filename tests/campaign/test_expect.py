@@ -34,7 +34,7 @@ def _expect(**kw: Any) -> Expect:
 
 def test_the_fault_campaign_loads_with_every_expectation() -> None:
     _, specs = load_and_expand(REPO / "sim" / "scenarios" / "faults.yaml")
-    assert len(specs) == 240 and all(s.expect is not None for s in specs)
+    assert len(specs) == 256 and all(s.expect is not None for s in specs)
     by_set = {s.set_name: s.expect for s in specs}
     assert by_set["servo-bus-high"] == Expect.model_validate(ABORTED)
     assert by_set["roof-missing"] is not None and by_set["roof-missing"].action == "abort-and-fly-home"

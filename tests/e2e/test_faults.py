@@ -150,6 +150,7 @@ def _reduced_set() -> list[tuple[str, dict[str, Any], dict[str, Any]]]:
         "dead-servo",
         "gyro-spikes-big",  # the strong set (10 rad/s at 5 Hz): the rate-step filter's case
         "gyro-bias-jump",
+        "gyro-silent",  # the servo channels alone (issue #18: a gyro fault)
         "gust",
         "false-contact-active",
         "roof-missing",

@@ -7,6 +7,7 @@ yaw). A level plane has no downhill direction; its heading is defined as 0 deg (
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -43,7 +44,7 @@ class Plane:
         return self.centroid_ned_m
 
 
-def _as_points(points: FloatArray | list[Vec3f] | tuple[Vec3f, ...], min_n: int) -> FloatArray:
+def _as_points(points: FloatArray | Sequence[Sequence[float]], min_n: int) -> FloatArray:
     P = np.asarray(points, dtype=float)
     if P.ndim != 2 or P.shape[1] != 3 or P.shape[0] < min_n:
         raise DegenerateGeometryError(f"need at least {min_n} points of 3 coordinates, got shape {P.shape}")
