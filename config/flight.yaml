@@ -20,5 +20,6 @@ arms:
 telemetry:
   enabled: true
   listen: ["tcp/0.0.0.0:7447"]
+event_loop: asyncio       # or uvloop (pip install 'uamflight[uvloop]'): about 0.9x the CPU, docs/cost.md
 log_dir: /var/log/uamflight
 log_rotate_mb: 256.0       # a long flight's log goes on in flight.1.mcap, ... past this size (null: one file)

@@ -20,6 +20,7 @@ from typing import TYPE_CHECKING
 
 from uamflight.backends import Backends, open_backends
 from uamflight.config import AppConfig, MissionConfig, VehicleConfig, load_app, load_mission, load_vehicle
+from uamflight.errors import ConfigError
 from uamflight.heap import settle_heap
 from uamflight.mission.runner import Mission, PhaseHook
 from uamflight.reasons import Reason
@@ -193,6 +194,24 @@ async def _recover(app: AppConfig, vehicle: VehicleConfig, life: Lifecycle) -> t
     return (EXIT_OK if down else EXIT_FAILED), down
 
 
+def loop_factory(name: str, config: Path | None = None) -> Callable[[], asyncio.AbstractEventLoop] | None:
+    """The event loop `event_loop` names (None: asyncio's default). RealClock reads time.monotonic(), not
+    the loop's time, so uvloop's millisecond loop clock does not coarsen the samples' stamps."""
+    if name == "asyncio":
+        return None
+    try:
+        import uvloop
+    except ImportError as exc:
+        raise ConfigError(
+            [
+                f"{config or 'app config'}: event_loop: uvloop is not installed"
+                " (pip install 'uamflight[uvloop]'), or choose asyncio"
+            ]
+        ) from exc
+    factory: Callable[[], asyncio.AbstractEventLoop] = uvloop.new_event_loop
+    return factory
+
+
 def _log_phase(name: str, t_s: float) -> None:
     logger.warning("[%7.2f s] %s", t_s, name)
 
@@ -205,7 +224,10 @@ def run_app(config: Path, state_dir: str | None = None, ports_hook: PortsHook | 
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
     marker = _marker(state_dir)
     recovering = marker is not None and marker.exists()
-    code, clean = asyncio.run(_main(config, marker, recovering, ports_hook))
+    event_loop = load_app(config).event_loop
+    logger.info("event loop: %s", event_loop)
+    with asyncio.Runner(loop_factory=loop_factory(event_loop, config)) as runner:
+        code, clean = runner.run(_main(config, marker, recovering, ports_hook))
     if marker is not None and clean:
         marker.unlink(missing_ok=True)  # an orderly end: the next start may fly again
     return code

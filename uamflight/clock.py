@@ -9,6 +9,7 @@ from __future__ import annotations
 import asyncio
 import heapq
 import itertools
+import time
 from collections.abc import AsyncIterator, Callable
 from contextlib import AbstractAsyncContextManager, asynccontextmanager
 
@@ -40,19 +41,25 @@ async def clock_timeout(clock: Clock, dt_s: float) -> AsyncIterator[None]:
 
 
 class RealClock:
-    """Monotonic time of the running event loop [s]."""
+    """Monotonic time [s], on the event loop's base: `time.monotonic()`, which asyncio's own loop.time() is.
+
+    Read here rather than as loop.time(): uvloop's (`event_loop: uvloop`) has millisecond resolution and is
+    read once per loop iteration, which would quantize the samples' stamps and the gyro path's latency.
+    `call_at` takes the same base. uvloop rounds a timer's delay to whole milliseconds: its timers fire up
+    to a millisecond early or late (measured: -1.3..+1.5 ms around 0.5-12 ms sleeps; asyncio's +0.1..+2.6
+    on the same host), inside every timeout this app sets (the servo replies' margin is 4 ms)."""
 
     def __init__(self) -> None:
         self._loop = asyncio.get_running_loop()
 
     def now(self) -> float:
-        return self._loop.time()
+        return time.monotonic()
 
     async def sleep(self, dt_s: float) -> None:
         await asyncio.sleep(max(0.0, dt_s))
 
     async def sleep_until(self, t_s: float) -> None:
-        await asyncio.sleep(max(0.0, t_s - self._loop.time()))
+        await asyncio.sleep(max(0.0, t_s - time.monotonic()))
 
     def call_at(self, t_s: float, callback: Callable[[], None]) -> TimerHandle:
         return self._loop.call_at(t_s, callback)
@@ -165,6 +172,4 @@ class SimEnded(Exception):
 
 def wall_time_s() -> float:
     """Wall-clock seconds, for *reporting* how long a run took (never for control or timeouts)."""
-    import time
-
     return time.perf_counter()

@@ -39,12 +39,14 @@ def test_thread_cpu_names_every_thread_and_counts_a_busy_one() -> None:
 @pytest.mark.sitl
 @pytest.mark.slow
 @pytest.mark.alone  # real time: the world and the app
-@pytest.mark.parametrize("link", ["udp", "serial"])
-def test_one_short_flight_is_measured_whole(tmp_path: Path, link: str) -> None:
+@pytest.mark.parametrize(
+    ("link", "event_loop"), [("udp", "asyncio"), ("serial", "asyncio"), ("udp", "uvloop")]
+)
+def test_one_short_flight_is_measured_whole(tmp_path: Path, link: str, event_loop: str) -> None:
     """Over the world's UDP, and over a serial line (a pty relay: the drone's TELEM2 UART), where the
-    app owns the line and frames it itself (backends/mavsdk/serial_link.py)."""
-    r = fly_once(tmp_path, full=True, quick=True, link=link)
-    assert r["link"] == link
+    app owns the line and frames it itself (backends/mavsdk/serial_link.py); and on uvloop."""
+    r = fly_once(tmp_path, full=True, quick=True, link=link, event_loop=event_loop)
+    assert r["link"] == link and r["event_loop"] == event_loop
     assert r["exit_code"] == 0 and r["stopped_by_bench"]  # SIGTERM in the air: flies home, exit 0
     assert 0.0 < r["cpu_fraction"] < 2.0 and r["wall_s"] > 30.0
     threads = r["threads_cpu_s"]

@@ -157,6 +157,11 @@ class AppConfig(Strict):
     flight: FlightBackend = SimFlightConfig()
     arms: ArmsBackend = SimArmsConfig()
     telemetry: TelemetryConfig = TelemetryConfig()
+    event_loop: Literal["asyncio", "uvloop"] = Field(
+        default="asyncio",
+        description="the app's event loop: asyncio's own, or uvloop (libuv; the extra uamflight[uvloop]): "
+        "0.89-0.91x the CPU of a bare mission in docs/cost.md, its timers to the millisecond",
+    )
     log_dir: str | None = Field(default=None, description="flight logs go here when set")
     log_rotate_mb: float | None = Field(
         default=256.0,

@@ -143,7 +143,13 @@ def _start_relay(port: int) -> tuple[subprocess.Popen[str], str]:
 
 
 def fly_once(
-    directory: Path, *, full: bool, quick: bool, sample_path: str = "direct", link: str = "udp"
+    directory: Path,
+    *,
+    full: bool,
+    quick: bool,
+    sample_path: str = "direct",
+    link: str = "udp",
+    event_loop: str = "asyncio",
 ) -> dict[str, Any]:
     """One mission of `uamflight run` against a fresh world; its cost and the world's verdict."""
     directory.mkdir(parents=True, exist_ok=True)
@@ -160,7 +166,9 @@ def fly_once(
         if link == "serial":
             relay, pty = _start_relay(world.port)
             flight["url"] = f"serial://{pty}:921600"
-        config = wire_app_config(directory, world, log_dir=logs, telemetry=full, flight=flight)
+        config = wire_app_config(
+            directory, world, log_dir=logs, telemetry=full, flight=flight, app={"event_loop": event_loop}
+        )
         log_path = directory / "app.log"  # a file, not a pipe: nobody reads a pipe while it flies
         t0 = time.monotonic()
         with log_path.open("w") as app_log:
@@ -212,6 +220,7 @@ def fly_once(
         "log_and_telemetry": full,
         "sample_path": sample_path,
         "link": link,
+        "event_loop": event_loop,
         "exit_code": proc.returncode,
         "landed": bool(truth["final"]["resting_on_roof"]),
         "stopped_by_bench": stopped,
@@ -235,6 +244,8 @@ def run_bench(args: argparse.Namespace) -> int:
     ref = reference_loop_s()
     with tempfile.TemporaryDirectory(prefix="uamflight-bench-app-") as tmp:
         bare = fly_once(Path(tmp) / "bare", full=False, quick=quick, link=link)
+        # right after the bare one: the host's speed drifts from minute to minute (docs/cost.md)
+        uv = fly_once(Path(tmp) / "bare-uvloop", full=False, quick=quick, link=link, event_loop="uvloop")
         full = fly_once(Path(tmp) / "full", full=True, quick=quick, link=link)
         via_mavsdk = fly_once(
             Path(tmp) / "bare-mavsdk", full=False, quick=quick, sample_path="mavsdk", link=link
@@ -248,8 +259,10 @@ def run_bench(args: argparse.Namespace) -> int:
         "log_telemetry_cpu_ratio": full["cpu_fraction"] / bare["cpu_fraction"],
         "cpu_fraction_bare_via_mavsdk": via_mavsdk["cpu_fraction"],
         "direct_sample_path_cpu_ratio": bare["cpu_fraction"] / via_mavsdk["cpu_fraction"],
+        "cpu_fraction_bare_uvloop": uv["cpu_fraction"],
+        "uvloop_cpu_ratio": uv["cpu_fraction"] / bare["cpu_fraction"],
         "rss_peak_mb": full["rss_peak_mb"],
-        "runs": {"bare": bare, "full": full, "bare_via_mavsdk": via_mavsdk},
+        "runs": {"bare": bare, "bare_uvloop": uv, "full": full, "bare_via_mavsdk": via_mavsdk},
         "load_avg_1min": os.getloadavg()[0],
         "bench_process_cpu_s": resource.getrusage(resource.RUSAGE_SELF).ru_utime,
     }
@@ -259,6 +272,7 @@ def run_bench(args: argparse.Namespace) -> int:
         print(f"reference loop: {ref:.2f} s (10 M iterations)")
         runs = (
             ("bare (no log, no telemetry)", bare),
+            ("bare on uvloop (event_loop: uvloop)", uv),
             ("full (log + telemetry)", full),
             ("bare, samples through MAVSDK (sample_path: mavsdk)", via_mavsdk),
         )
@@ -289,6 +303,7 @@ def run_bench(args: argparse.Namespace) -> int:
                     print(f"    {name:<24} {100 * cpu_s / r['wall_s']:5.1f} %")
         print(
             f"direct sample path: {out['direct_sample_path_cpu_ratio']:.2f}x the CPU of the MAVSDK path;"
-            f" log + telemetry: {out['log_telemetry_cpu_ratio']:.2f}x the bare CPU"
+            f" log + telemetry: {out['log_telemetry_cpu_ratio']:.2f}x the bare CPU;"
+            f" uvloop: {out['uvloop_cpu_ratio']:.2f}x the bare CPU"
         )
-    return 0 if all(r["exit_code"] == 0 for r in (bare, full, via_mavsdk)) else 1
+    return 0 if all(r["exit_code"] == 0 for r in (bare, uv, full, via_mavsdk)) else 1

@@ -77,9 +77,11 @@ def wire_app_config(
     log_dir: Path | None,
     telemetry: bool = True,
     flight: dict[str, object] | None = None,
+    app: dict[str, object] | None = None,
 ) -> Path:
     """config/sitl-wire.yaml as shipped, on `world`'s port and link, a free Zenoh port, `log_dir` (None:
-    no flight log), `flight` over its flight section, written into `directory`."""
+    no flight log), `flight` over its flight section and `app` over its top level, written into
+    `directory`."""
     data = yaml.safe_load((CONFIG_DIR / "sitl-wire.yaml").read_text())
     data["flight"]["url"] = f"udpin://127.0.0.1:{world.port}"  # unless `flight` names another (a relay's)
     data["flight"].update(flight or {})
@@ -89,6 +91,7 @@ def wire_app_config(
     data["log_dir"] = None if log_dir is None else str(log_dir)
     data["vehicle_file"] = str(CONFIG_DIR / data["vehicle_file"])
     data["mission_file"] = str(CONFIG_DIR / data["mission_file"])
+    data.update(app or {})
     path = directory / "sitl-wire.yaml"
     path.write_text(yaml.safe_dump(data))
     return path
