@@ -160,7 +160,7 @@ class AppConfig(Strict):
     event_loop: Literal["asyncio", "uvloop"] = Field(
         default="asyncio",
         description="the app's event loop: asyncio's own, or uvloop (libuv; the extra uamflight[uvloop]): "
-        "0.89-0.91x the CPU of a bare mission in docs/cost.md, its timers to the millisecond",
+        "0.90-0.94x the CPU of a bare mission in docs/cost.md, its timers to the millisecond",
     )
     log_dir: str | None = Field(default=None, description="flight logs go here when set")
     log_rotate_mb: float | None = Field(

@@ -1,10 +1,13 @@
 """`uamflight bench app`: what `uamflight run` costs on this computer, flying the wire-level world.
 
 The drone's own composition root (MAVSDK to the PX4-like world on UDP, the Feetech driver on the
-servo pty, RealClock) flies the whole mission against `uamflight sitl serve`, three times: bare (no flight
-log, no telemetry), full (the flight log and Zenoh telemetry on, as on the drone), and bare again with
-the samples through MAVSDK's callbacks (`flight.sample_path: mavsdk`) instead of the app's own decoding
-(`direct`, the default), so `direct_sample_path_cpu_ratio` compares the two in one run. Per run:
+servo pty, RealClock) flies the whole mission against `uamflight sitl serve`: bare (no flight log, no
+telemetry), full (the flight log and Zenoh telemetry on, as on the drone), and bare again with the samples
+through MAVSDK's callbacks (`flight.sample_path: mavsdk`) instead of the app's own decoding (`direct`, the
+default), so `direct_sample_path_cpu_ratio` compares the two in one run; and a pair flown at the same time,
+bare on asyncio and bare on uvloop (`event_loop`), each against its own world: `uvloop_cpu_ratio` is
+theirs, since a pair shares the host's drift (docs/cost.md: +-30 % between flights minutes apart), which
+sequential flights do not. Per run:
 - `cpu_fraction`: the app's user + system CPU seconds (os.wait4 of its process) per wall second from
   its start to its exit (share of one core);
 - `threads_cpu_s`: that CPU split by OS thread, sampled from /proc every 0.5 s (the last sample before
@@ -24,7 +27,7 @@ the samples through MAVSDK's callbacks (`flight.sample_path: mavsdk`) instead of
 `reference_loop_s` is this host's pure-Python speed (a 10-million-iteration `for` loop with an addition;
 about 2.5 s where the issue's "before" figure was measured), so that hosts can be compared.
 `--quick` stops each flight with SIGTERM 40 s after its start (it flies home): the same split, less precise.
-`--link serial` flies all three over a serial line (a pty relay in its own process, uamflight_sim.wire.
+`--link serial` flies them all over a serial line (a pty relay in its own process, uamflight_sim.wire.
 serial_relay, standing for TELEM2 on a UART): `direct` is then serial_link.py's framer.
 The world itself runs in another process and is not counted. Nothing here is an assertion: exit 0
 when both flights ended with exit code 0.
@@ -43,6 +46,7 @@ import sys
 import tempfile
 import time
 from collections import defaultdict
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from typing import Any
 
@@ -222,6 +226,8 @@ def fly_once(
         "link": link,
         "event_loop": event_loop,
         "exit_code": proc.returncode,
+        # the app's stderr ends here when it did not exit 0 (seen once: -6, SIGABRT, after "mission landed")
+        "app_log_tail": err[-4000:] if proc.returncode != 0 else None,
         "landed": bool(truth["final"]["resting_on_roof"]),
         "stopped_by_bench": stopped,
         "wall_s": wall,
@@ -244,8 +250,14 @@ def run_bench(args: argparse.Namespace) -> int:
     ref = reference_loop_s()
     with tempfile.TemporaryDirectory(prefix="uamflight-bench-app-") as tmp:
         bare = fly_once(Path(tmp) / "bare", full=False, quick=quick, link=link)
-        # right after the bare one: the host's speed drifts from minute to minute (docs/cost.md)
-        uv = fly_once(Path(tmp) / "bare-uvloop", full=False, quick=quick, link=link, event_loop="uvloop")
+        with ThreadPoolExecutor(2) as pool:  # the pair at once (each flight waits on its own processes)
+            loops = [
+                pool.submit(
+                    fly_once, Path(tmp) / f"pair-{loop}", full=False, quick=quick, link=link, event_loop=loop
+                )
+                for loop in ("asyncio", "uvloop")
+            ]
+            pair_asyncio, uv = (f.result() for f in loops)
         full = fly_once(Path(tmp) / "full", full=True, quick=quick, link=link)
         via_mavsdk = fly_once(
             Path(tmp) / "bare-mavsdk", full=False, quick=quick, sample_path="mavsdk", link=link
@@ -259,10 +271,17 @@ def run_bench(args: argparse.Namespace) -> int:
         "log_telemetry_cpu_ratio": full["cpu_fraction"] / bare["cpu_fraction"],
         "cpu_fraction_bare_via_mavsdk": via_mavsdk["cpu_fraction"],
         "direct_sample_path_cpu_ratio": bare["cpu_fraction"] / via_mavsdk["cpu_fraction"],
-        "cpu_fraction_bare_uvloop": uv["cpu_fraction"],
-        "uvloop_cpu_ratio": uv["cpu_fraction"] / bare["cpu_fraction"],
+        "cpu_fraction_pair_asyncio": pair_asyncio["cpu_fraction"],
+        "cpu_fraction_pair_uvloop": uv["cpu_fraction"],
+        "uvloop_cpu_ratio": uv["cpu_fraction"] / pair_asyncio["cpu_fraction"],
         "rss_peak_mb": full["rss_peak_mb"],
-        "runs": {"bare": bare, "bare_uvloop": uv, "full": full, "bare_via_mavsdk": via_mavsdk},
+        "runs": {
+            "bare": bare,
+            "pair_asyncio": pair_asyncio,
+            "pair_uvloop": uv,
+            "full": full,
+            "bare_via_mavsdk": via_mavsdk,
+        },
         "load_avg_1min": os.getloadavg()[0],
         "bench_process_cpu_s": resource.getrusage(resource.RUSAGE_SELF).ru_utime,
     }
@@ -272,7 +291,8 @@ def run_bench(args: argparse.Namespace) -> int:
         print(f"reference loop: {ref:.2f} s (10 M iterations)")
         runs = (
             ("bare (no log, no telemetry)", bare),
-            ("bare on uvloop (event_loop: uvloop)", uv),
+            ("pair, at once: bare on asyncio", pair_asyncio),
+            ("pair, at once: bare on uvloop (event_loop: uvloop)", uv),
             ("full (log + telemetry)", full),
             ("bare, samples through MAVSDK (sample_path: mavsdk)", via_mavsdk),
         )
@@ -304,6 +324,6 @@ def run_bench(args: argparse.Namespace) -> int:
         print(
             f"direct sample path: {out['direct_sample_path_cpu_ratio']:.2f}x the CPU of the MAVSDK path;"
             f" log + telemetry: {out['log_telemetry_cpu_ratio']:.2f}x the bare CPU;"
-            f" uvloop: {out['uvloop_cpu_ratio']:.2f}x the bare CPU"
+            f" uvloop: {out['uvloop_cpu_ratio']:.2f}x asyncio's CPU (the pair)"
         )
-    return 0 if all(r["exit_code"] == 0 for r in (bare, uv, full, via_mavsdk)) else 1
+    return 0 if all(r["exit_code"] == 0 for r in (bare, pair_asyncio, uv, full, via_mavsdk)) else 1
