@@ -120,12 +120,15 @@ def load_configs(config: Path) -> tuple[AppConfig, VehicleConfig, MissionConfig]
 
 
 async def _main(
-    config: Path, marker: Path | None, recovering: bool, ports_hook: PortsHook | None
+    configs: tuple[AppConfig, VehicleConfig, MissionConfig],
+    marker: Path | None,
+    recovering: bool,
+    ports_hook: PortsHook | None,
 ) -> tuple[int, bool]:
     """(exit code, whether the run ended cleanly: the vehicle is down in a known state)."""
     life = Lifecycle()
     life.install_signals()  # first: a stop during start-up must not kill us mid-way
-    app, vehicle, cfg = load_configs(config)
+    app, vehicle, cfg = configs
     if recovering:
         return await _recover(app, vehicle, life)
     if await _preflight_refuses(app, vehicle, life):
@@ -208,8 +211,7 @@ def loop_factory(name: str, config: Path | None = None) -> Callable[[], asyncio.
                 " (pip install 'uamflight[uvloop]'), or choose asyncio"
             ]
         ) from exc
-    factory: Callable[[], asyncio.AbstractEventLoop] = uvloop.new_event_loop
-    return factory
+    return uvloop.new_event_loop
 
 
 def _log_phase(name: str, t_s: float) -> None:
@@ -224,10 +226,11 @@ def run_app(config: Path, state_dir: str | None = None, ports_hook: PortsHook | 
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
     marker = _marker(state_dir)
     recovering = marker is not None and marker.exists()
-    event_loop = load_app(config).event_loop
+    configs = load_configs(config)  # before the loop: the app config chooses it
+    event_loop = configs[0].event_loop
     logger.info("event loop: %s", event_loop)
     with asyncio.Runner(loop_factory=loop_factory(event_loop, config)) as runner:
-        code, clean = runner.run(_main(config, marker, recovering, ports_hook))
+        code, clean = runner.run(_main(configs, marker, recovering, ports_hook))
     if marker is not None and clean:
         marker.unlink(missing_ok=True)  # an orderly end: the next start may fly again
     return code
