@@ -20,8 +20,13 @@ import pytest
 from pymavlink.dialects.v20 import common as mav
 
 from uamflight.backends.mavsdk.serial_link import REOPEN_S, SerialSampleSplitter
+from uamflight.backends.mavsdk.splitter import SampleHandlers
 
 LINK = mav.MAVLink(None, srcSystem=1, srcComponent=1)
+
+
+def _handlers(gyro: Callable[..., None], motors: Callable[..., None]) -> SampleHandlers:
+    return SampleHandlers(gyro, motors, position=lambda *a: None, attitude=lambda *a: None)
 
 
 def _pty() -> tuple[int, int, str]:
@@ -54,7 +59,9 @@ async def test_samples_to_their_handlers_the_rest_to_mavsdk_and_back_out_on_the_
     master, slave, path = _pty()
     gyro: list[tuple[int, float, float, float]] = []
     motors: list[tuple[int, int, tuple[float, ...]]] = []
-    link = SerialSampleSplitter(path, 921_600, lambda *a: gyro.append(a), lambda *a: motors.append(a))
+    link = SerialSampleSplitter(
+        path, 921_600, _handlers(lambda *a: gyro.append(a), lambda *a: motors.append(a))
+    )
     url = link.open(asyncio.get_running_loop())
     mavsdk = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     mavsdk.bind(("127.0.0.1", 0))
@@ -110,7 +117,7 @@ async def test_an_unplugged_adapter_is_opened_again_on_its_path(tmp_path: Path) 
     stable = tmp_path / "ttyFC"  # the udev symlink, as for the servo adapter
     stable.symlink_to(first)
     gyro: list[tuple[int, float, float, float]] = []
-    link = SerialSampleSplitter(str(stable), 921_600, lambda *a: gyro.append(a), lambda *a: None)
+    link = SerialSampleSplitter(str(stable), 921_600, _handlers(lambda *a: gyro.append(a), lambda *a: None))
     link.open(asyncio.get_running_loop())
     try:
         os.write(first_master, _imu(1))

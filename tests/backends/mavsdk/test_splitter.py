@@ -11,11 +11,20 @@ from pymavlink.dialects.v20 import common as mav2
 
 from uamflight.backends.mavsdk.splitter import (
     _AOS,
+    _ATT,
     _IMU,
+    _POS,
     ACTUATOR_OUTPUT_STATUS_LEN,
+    ATTITUDE_QUATERNION_LEN,
     HIGHRES_IMU_LEN,
+    LOCAL_POSITION_NED_LEN,
     MSG_ACTUATOR_OUTPUT_STATUS,
+    MSG_ATTITUDE_QUATERNION,
     MSG_HIGHRES_IMU,
+    MSG_LOCAL_POSITION_NED,
+    Decoder,
+    SampleHandlers,
+    SplitterStats,
     _padded,
     split_datagram,
 )
@@ -73,7 +82,7 @@ def test_other_frames_in_one_datagram_are_forwarded_byte_for_byte() -> None:
         _heartbeat(link),
     )
     samples, rest = split_datagram(hb + imu + aos + hb2)
-    assert [m for m, _ in samples] == [MSG_HIGHRES_IMU, MSG_ACTUATOR_OUTPUT_STATUS]
+    assert [m for m, _, _ in samples] == [MSG_HIGHRES_IMU, MSG_ACTUATOR_OUTPUT_STATUS]
     assert rest == hb + hb2
     only_hb, rest = split_datagram(hb)
     assert only_hb == [] and rest == hb  # nothing to take: the datagram as it came
@@ -112,6 +121,50 @@ def test_garbage_before_a_frame_is_forwarded_not_parsed() -> None:
     assert split_datagram(data) == ([], data)
     with pytest.raises(struct.error):
         _AOS.unpack(b"\x00" * 10)  # what the splitter counts as a bad sample
+
+
+def test_the_pose_decodes_to_pymavlinks_values_and_mavsdk_still_gets_some() -> None:
+    link = _link()
+    pos = bytes(mav2.MAVLink_local_position_ned_message(1000, 1.5, -2.25, -0.8, 0.1, 0.0, -0.3).pack(link))
+    att = bytes(
+        mav2.MAVLink_attitude_quaternion_message(1000, 0.9, 0.1, -0.2, 0.3, 0.01, 0.02, 0.03, [0.0] * 4).pack(
+            link
+        )
+    )
+    got: list[tuple[str, tuple[float, ...]]] = []
+    handlers = SampleHandlers(
+        gyro=lambda *a: got.append(("gyro", a)),
+        motors=lambda *a: got.append(("motors", a)),
+        position=lambda *a: got.append(("position", a)),
+        attitude=lambda *a: got.append(("attitude", a)),
+    )
+    st = SplitterStats()
+    decoder = Decoder(handlers, st)
+    hb = _heartbeat(link)
+    samples, rest = split_datagram(pos + att + hb)
+    assert rest == hb and [m for m, _, _ in samples] == [MSG_LOCAL_POSITION_NED, MSG_ATTITUDE_QUATERNION]
+    assert bytes(samples[0][2]) == pos and bytes(samples[1][2]) == att  # the whole frames, to forward
+    forwards = [decoder.take(m, payload) for m, payload, _ in samples]
+    assert forwards == [(True, None), (True, None)]  # the first of each stream goes to MAVSDK as well
+    rp, ra = mav2.MAVLink(None).decode(bytearray(pos)), mav2.MAVLink(None).decode(bytearray(att))
+    assert got == [
+        ("position", (rp.x, rp.y, rp.z, rp.vx, rp.vy, rp.vz)),
+        ("attitude", (ra.q1, ra.q2, ra.q3, ra.q4)),
+    ]
+    assert [decoder.take(m, payload) for m, payload, _ in samples] == [(False, None), (False, None)]
+    assert st.pose == 4 and st.pose_forwarded == 2
+    # paced on the frames' own time_boot_ms: 199 ms later still not, 200 ms later again, and a rebooted
+    # autopilot's clock (back near zero) at once
+    for t_ms, forwarded in ((1199, False), (1200, True), (1300, False), (5, True), (100, False)):
+        frame = bytes(mav2.MAVLink_local_position_ned_message(t_ms, 0.0, 0.0, -1.0, 0.0, 0.0, 0.0).pack(link))
+        (_, payload, _), *_ = split_datagram(frame)[0]
+        assert decoder.take(MSG_LOCAL_POSITION_NED, payload) == (forwarded, None), t_ms
+    assert _POS.size <= LOCAL_POSITION_NED_LEN == mav2.MAVLink_local_position_ned_message.unpacker.size
+    assert _ATT.size <= ATTITUDE_QUATERNION_LEN == mav2.MAVLink_attitude_quaternion_message.unpacker.size
+    assert (MSG_LOCAL_POSITION_NED, MSG_ATTITUDE_QUATERNION) == (
+        mav2.MAVLINK_MSG_ID_LOCAL_POSITION_NED,
+        mav2.MAVLINK_MSG_ID_ATTITUDE_QUATERNION,
+    )
 
 
 def test_the_hand_typed_message_ids_and_lengths_are_pymavlinks() -> None:

@@ -268,14 +268,17 @@ class FeetechBus:
         if self._failure is not None:
             raise self._failure
         self.stats.transactions += 1
+        if not expect:
+            # A sync write or a broadcast: no reply to tell from a late one, so nothing to drain or collect
+            # (whatever comes meanwhile, an echo, is the reader's stale bytes). The cycle's second half.
+            await self._write(frame)
+            return {}
         self._drain()
         future: asyncio.Future[None] = self._loop.create_future()
         pending = _Pending(codec.parse_frame(frame), expect, future, self.stats)
         self._pending = pending
         try:
             await self._write(frame)
-            if not expect:
-                return {}
             rx_bytes = len(expect) * codec.status_size(data_len)
             deadline = self._wire_free_at + self.reply_window_s(rx_bytes, len(expect))
             t_start = self._loop.time()

@@ -8,6 +8,7 @@ CHK = ~(ID + LEN + CODE + sum(P)) & 0xFF. CODE is the instruction in a request, 
 
 from __future__ import annotations
 
+import struct
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from enum import IntEnum, IntFlag
@@ -227,13 +228,9 @@ def decode_register(reg: Register, data: bytes | bytearray, offset: int = 0) -> 
     return raw if reg.sign_bit is None else decode_sign_magnitude(raw, reg.sign_bit)
 
 
-def _u16(data: bytes | bytearray, i: int) -> int:
-    return data[i] | data[i + 1] << 8
-
-
-def _sm16(raw: int, sign_bit: int) -> int:
-    magnitude = raw & ((1 << sign_bit) - 1)
-    return -magnitude if raw >> sign_bit & 1 else magnitude
+#: 56..70: position, speed, load (u16), voltage, temperature, (65), status, moving, (68-69), current (u16).
+#: One unpack, not eight index reads: six servos at 100 Hz, on the loop.
+_FEEDBACK = struct.Struct("<HHHBBxBB2xH")
 
 
 @dataclass(frozen=True, slots=True)
@@ -254,15 +251,16 @@ def decode_feedback(data: bytes | bytearray) -> Feedback:
     """The 15-byte full-state block (56..70): positions are offsets from address 56."""
     if len(data) < 15:
         raise ServoProtocolError(None, f"feedback block has {len(data)} bytes, needs 15")
+    pos, speed, load, volt, temp, status, moving, current = _FEEDBACK.unpack_from(data)
     return Feedback(
-        position_steps=_sm16(_u16(data, 0), 15),
-        speed_steps_s=_sm16(_u16(data, 2), 15),
-        load_permille=_sm16(_u16(data, 4), 10),
-        voltage_dv=data[6],
-        temperature_c=data[7],
-        status=data[9],
-        moving=bool(data[10]),
-        current_counts=_sm16(_u16(data, 13), 15),
+        -(pos & 0x7FFF) if pos & 0x8000 else pos,
+        -(speed & 0x7FFF) if speed & 0x8000 else speed,
+        -(load & 0x3FF) if load & 0x400 else load & 0x3FF,
+        volt,
+        temp,
+        status,
+        bool(moving),
+        -(current & 0x7FFF) if current & 0x8000 else current,
     )
 
 

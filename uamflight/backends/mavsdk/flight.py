@@ -9,8 +9,9 @@ the setpoint forwarder and the link watchdog; cancelling it ends them all and en
 Setpoints. The mission's guidance task calls `set_position_ned` / `set_velocity_ned` at 20 Hz and only
 while the mission is alive. MAVSDK's Offboard plugin would re-send the last setpoint at 20 Hz on its
 own timer (notes section 2) and keep PX4 in offboard with a dead mission, so we never give it a
-setpoint: each set_* call is forwarded as exactly one SET_POSITION_TARGET_LOCAL_NED through
-MavlinkDirect (type masks as MAVSDK's: 2552 position+yaw, 2503 velocity+yaw), and a setpoint older
+setpoint: each set_* call is forwarded as exactly one SET_POSITION_TARGET_LOCAL_NED (type masks as
+MAVSDK's: 2552 position+yaw, 2503 velocity+yaw), packed by us and sent on the link the app owns with the
+direct sample path (encode.py), else through MavlinkDirect; a setpoint older
 than `setpoint_stale_s` when the forwarder gets to it is dropped. When set_* calls stop, nothing goes
 on the wire and PX4's offboard-loss failsafe (COM_OF_LOSS_T, COM_OBL_RC_ACT) takes over. OFFBOARD is
 entered with our own DO_SET_MODE (1|128, 6) over MavlinkDirect, since Offboard.start() insists on its
@@ -18,8 +19,9 @@ own stream. Never `Action.arm_force()`: in MAVSDK 4.1 it sends the kill command 
 
 Samples. Body rates: HIGHRES_IMU at `imu_rate_hz`; motor commands: ACTUATOR_OUTPUT_STATUS at
 `motor_rate_hz` (one SET_MESSAGE_INTERVAL), normalized by `MotorMapping`. With `sample_path` direct
-(auto on a udpin:// or serial:// url) the app owns the link and decodes both itself (splitter.py, on a
-serial line serial_link.py), MAVSDK gets every other frame; with `mavsdk` they come through
+(auto on a udpin:// or serial:// url) the app owns the link and decodes both itself, and the pose
+(LOCAL_POSITION_NED, ATTITUDE_QUATERNION; splitter.py, on a serial line serial_link.py), MAVSDK gets every
+other frame and a pose frame every 0.2 s; with `mavsdk` they come through
 `Telemetry.subscribe_imu` and MavlinkDirect (which
 keeps time_usec). Every other stream comes through MAVSDK's sync callbacks into one inbox (inbox.py).
 Both time_usec map onto the app Clock through one `AutopilotTime`. PX4's onboard streams that nothing
@@ -54,11 +56,12 @@ from uamflight.backends.mavsdk.conversions import (
     AutopilotTime,
     MotorMapping,
 )
+from uamflight.backends.mavsdk.encode import SetpointEncoder
 from uamflight.backends.mavsdk.executor import DaemonExecutor, install_on_running_loop
 from uamflight.backends.mavsdk.inbox import Inbox
 from uamflight.backends.mavsdk.release import Together, release
 from uamflight.backends.mavsdk.serial_link import sample_link
-from uamflight.backends.mavsdk.splitter import SampleLink
+from uamflight.backends.mavsdk.splitter import SampleHandlers, SampleLink
 from uamflight.backends.mavsdk.telemetry import READY_NEEDS, Rates, Stats, TelemetryStore, route_mavsdk_log
 from uamflight.backends.px4_modes import PX4_MAIN_OFFBOARD
 from uamflight.config.app import MavsdkFlightConfig
@@ -129,11 +132,15 @@ class MavsdkFlight(TelemetryStore):
     async def open(self) -> None:
         route_mavsdk_log()
         cfg = Configuration.create_with_component_type(ComponentType.COMPANION_COMPUTER)
+        self._encoder = SetpointEncoder(cfg.system_id, cfg.component_id)  # as MAVSDK itself
         # MAVSDK calls that never return must not hang the loop's shutdown, nor be freed under (close()).
         self._executor = install_on_running_loop()
         url = self.cfg.url
         direct = self.cfg.direct_samples  # only then a link of the app's own (built, not opened, here)
-        link = sample_link(url, self._on_gyro_fields, self._on_motor_fields) if direct else None
+        handlers = SampleHandlers(
+            self._on_gyro_fields, self._on_motor_fields, self._on_position_fields, self._on_attitude_fields
+        )
+        link = sample_link(url, handlers) if direct else None
         if link is not None:
             self._splitter = link
             try:
@@ -291,6 +298,13 @@ class MavsdkFlight(TelemetryStore):
                 continue
             pos = v if mask == MASK_POSITION_YAW else (0.0, 0.0, 0.0)
             vel = v if mask == MASK_VELOCITY_YAW else (0.0, 0.0, 0.0)
+            if self._splitter is not None:  # our own link: the frame packed here (encode.py says why)
+                last_sent = self._clock.now()
+                if self._splitter.send_to_autopilot(self._encoder.frame(mask, pos, vel, yaw)):
+                    self.stats.setpoints_sent += 1
+                else:
+                    self.stats.setpoint_errors += 1  # like a lost datagram: the next tick sends a fresh one
+                continue
             fields = {
                 "time_boot_ms": 0,
                 "target_system": 1,

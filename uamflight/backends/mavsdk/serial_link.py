@@ -1,7 +1,7 @@
 """The autopilot's serial link, owned by the app: `flight.sample_path: direct` on a `serial://` url.
 
-The same split as splitter.py's on UDP (HIGHRES_IMU and ACTUATOR_OUTPUT_STATUS decoded here, every other
-frame to MAVSDK over loopback, what MAVSDK sends back out on the line), for the lab's usual wiring: the
+The same split as splitter.py's on UDP (the samples and the pose decoded here, every other frame to
+MAVSDK over loopback, what MAVSDK sends back out on the line), for the lab's usual wiring: the
 flight controller's TELEM2 on the companion's UART or a USB-serial adapter. A serial line is a byte
 stream: frames are cut out of it and checked by their CRC (framer.py, with the CRC_EXTRA table of every
 dialect pymavlink knows), garbage skipped and counted. The frames of one read go to MAVSDK as one
@@ -25,13 +25,12 @@ from uamflight.backends.mavsdk.framer import StreamFramer
 from uamflight.backends.mavsdk.splitter import (
     AUTOPILOT_COMPID,
     AUTOPILOT_SYSID,
-    SAMPLE_IDS,
-    GyroHandler,
-    MotorHandler,
+    DECODED_IDS,
+    Decoder,
+    SampleHandlers,
     SampleLink,
     SampleSplitter,
     SplitterStats,
-    decode_sample,
     receive_all,
     send_to,
 )
@@ -50,9 +49,8 @@ def crc_extra_table() -> Mapping[int, int]:
 
 
 class SerialSampleSplitter:
-    def __init__(self, device: str, baud: int, on_gyro: GyroHandler, on_motors: MotorHandler) -> None:
+    def __init__(self, device: str, baud: int, handlers: SampleHandlers) -> None:
         self._device, self._baud = device, baud
-        self._on_gyro, self._on_motors = on_gyro, on_motors
         self._serial: serial.SerialBase | None = None
         self._fd = -1
         self._mavsdk: socket.socket | None = None
@@ -63,6 +61,7 @@ class SerialSampleSplitter:
         self._reopen: asyncio.TimerHandle | None = None
         self.framer = StreamFramer(crc_extra_table())
         self.stats = SplitterStats()
+        self._decoder = Decoder(handlers, self.stats)
         self.error: BaseException | None = None  # a handler's bug, for the owner's task to raise
         self.port_errors = 0
         self.out_dropped = 0
@@ -138,15 +137,25 @@ class SerialSampleSplitter:
         st.datagrams_in += 1
         rest: list[bytes] = []
         for fr in self.framer.feed(data):
-            if fr.msgid in SAMPLE_IDS and fr.sysid == AUTOPILOT_SYSID and fr.compid == AUTOPILOT_COMPID:
-                exc = decode_sample(fr.msgid, fr.payload, self._on_gyro, self._on_motors, st)
+            if fr.msgid in DECODED_IDS and fr.sysid == AUTOPILOT_SYSID and fr.compid == AUTOPILOT_COMPID:
+                forward, exc = self._decoder.take(fr.msgid, fr.payload)
                 if exc is not None:
                     self.error = exc
                     return
+                if forward:
+                    rest.append(fr.raw)
             else:
                 rest.append(fr.raw)
         if rest and self._mavsdk is not None and send_to(self._mavsdk, b"".join(rest), self._mavsdk_addr):
             st.forwarded_to_mavsdk += 1
+
+    def send_to_autopilot(self, frame: bytes) -> bool:
+        if self._serial is None or len(self._out) + len(frame) > MAX_PENDING_OUT:
+            return False  # the port is away, or the line is behind: a setpoint is as good as lost
+        self._out += frame
+        self.stats.sent_by_app += 1
+        self._flush()
+        return True
 
     def _from_mavsdk(self) -> None:
         mav = self._mavsdk
@@ -183,11 +192,11 @@ class SerialSampleSplitter:
             self._writing = False
 
 
-def sample_link(url: str, on_gyro: GyroHandler, on_motors: MotorHandler) -> SampleLink | None:
+def sample_link(url: str, handlers: SampleHandlers) -> SampleLink | None:
     """The link the app owns for a udpin:// or serial:// url (None: MAVSDK's own, any other url)."""
     udp, line = udpin_address(url), serial_address(url)
     if udp is not None:
-        return SampleSplitter(udp[0], udp[1], on_gyro, on_motors)
+        return SampleSplitter(udp[0], udp[1], handlers)
     if line is not None:
-        return SerialSampleSplitter(line[0], line[1], on_gyro, on_motors)
+        return SerialSampleSplitter(line[0], line[1], handlers)
     return None

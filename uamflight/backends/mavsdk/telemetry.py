@@ -151,8 +151,8 @@ class TelemetryStore:
                 self._on_motors,
             ),
         ]
-        if not samples:  # the splitter decodes them (sample_path: direct)
-            streams = [s for s in streams if s[0] not in ("imu", "motors")]
+        if not samples:  # the splitter decodes them, and the pose (sample_path: direct)
+            streams = [s for s in streams if s[0] not in ("imu", "motors", "position", "attitude")]
         handles: list[tuple[Callable[[Any], None], Any]] = []
         try:
             for name, subscribe, unsubscribe, fn in streams:
@@ -220,6 +220,25 @@ class TelemetryStore:
     def _on_attitude(self, q: Any) -> None:
         self.stats.attitude_samples += 1
         self._update(q_wxyz=(q.w, q.x, q.y, q.z))
+
+    def _on_position_fields(self, x: float, y: float, z: float, vx: float, vy: float, vz: float) -> None:
+        """LOCAL_POSITION_NED from the splitter (sample_path: direct); `_on_position`'s fields."""
+        now = self._clock.now()
+        self._update(t_s=now, pos_ned_m=(x, y, z), vel_ned_m_s=(vx, vy, vz))
+        self._direct_seen("position", now)
+
+    def _on_attitude_fields(self, w: float, x: float, y: float, z: float) -> None:
+        """ATTITUDE_QUATERNION from the splitter (sample_path: direct)."""
+        self.stats.attitude_samples += 1
+        self._update(q_wxyz=(w, x, y, z))
+        self._direct_seen("attitude", self._clock.now())
+
+    def _direct_seen(self, name: str, now: float) -> None:
+        # what `_receiver` does for a stream through MAVSDK
+        self._last_rx_s = now
+        if name not in self._seen:
+            self._seen.add(name)
+            self._maybe_ready()
 
     def _on_landed(self, ls: Any) -> None:
         self._update(landed=ls == LandedState.ON_GROUND)
