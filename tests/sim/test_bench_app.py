@@ -101,3 +101,17 @@ def test_our_threads_carry_their_names_to_the_os() -> None:
     t.start()
     t.join()
     assert seen == ["uam-test-thread"]  # the kernel keeps 15 bytes
+
+
+def test_the_floor_receives_the_flights_rates_and_counts_its_own_cpu() -> None:
+    """floor.py's loop gets every datagram its source sends at the asked rates and runs the bus cycle;
+    what it costs is this host's (a benchmark's figure, not asserted beyond being measured)."""
+    from uamflight_sim.wire.bench_app import measure_floor
+    from uamflight_sim.wire.floor import RATES_HZ
+
+    r = measure_floor(3.0)
+    asked = sum(hz for hz, _ in RATES_HZ.values())
+    assert r["datagram_rate_asked_per_s"] == asked
+    assert 0.8 * asked <= r["datagrams_per_s"] <= 1.1 * asked
+    assert 50.0 <= r["bus_cycles_per_s"] <= 101.0  # 100 Hz, less what a loaded host's stalls cost
+    assert 0.0 < r["cpu_fraction"] < 1.0 and r["wall_s"] >= 3.0

@@ -24,6 +24,9 @@ sequential flights do not. Per run:
 - `host`: a host-stall meter beside the flight (uamflight_sim.wire.hiccup): its longest oversleep of a
   1 ms sleep and the worst ten; `gyro_gap_on_host_stall` says whether the longest gyro gap ended with
   one of them (the whole host paused, the app with it: not the app's own stall).
+`floor_cpu_fraction`: one asyncio loop doing only the I/O of a flight at its rates (uamflight_sim.wire.floor:
+the autopilot's datagrams received, the 100 Hz bus cycle on a pty, the setpoints sent), measured beside
+the pair for FLOOR_S; `pair_asyncio_over_floor` says how far above what the loop itself costs the app is.
 `reference_loop_s` is this host's pure-Python speed (a 10-million-iteration `for` loop with an addition;
 about 2.5 s where the issue's "before" figure was measured), so that hosts can be compared.
 `--quick` stops each flight with SIGTERM 40 s after its start (it flies home): the same split, less precise.
@@ -56,6 +59,9 @@ from uamflight_sim.wire.served import UAMFLIGHT, start_served_world, wire_app_co
 REFERENCE_LOOP_N = 10_000_000
 SAMPLE_S = 0.5
 QUICK_STOP_S = 40.0
+#: The floor (floor.py) is measured beside the pair's flights from this far into them, for this long [s]:
+#: past take-off, inside the mission (a quick flight is stopped at QUICK_STOP_S).
+FLOOR_START_S, FLOOR_S, FLOOR_S_QUICK = 15.0, 50.0, 15.0
 FLIGHT_LIMIT_S = 600.0
 HOST_STALL_MATCH_S = 0.010
 _TICK_S = 1.0 / os.sysconf("SC_CLK_TCK")
@@ -244,20 +250,38 @@ def fly_once(
     }
 
 
+def measure_floor(seconds: float, delay_s: float = 0.0) -> dict[str, Any]:
+    """floor.py's measurement in its own process (its CPU is its own), after `delay_s`."""
+    time.sleep(delay_s)
+    out = subprocess.run(
+        [sys.executable, "-m", "uamflight_sim.wire.floor", "--seconds", str(seconds)],
+        capture_output=True,
+        text=True,
+        timeout=seconds + 60.0,
+        check=True,
+    )
+    result: dict[str, Any] = json.loads(out.stdout)
+    return result
+
+
 def run_bench(args: argparse.Namespace) -> int:
     quick = bool(getattr(args, "quick", False))
     link = str(getattr(args, "link", "udp"))
     ref = reference_loop_s()
     with tempfile.TemporaryDirectory(prefix="uamflight-bench-app-") as tmp:
         bare = fly_once(Path(tmp) / "bare", full=False, quick=quick, link=link)
-        with ThreadPoolExecutor(2) as pool:  # the pair at once (each flight waits on its own processes)
+        # The pair at once (each flight waits on its own processes), and the floor beside them: all three
+        # share the host's state, so their ratios are free of its drift.
+        with ThreadPoolExecutor(3) as pool:
             loops = [
                 pool.submit(
                     fly_once, Path(tmp) / f"pair-{loop}", full=False, quick=quick, link=link, event_loop=loop
                 )
                 for loop in ("asyncio", "uvloop")
             ]
+            floor_job = pool.submit(measure_floor, FLOOR_S_QUICK if quick else FLOOR_S, FLOOR_START_S)
             pair_asyncio, uv = (f.result() for f in loops)
+            floor = floor_job.result()
         full = fly_once(Path(tmp) / "full", full=True, quick=quick, link=link)
         via_mavsdk = fly_once(
             Path(tmp) / "bare-mavsdk", full=False, quick=quick, sample_path="mavsdk", link=link
@@ -274,6 +298,10 @@ def run_bench(args: argparse.Namespace) -> int:
         "cpu_fraction_pair_asyncio": pair_asyncio["cpu_fraction"],
         "cpu_fraction_pair_uvloop": uv["cpu_fraction"],
         "uvloop_cpu_ratio": uv["cpu_fraction"] / pair_asyncio["cpu_fraction"],
+        # the loop's I/O alone at the flight's rates (floor.py), measured beside the pair
+        "floor_cpu_fraction": floor["cpu_fraction"],
+        "pair_asyncio_over_floor": pair_asyncio["cpu_fraction"] / floor["cpu_fraction"],
+        "floor": floor,
         "rss_peak_mb": full["rss_peak_mb"],
         "runs": {
             "bare": bare,
@@ -321,6 +349,12 @@ def run_bench(args: argparse.Namespace) -> int:
             for name, cpu_s in r["threads_cpu_s"].items():
                 if cpu_s >= 0.005 * r["cpu_s"]:
                     print(f"    {name:<24} {100 * cpu_s / r['wall_s']:5.1f} %")
+        print(
+            f"floor (one asyncio loop doing only the I/O at the flight's rates, beside the pair):"
+            f" {100 * floor['cpu_fraction']:.1f} % of a core ({floor['datagrams_per_s']:.0f} datagrams/s,"
+            f" {floor['bus_cycles_per_s']:.0f} bus cycles/s); the pair's asyncio flight is"
+            f" {out['pair_asyncio_over_floor']:.1f}x the floor"
+        )
         print(
             f"direct sample path: {out['direct_sample_path_cpu_ratio']:.2f}x the CPU of the MAVSDK path;"
             f" log + telemetry: {out['log_telemetry_cpu_ratio']:.2f}x the bare CPU;"
