@@ -45,7 +45,8 @@ def test_thread_cpu_names_every_thread_and_counts_a_busy_one() -> None:
 def test_one_short_flight_is_measured_whole(tmp_path: Path, link: str, event_loop: str) -> None:
     """Over the world's UDP, and over a serial line (a pty relay: the drone's TELEM2 UART), where the
     app owns the line and frames it itself (backends/mavsdk/serial_link.py); and on uvloop."""
-    r = fly_once(tmp_path, full=True, quick=True, link=link, event_loop=event_loop)
+    profiled = link == "udp" and event_loop == "asyncio"
+    r = fly_once(tmp_path, full=True, quick=True, link=link, event_loop=event_loop, loop_profile=profiled)
     assert r["link"] == link and r["event_loop"] == event_loop
     assert r["exit_code"] == 0 and r["stopped_by_bench"]  # SIGTERM in the air: flies home, exit 0
     assert 0.0 < r["cpu_fraction"] < 2.0 and r["wall_s"] > 30.0
@@ -64,6 +65,20 @@ def test_one_short_flight_is_measured_whole(tmp_path: Path, link: str, event_loo
     h = r["host"]  # the host-stall meter ran beside it and reported
     assert h is not None and h["stall_max_ms"] >= 0.0 and len(h["worst"]) <= 10
     assert r["gyro_gap_on_host_stall"] in (True, False)
+    lp = r["loop_profile"]
+    if not profiled:
+        assert lp is None
+        return
+    # the loop's CPU by component: each of the drone's parts took some, and they add up to the thread's
+    comps = lp["components"]
+    for part in ("servo bus", "autopilot link", "pipeline", "mission", "telemetry and log"):
+        assert comps[part]["cpu_s"] > 0.0 and comps[part]["calls"] > 0, part
+    assert sum(c["share"] for c in comps.values()) == pytest.approx(1.0, abs=1e-6)
+    assert (
+        0.5 * threads["main (asyncio loop)"]
+        <= lp["loop_thread_cpu_s"]
+        <= threads["main (asyncio loop)"] + 0.5
+    )
 
 
 def test_the_host_stall_meter_sees_a_stopped_process() -> None:

@@ -27,6 +27,8 @@ def add_parser(sub: Any) -> None:
     # Test hook (hidden): from mission time S on, the mission's awaits hang for W wall seconds.
     p.add_argument("--debug-stall-at", type=float, metavar="S", help=argparse.SUPPRESS)
     p.add_argument("--debug-stall-for", type=float, metavar="W", default=5.0, help=argparse.SUPPRESS)
+    # Bench hook (hidden): the loop's CPU by component, as JSON at PATH when the run ends (bench app).
+    p.add_argument("--debug-loop-profile", type=Path, metavar="PATH", help=argparse.SUPPRESS)
     p.set_defaults(func=run)
 
 
@@ -38,4 +40,14 @@ def run(args: argparse.Namespace) -> int:
         from uamflight.debug.stall import stall_hook
 
         hook = stall_hook(args.debug_stall_at, args.debug_stall_for)
-    return run_app(args.config, args.state_dir, hook)
+    if args.debug_loop_profile is None:
+        return run_app(args.config, args.state_dir, hook)
+    from uamflight.debug.loop_profile import LoopProfile
+
+    profile = LoopProfile()
+    profile.install()
+    try:
+        return run_app(args.config, args.state_dir, hook)
+    finally:
+        profile.uninstall()
+        profile.write(args.debug_loop_profile)

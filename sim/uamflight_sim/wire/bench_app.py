@@ -15,6 +15,10 @@ sequential flights do not. Per run:
   uam-telemetry and uam-executor are ours, app-/net-/acc-N Zenoh's, and what keeps the interpreter's
   name MAVSDK's C++ core; uam-flightlog is the flight log's writer, a child process (counted in
   `cpu_fraction` too: os.wait4 includes the children the app waited for);
+- `loop_profile` (the bare flight only; None on the others): the asyncio loop's own CPU split by
+  component -- servo bus, autopilot link, pipeline, mission, telemetry and log, the loop itself
+  (uamflight.debug.loop_profile, `uamflight run --debug-loop-profile`); its timing is in that flight's
+  `cpu_fraction` (docs/cost.md measures what it adds);
 - `rss_peak_mb` (ru_maxrss) and `rss_end_mb` (VmRSS at the last sample);
 - the world's verdict (`landed`: the vehicle rests on the roof, disarmed);
 - `gyro`: the app's own figures of the gyro sample's path (its last log line): from the sample's time
@@ -160,8 +164,10 @@ def fly_once(
     sample_path: str = "direct",
     link: str = "udp",
     event_loop: str = "asyncio",
+    loop_profile: bool = False,
 ) -> dict[str, Any]:
-    """One mission of `uamflight run` against a fresh world; its cost and the world's verdict."""
+    """One mission of `uamflight run` against a fresh world; its cost and the world's verdict.
+    `loop_profile`: the app times its loop's callbacks by component (uamflight.debug.loop_profile)."""
     directory.mkdir(parents=True, exist_ok=True)
     world = start_served_world(directory)
     relay: subprocess.Popen[str] | None = None
@@ -180,11 +186,13 @@ def fly_once(
             directory, world, log_dir=logs, telemetry=full, flight=flight, app={"event_loop": event_loop}
         )
         log_path = directory / "app.log"  # a file, not a pipe: nobody reads a pipe while it flies
+        profile_path = directory / "loop-profile.json"
+        cmd = [*UAMFLIGHT, "run", "--config", str(config)]
+        if loop_profile:
+            cmd += ["--debug-loop-profile", str(profile_path)]
         t0 = time.monotonic()
         with log_path.open("w") as app_log:
-            proc = subprocess.Popen(
-                [*UAMFLIGHT, "run", "--config", str(config)], stdout=subprocess.DEVNULL, stderr=app_log
-            )
+            proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=app_log)
         threads: dict[int, tuple[str, float]] = {}
         rss_end = None
         stopped = False
@@ -247,6 +255,7 @@ def fly_once(
         "gyro": gyro,
         "host": host,
         "gyro_gap_on_host_stall": _gap_on_host_stall(gyro, host),
+        "loop_profile": json.loads(profile_path.read_text()) if profile_path.exists() else None,
     }
 
 
@@ -269,7 +278,7 @@ def run_bench(args: argparse.Namespace) -> int:
     link = str(getattr(args, "link", "udp"))
     ref = reference_loop_s()
     with tempfile.TemporaryDirectory(prefix="uamflight-bench-app-") as tmp:
-        bare = fly_once(Path(tmp) / "bare", full=False, quick=quick, link=link)
+        bare = fly_once(Path(tmp) / "bare", full=False, quick=quick, link=link, loop_profile=True)
         # The pair at once (each flight waits on its own processes), and the floor beside them: all three
         # share the host's state, so their ratios are free of its drift.
         with ThreadPoolExecutor(3) as pool:
@@ -349,6 +358,11 @@ def run_bench(args: argparse.Namespace) -> int:
             for name, cpu_s in r["threads_cpu_s"].items():
                 if cpu_s >= 0.005 * r["cpu_s"]:
                     print(f"    {name:<24} {100 * cpu_s / r['wall_s']:5.1f} %")
+            lp = r["loop_profile"]
+            if lp is not None:
+                print("    the loop's CPU by component (timed on its thread's clock):")
+                for comp, c in lp["components"].items():
+                    print(f"      {comp:<50} {100 * c['share']:5.1f} %")
         print(
             f"floor (one asyncio loop doing only the I/O at the flight's rates, beside the pair):"
             f" {100 * floor['cpu_fraction']:.1f} % of a core ({floor['datagrams_per_s']:.0f} datagrams/s,"
