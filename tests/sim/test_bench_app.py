@@ -130,3 +130,18 @@ def test_the_floor_receives_the_flights_rates_and_counts_its_own_cpu() -> None:
     assert 0.8 * asked <= r["datagrams_per_s"] <= 1.1 * asked
     assert 50.0 <= r["bus_cycles_per_s"] <= 101.0  # 100 Hz, less what a loaded host's stalls cost
     assert 0.0 < r["cpu_fraction"] < 1.0 and r["wall_s"] >= 3.0
+
+
+def test_a_real_result_prints_as_the_text_report(capsys: pytest.CaptureFixture[str]) -> None:
+    """What `uamflight bench app` prints without --json, from a real run's JSON (tests/data/README.md)."""
+    import json
+
+    from uamflight_sim.wire.bench_app import print_report
+
+    data = Path(__file__).parents[1] / "data" / "bench_app_result.json"
+    print_report(json.loads(data.read_text()))
+    out = capsys.readouterr().out
+    assert "bare (no log, no telemetry): 19.4 % of a core over 84 s (landed)" in out
+    assert "the loop's CPU by component" in out and "servo bus" in out and "autopilot link" in out
+    assert "floor (one asyncio loop" in out and "1.97x the floor" in out
+    assert "uvloop: 0.95x asyncio's CPU (the pair)" in out

@@ -273,6 +273,65 @@ def measure_floor(seconds: float, delay_s: float = 0.0) -> dict[str, Any]:
     return result
 
 
+def print_report(out: dict[str, Any]) -> None:
+    """The bench's result (`run_bench`'s JSON) as text."""
+    runs = out["runs"]
+    bare, pair_asyncio, uv, full, via_mavsdk = (
+        runs[k] for k in ("bare", "pair_asyncio", "pair_uvloop", "full", "bare_via_mavsdk")
+    )
+    floor = out["floor"]
+    ref = out["reference_loop_s"]
+    print(f"reference loop: {ref:.2f} s (10 M iterations)")
+    labelled = (
+        ("bare (no log, no telemetry)", bare),
+        ("pair, at once: bare on asyncio", pair_asyncio),
+        ("pair, at once: bare on uvloop (event_loop: uvloop)", uv),
+        ("full (log + telemetry)", full),
+        ("bare, samples through MAVSDK (sample_path: mavsdk)", via_mavsdk),
+    )
+    for label, r in labelled:
+        verdict = "landed" if r["landed"] else f"exit {r['exit_code']}"
+        print(
+            f"{label}: {100 * r['cpu_fraction']:.1f} % of a core over {r['wall_s']:.0f} s ({verdict}), "
+            f"RSS peak {r['rss_peak_mb']:.0f} MB"
+        )
+        g = r["gyro"]
+        if g is not None:
+            print(
+                f"    gyro path: p50 {g['gyro_latency_p50_us'] / 1e3:.2f} ms, p99 "
+                f"{g['gyro_latency_p99_us'] / 1e3:.2f} ms, max {g['gyro_latency_max_us'] / 1e3:.1f} ms; "
+                f"longest gap {g['gyro_gap_max_us'] / 1e3:.1f} ms"
+                + (" (a host stall)" if r["gyro_gap_on_host_stall"] else "")
+            )
+        h = r["host"]
+        if h is not None:
+            lag_ms = 1e3 * r["world_max_lag_s"]
+            print(
+                f"    host stalls: longest {h['stall_max_ms']:.1f} ms,"
+                f" {h['stalls_over_10ms']} over 10 ms, {h['stalls_over_20ms']} over 20 ms;"
+                f" the world's longest lag {lag_ms:.0f} ms"
+            )
+        for name, cpu_s in r["threads_cpu_s"].items():
+            if cpu_s >= 0.005 * r["cpu_s"]:
+                print(f"    {name:<24} {100 * cpu_s / r['wall_s']:5.1f} %")
+        lp = r["loop_profile"]
+        if lp is not None:
+            print("    the loop's CPU by component (timed on its thread's clock):")
+            for comp, c in lp["components"].items():
+                print(f"      {comp:<50} {100 * c['share']:5.1f} %")
+    print(
+        f"floor (one asyncio loop doing only the I/O at the flight's rates, beside the pair):"
+        f" {100 * floor['cpu_fraction']:.1f} % of a core ({floor['datagrams_per_s']:.0f} datagrams/s,"
+        f" {floor['bus_cycles_per_s']:.0f} bus cycles/s); the pair's asyncio flight is"
+        f" {out['pair_asyncio_over_floor']:.2f}x the floor"
+    )
+    print(
+        f"direct sample path: {out['direct_sample_path_cpu_ratio']:.2f}x the CPU of the MAVSDK path;"
+        f" log + telemetry: {out['log_telemetry_cpu_ratio']:.2f}x the bare CPU;"
+        f" uvloop: {out['uvloop_cpu_ratio']:.2f}x asyncio's CPU (the pair)"
+    )
+
+
 def run_bench(args: argparse.Namespace) -> int:
     quick = bool(getattr(args, "quick", False))
     link = str(getattr(args, "link", "udp"))
@@ -325,53 +384,5 @@ def run_bench(args: argparse.Namespace) -> int:
     if getattr(args, "json", False):
         print(json.dumps(out, indent=2))
     else:
-        print(f"reference loop: {ref:.2f} s (10 M iterations)")
-        runs = (
-            ("bare (no log, no telemetry)", bare),
-            ("pair, at once: bare on asyncio", pair_asyncio),
-            ("pair, at once: bare on uvloop (event_loop: uvloop)", uv),
-            ("full (log + telemetry)", full),
-            ("bare, samples through MAVSDK (sample_path: mavsdk)", via_mavsdk),
-        )
-        for label, r in runs:
-            verdict = "landed" if r["landed"] else f"exit {r['exit_code']}"
-            print(
-                f"{label}: {100 * r['cpu_fraction']:.1f} % of a core over {r['wall_s']:.0f} s ({verdict}), "
-                f"RSS peak {r['rss_peak_mb']:.0f} MB"
-            )
-            g = r["gyro"]
-            if g is not None:
-                print(
-                    f"    gyro path: p50 {g['gyro_latency_p50_us'] / 1e3:.2f} ms, p99 "
-                    f"{g['gyro_latency_p99_us'] / 1e3:.2f} ms, max {g['gyro_latency_max_us'] / 1e3:.1f} ms; "
-                    f"longest gap {g['gyro_gap_max_us'] / 1e3:.1f} ms"
-                    + (" (a host stall)" if r["gyro_gap_on_host_stall"] else "")
-                )
-            h = r["host"]
-            if h is not None:
-                lag_ms = 1e3 * r["world_max_lag_s"]
-                print(
-                    f"    host stalls: longest {h['stall_max_ms']:.1f} ms,"
-                    f" {h['stalls_over_10ms']} over 10 ms, {h['stalls_over_20ms']} over 20 ms;"
-                    f" the world's longest lag {lag_ms:.0f} ms"
-                )
-            for name, cpu_s in r["threads_cpu_s"].items():
-                if cpu_s >= 0.005 * r["cpu_s"]:
-                    print(f"    {name:<24} {100 * cpu_s / r['wall_s']:5.1f} %")
-            lp = r["loop_profile"]
-            if lp is not None:
-                print("    the loop's CPU by component (timed on its thread's clock):")
-                for comp, c in lp["components"].items():
-                    print(f"      {comp:<50} {100 * c['share']:5.1f} %")
-        print(
-            f"floor (one asyncio loop doing only the I/O at the flight's rates, beside the pair):"
-            f" {100 * floor['cpu_fraction']:.1f} % of a core ({floor['datagrams_per_s']:.0f} datagrams/s,"
-            f" {floor['bus_cycles_per_s']:.0f} bus cycles/s); the pair's asyncio flight is"
-            f" {out['pair_asyncio_over_floor']:.1f}x the floor"
-        )
-        print(
-            f"direct sample path: {out['direct_sample_path_cpu_ratio']:.2f}x the CPU of the MAVSDK path;"
-            f" log + telemetry: {out['log_telemetry_cpu_ratio']:.2f}x the bare CPU;"
-            f" uvloop: {out['uvloop_cpu_ratio']:.2f}x asyncio's CPU (the pair)"
-        )
+        print_report(out)
     return 0 if all(r["exit_code"] == 0 for r in (bare, pair_asyncio, uv, full, via_mavsdk)) else 1
