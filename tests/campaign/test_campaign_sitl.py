@@ -68,13 +68,18 @@ def test_mini_campaign_table_matches_results(tmp_path: Path, capsys: pytest.Capt
 
 
 def test_ctrl_c_keeps_finished_runs_and_resume_reruns_none_of_them(tmp_path: Path) -> None:
-    # Six runs, so that the interrupt after the first still finds runs to stop on a loaded CI host (with
-    # three, the last two (1.7 s each) once finished before the interrupt arrived: exit 1, not 130).
-    n = 6
-    f = _campaign_file(tmp_path, n, SHORT)
+    f = _campaign_file(tmp_path, 3, SHORT)
     out = tmp_path / "out"
     cmd = [sys.executable, "-m", "uamflight.cli", "campaign", str(f), "--jobs", "1", "--out", str(out)]
-    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    # Ctrl-C as from a terminal: a job started in the background without job control (`cmd &` in a
+    # script, as a CI runner may start the suite) inherits SIGINT ignored, and Python then installs no
+    # KeyboardInterrupt at all: the campaign would not see the interrupt this test sends. A handled
+    # signal is reset to its default by exec, so the campaign starts as from a terminal.
+    ours = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    finally:
+        signal.signal(signal.SIGINT, ours)
     results = out / "results.jsonl"
     deadline = time.monotonic() + 60.0
     while not (results.exists() and results.read_text().count("\n") >= 1) and time.monotonic() < deadline:
@@ -84,17 +89,17 @@ def test_ctrl_c_keeps_finished_runs_and_resume_reruns_none_of_them(tmp_path: Pat
     assert proc.returncode == 130, err
     assert "interrupted" in err and "Traceback" not in err
     kept = results.read_text().splitlines()
-    assert 1 <= len(kept) < n, "the interrupt came after the last run: this test proved nothing"
+    assert 1 <= len(kept) < 3, "the interrupt came after the last run: this test proved nothing"
 
     rc = subprocess.run([*cmd, "--resume"], check=False, capture_output=True, text=True, timeout=120)
-    assert f"{len(kept)} already finished, {n - len(kept)} to fly" in rc.stderr
+    assert f"{len(kept)} already finished, {3 - len(kept)} to fly" in rc.stderr
     lines = results.read_text().splitlines()
     assert lines[: len(kept)] == kept  # the finished runs are untouched, not flown again
-    assert sorted(json.loads(x)["run_id"] for x in lines) == [f"s20-{k:03d}" for k in range(n)]
+    assert sorted(json.loads(x)["run_id"] for x in lines) == ["s20-000", "s20-001", "s20-002"]
     assert all(json.loads(x)["reason"] == "sim_time_exceeded" for x in lines)  # what SHORT runs end with
 
     again = subprocess.run([*cmd, "--resume"], check=False, capture_output=True, text=True, timeout=60)
-    assert f"{n} already finished, 0 to fly" in again.stderr
+    assert "3 already finished, 0 to fly" in again.stderr
     assert results.read_text().splitlines() == lines
     refused = subprocess.run(cmd, check=False, capture_output=True, text=True, timeout=60)
     assert refused.returncode == 2 and "--resume" in refused.stderr
