@@ -40,14 +40,15 @@ def run(args: argparse.Namespace) -> int:
         from uamflight.debug.stall import stall_hook
 
         hook = stall_hook(args.debug_stall_at, args.debug_stall_for)
-    if args.debug_loop_profile is None:
-        return run_app(args.config, args.state_dir, hook)
-    from uamflight.debug.loop_profile import LoopProfile
+    profile = None
+    if args.debug_loop_profile is not None:
+        from uamflight.debug.loop_profile import LoopProfile
 
-    profile = LoopProfile()
-    profile.install()
+        profile = LoopProfile()
+        profile.install()
     try:
         return run_app(args.config, args.state_dir, hook)
     finally:
-        profile.uninstall()
-        profile.write(args.debug_loop_profile)
+        if profile is not None:
+            profile.uninstall()
+            profile.write(args.debug_loop_profile)

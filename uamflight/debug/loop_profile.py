@@ -18,6 +18,8 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+from uamflight.clock import wall_time_s
+
 #: component -> the prefixes of the task names and callback qualnames that are its (first match wins)
 COMPONENTS: tuple[tuple[str, tuple[str, ...]], ...] = (
     ("servo bus", ("arms.", "FeetechBus.")),
@@ -85,13 +87,13 @@ class LoopProfile:
 
         self._original = original
         asyncio.Handle._run = _run  # type: ignore[method-assign]
-        self._t0_wall, self._t0_cpu = time.monotonic(), time.thread_time()
+        self._t0_wall, self._t0_cpu = wall_time_s(), time.thread_time()
 
     def uninstall(self) -> None:
         if self._original is not None:
             asyncio.Handle._run = self._original  # type: ignore[method-assign, assignment]
             self._original = None
-        self._t1_wall, self._t1_cpu = time.monotonic(), time.thread_time()
+        self._t1_wall, self._t1_cpu = wall_time_s(), time.thread_time()
 
     def report(self) -> dict[str, Any]:
         loop_cpu = self._t1_cpu - self._t0_cpu

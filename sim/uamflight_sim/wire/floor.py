@@ -27,6 +27,10 @@ import time
 import tty
 from typing import Any
 
+from uamflight.backends.feetech import codec
+from uamflight.backends.feetech import registers as regs
+from uamflight.backends.feetech.bus import DEFAULT_MARGIN_S
+
 #: msg id -> (datagrams a second, payload bytes): what a flight's link carries to the app (HIGHRES_IMU,
 #: ACTUATOR_OUTPUT_STATUS of 8 motors, LOCAL_POSITION_NED, ATTITUDE_QUATERNION, EXTENDED_SYS_STATE,
 #: HEARTBEAT, SYS_STATUS, BATTERY_STATUS, HOME_POSITION at the rates the app asks for or PX4 keeps)
@@ -43,8 +47,13 @@ RATES_HZ: dict[int, tuple[float, int]] = {
 }
 SERVO_CYCLE_HZ = 100.0
 SETPOINT_HZ = 20.0
-SYNC_READ_BYTES, SYNC_READ_REPLY_BYTES, SYNC_WRITE_BYTES = 14, 6 * 21, 50
-REPLY_DEADLINE_S = 0.004  # the driver's margin (backends/feetech/bus.py DEFAULT_MARGIN_S)
+SERVO_IDS = (11, 32, 13, 1, 2, 3)
+# The driver's own frames (14, 126 and 50 bytes) and reply margin
+SYNC_READ = codec.sync_read(regs.FEEDBACK_ADDRESS, regs.FEEDBACK_LENGTH, SERVO_IDS)
+SYNC_READ_REPLY = b"".join(codec.status(i, 0, bytes(regs.FEEDBACK_LENGTH)) for i in SERVO_IDS)
+SYNC_WRITE = codec.sync_write(
+    regs.GOAL_ADDRESS, regs.GOAL_LENGTH, {i: codec.encode_goal(regs.CENTER_STEPS, 100) for i in SERVO_IDS}
+)
 _HEADER = struct.Struct("<BBBBBBBHB")
 _FIELDS = {
     105: struct.Struct("<Q12x3f"),
@@ -66,7 +75,7 @@ def source(port: int, pty_fd: int) -> None:
     t0 = time.monotonic()
     due = dict.fromkeys(RATES_HZ, t0)
     seq = received = replied = 0
-    cycle_bytes = SYNC_READ_BYTES + SYNC_WRITE_BYTES
+    cycle_bytes = len(SYNC_READ) + len(SYNC_WRITE)
     while True:
         now = time.monotonic()
         for msgid, (hz, size) in RATES_HZ.items():
@@ -81,8 +90,8 @@ def source(port: int, pty_fd: int) -> None:
             except BlockingIOError:
                 continue
             # a cycle's read request is its first 14 bytes: one reply for each begun
-            while received >= replied * cycle_bytes + SYNC_READ_BYTES:
-                os.write(pty_fd, bytes(SYNC_READ_REPLY_BYTES))
+            while received >= replied * cycle_bytes + len(SYNC_READ):
+                os.write(pty_fd, SYNC_READ_REPLY)
                 replied += 1
 
 
@@ -110,7 +119,7 @@ async def _bus_cycle(fd: int, counts: dict[str, int]) -> None:
             got += len(os.read(fd, 4096))
         except BlockingIOError:
             return
-        if waiter is not None and got >= SYNC_READ_REPLY_BYTES and not waiter.done():
+        if waiter is not None and got >= len(SYNC_READ_REPLY) and not waiter.done():
             waiter.set_result(None)
 
     loop.add_reader(fd, readable)
@@ -118,14 +127,14 @@ async def _bus_cycle(fd: int, counts: dict[str, int]) -> None:
     while True:
         got = 0
         waiter = loop.create_future()
-        os.write(fd, bytes(SYNC_READ_BYTES))
+        os.write(fd, SYNC_READ)
         try:
-            async with asyncio.timeout(REPLY_DEADLINE_S + 0.02):
+            async with asyncio.timeout(DEFAULT_MARGIN_S + 0.02):
                 await waiter
             counts["cycles"] += 1
         except TimeoutError:
             counts["timeouts"] += 1
-        os.write(fd, bytes(SYNC_WRITE_BYTES))
+        os.write(fd, SYNC_WRITE)
         t_next += 1.0 / SERVO_CYCLE_HZ
         await asyncio.sleep(max(0.0, t_next - time.monotonic()))
 
